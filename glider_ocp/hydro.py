@@ -1,0 +1,254 @@
+"""Hydrodynamic force models behind one interface, and their estimation from geometry.
+
+Three families give lift L, drag D [N] and pitching moment M [N m] as CasADi expressions of
+the speed V [m/s], the angle of attack alpha [rad], the pitch rate q [rad/s] and a parameter
+namespace ``p`` (SI names of :attr:`glider_ocp.vehicle.Vehicle.si`):
+
+* ``quadratic`` (Leonard & Graver 2001): D = (K_D0 + K_D a^2) V^2, L = (K_L0 + K_L a) V^2.
+* ``merckelbach`` (Merckelbach et al. 2010, gliderflight): with q = rho V^2 / 2,
+  L = q S (a_w + a_h) a, D = q S (C_D0 + C_D1 a^2), a_w = 2 pi AR / (2 + sqrt(AR^2 (1 +
+  tan^2 sweep) + 4)), C_D1 = a_w^2 / (pi e AR) + C_D1_hull.
+* ``seaglider`` (Eriksen et al. 2001): L = a q l^2 a, D = (b q^(-1/4) + c a^2) q l^2, with a
+  and c converted from per-degree to per-radian on load.
+
+All families share the moment M = (K_M0 + K_M a) V^2 + K_q q. :func:`quadratic_equivalent`
+gives any family's K coefficients at a speed, which is how families are compared.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from types import SimpleNamespace
+
+import casadi as ca
+import numpy as np
+
+from .errors import InputError
+from .geometry import MyringHull
+from .vehicle import Vehicle
+
+QUADRATIC_NAMES = ("K_D0", "K_D", "K_L0", "K_L", "K_M0", "K_M", "K_q")
+
+
+def wing_lift_slope(aspect_ratio, sweep):
+    """Finite swept-wing lift slope a_w [1/rad] (Helmbold/DATCOM form used by Merckelbach).
+
+    a_w = 2 pi AR / (2 + sqrt(AR^2 (1 + tan^2 sweep) + 4))
+    """
+    return 2 * np.pi * aspect_ratio / (2 + ca.sqrt(aspect_ratio**2 * (1 + ca.tan(sweep) ** 2) + 4))
+
+
+@dataclass(frozen=True)
+class HydroModel:
+    """Lift, drag and moment of one family; ``p`` is a namespace of SI parameters."""
+
+    family: str
+
+    def lift_drag(self, p: SimpleNamespace, V, alpha):
+        """(L, D) [N] at speed V [m/s] and angle of attack alpha [rad]."""
+        if self.family == "quadratic":
+            return (p.K_L0 + p.K_L * alpha) * V**2, (p.K_D0 + p.K_D * alpha**2) * V**2
+        q = 0.5 * p.rho * V**2
+        if self.family == "merckelbach":
+            aw = wing_lift_slope(p.aspect_ratio, p.wing_sweep)
+            cd1 = aw**2 / (np.pi * p.oswald_e * p.aspect_ratio) + p.Cd1_hull
+            s = p.reference_area
+            return q * s * (aw + p.ah) * alpha, q * s * (p.Cd0 + cd1 * alpha**2)
+        if self.family == "seaglider":
+            l2 = p.length_ref**2
+            # D = (b q^(-1/4) + c a^2) q l^2, written with q^(3/4) so that it is finite at q=0
+            return p.a * q * l2 * alpha, (p.b * q**0.75 + p.c * alpha**2 * q) * l2
+        raise InputError(f"family = {self.family!r}: unknown hydrodynamic family")
+
+    def moment(self, p: SimpleNamespace, V, alpha, q_rate):
+        """Pitching moment M = (K_M0 + K_M alpha) V^2 + K_q q [N m], nose up positive."""
+        return (p.K_M0 + p.K_M * alpha) * V**2 + p.K_q * q_rate
+
+    def forces(self, p: SimpleNamespace, V, alpha, q_rate=0.0):
+        """(L, D, M) in the wind frame."""
+        L, D = self.lift_drag(p, V, alpha)
+        return L, D, self.moment(p, V, alpha, q_rate)
+
+
+def quadratic_equivalent(model: HydroModel, p: SimpleNamespace, V) -> dict[str, object]:
+    """The family's K coefficients at speed V (exact for the quadratic family).
+
+    K_D0 = D(V, 0) / V^2, K_L0 = L(V, 0) / V^2, K_L = dL/dalpha / V^2 and
+    K_D = d^2 D / dalpha^2 / (2 V^2) at alpha = 0 (all families are polynomial in alpha, so
+    these are exact at that speed).
+    """
+    a = ca.SX.sym("a")
+    L, D = model.lift_drag(p, V, a)
+    expr = ca.vertcat(L, D, ca.jacobian(L, a), ca.hessian(D, a)[0])
+    vals = ca.substitute(expr, a, 0)
+    v2 = V**2
+    return {"K_D0": vals[1] / v2, "K_D": vals[3] / (2 * v2), "K_L0": vals[0] / v2,
+            "K_L": vals[2] / v2, "K_M0": p.K_M0, "K_M": p.K_M, "K_q": p.K_q}
+
+
+def family_from_quadratic(family: str, K: Mapping[str, float], V: float, rho: float,
+                          fixed: Mapping[str, float]) -> dict[str, float]:
+    """SI coefficients of ``family`` that reproduce the quadratic K's at speed V.
+
+    ``fixed`` supplies what the conversion cannot choose: for ``merckelbach`` the reference
+    area, aspect ratio, sweep and Oswald e; for ``seaglider`` the reference length.
+    """
+    q = 0.5 * rho * V**2
+    if family == "quadratic":
+        return {k: float(K[k]) for k in ("K_D0", "K_D", "K_L0", "K_L")}
+    if family == "merckelbach":
+        s, ar = fixed["reference_area"], fixed["aspect_ratio"]
+        aw = float(wing_lift_slope(ar, fixed["wing_sweep"]))
+        k = 0.5 * rho * s
+        return {"Cd0": K["K_D0"] / k, "ah": K["K_L"] / k - aw,
+                "Cd1_hull": K["K_D"] / k - aw**2 / (np.pi * fixed["oswald_e"] * ar)}
+    if family == "seaglider":
+        l2 = fixed["length_ref"] ** 2
+        return {"a": K["K_L"] * V**2 / (q * l2), "b": K["K_D0"] * V**2 / (q**0.75 * l2),
+                "c": K["K_D"] * V**2 / (q * l2)}
+    raise InputError(f"family = {family!r}: must be one of quadratic, merckelbach, seaglider")
+
+
+# -- estimates from geometry ------------------------------------------------------------------
+def lamb_factors(length: float, diameter: float) -> tuple[float, float, float]:
+    """Lamb's added-mass factors (k1 axial, k2 transverse, k' rotational) of a prolate spheroid.
+
+    Lamb, Hydrodynamics (1932) sec. 373; e = sqrt(1 - (d/l)^2),
+    alpha0 = 2 (1 - e^2)/e^3 (artanh e - e), beta0 = 1/e^2 - (1 - e^2)/e^3 artanh e,
+    k1 = alpha0/(2 - alpha0), k2 = beta0/(2 - beta0),
+    k' = e^4 (beta0 - alpha0) / ((2 - e^2)(2 e^2 - (2 - e^2)(beta0 - alpha0))).
+    """
+    e = math.sqrt(1 - (diameter / length) ** 2)
+    at = math.atanh(e)
+    a0 = 2 * (1 - e**2) / e**3 * (at - e)
+    b0 = 1 / e**2 - (1 - e**2) / e**3 * at
+    k1 = a0 / (2 - a0)
+    k2 = b0 / (2 - b0)
+    kp = e**4 * (b0 - a0) / ((2 - e**2) * (2 * e**2 - (2 - e**2) * (b0 - a0)))
+    return k1, k2, kp
+
+
+def estimate_added_mass(vehicle: Vehicle) -> dict[str, float]:
+    """Added masses [kg] and inertias [kg m^2] from the hull and wings.
+
+    Hull: Lamb's factors for the prolate spheroid of the hull's length and diameter, applied
+    to the displaced mass rho V_hull (Myring volume); rotational k' applied to the spheroid's
+    fluid inertia rho V (l^2 + d^2)/20. Wings (strip theory, flat plate): rho pi c^2/4 per
+    unit span in heave and, about the x axis, rho pi c^2/4 * span^3/12 in roll.
+    """
+    s = vehicle.si
+    hull = MyringHull.from_vehicle(vehicle)
+    vol = float(hull.volume())
+    mf = s["rho"] * vol
+    k1, k2, kp = lamb_factors(s["length"], s["diameter"])
+    i_fluid = mf * (s["length"] ** 2 + s["diameter"] ** 2) / 20
+    span, area = s["wing_span"], s["wing_area"]
+    chord = area / span if span > 0 else 0.0
+    wing_heave = s["rho"] * np.pi * chord**2 / 4 * max(span - s["diameter"], 0.0)
+    return {
+        "added_mass_x": k1 * mf,
+        "added_mass_y": k2 * mf,
+        "added_mass_z": k2 * mf + wing_heave,
+        "added_inertia_xx": wing_heave * span**2 / 12,
+        "added_inertia_yy": kp * i_fluid,
+        "added_inertia_zz": kp * i_fluid,
+    }
+
+
+def estimate_quadratic(vehicle: Vehicle, K_D0: float | None = None) -> dict[str, float]:
+    """Quadratic lift and induced-drag coefficients estimated from the hull and wings.
+
+    Wing: L_w = rho/2 S a_w alpha V^2 with a_w from :func:`wing_lift_slope` and
+    AR = span^2 / S; induced drag rho/2 S a_w^2/(pi e AR) alpha^2 V^2 with e = 0.8.
+    Body (Jorgensen's small-angle normal force on the frontal area): C_N = 2 alpha, whose
+    tilt adds 2 alpha^2 to the drag coefficient. K_D0 is taken from the argument (a drag
+    point or CFD), else from the vehicle if quadratic.
+    """
+    s = vehicle.si
+    rho = s["rho"]
+    span, area = s["wing_span"], s["wing_area"]
+    ar = span**2 / area if area > 0 else 0.0
+    aw = float(wing_lift_slope(ar, s["wing_sweep"])) if area > 0 else 0.0
+    af = np.pi * s["diameter"] ** 2 / 4
+    kl = 0.5 * rho * (area * aw + af * 2.0)
+    kd = 0.5 * rho * ((area * aw**2 / (np.pi * 0.8 * ar)) if area > 0 else 0.0) + 0.5 * rho * af * 2
+    if K_D0 is None:
+        K_D0 = s.get("K_D0", float("nan"))
+    return {"K_D0": float(K_D0), "K_D": kd, "K_L0": 0.0, "K_L": kl, "wing_lift_slope": aw,
+            "aspect_ratio": ar}
+
+
+# -- calibration ----------------------------------------------------------------------------
+@dataclass(frozen=True)
+class ForceTable:
+    """Measured or computed (CFD) forces: speed [m/s], alpha [rad], drag [N], lift [N]."""
+
+    speed: np.ndarray
+    alpha: np.ndarray
+    drag: np.ndarray
+    lift: np.ndarray | None = None
+
+    @classmethod
+    def from_csv(cls, path: str) -> ForceTable:
+        """Read ``speed_mps, drag_n`` and optionally ``aoa_deg`` and ``lift_n`` columns."""
+        import csv
+
+        try:
+            with open(path, newline="", encoding="utf-8") as fh:
+                rows = list(csv.DictReader(fh))
+        except OSError as exc:
+            raise InputError(f"{path}: cannot read: {exc}") from None
+        if not rows:
+            raise InputError(f"{path}: no data rows")
+        cols = rows[0].keys()
+        for need in ("speed_mps", "drag_n"):
+            if need not in cols:
+                raise InputError(f"{path}: column {need} missing; have {', '.join(cols)}")
+
+        def col(name, default=None):
+            out = []
+            for i, r in enumerate(rows, start=2):
+                raw = r.get(name, default)
+                try:
+                    out.append(float(raw))
+                except (TypeError, ValueError):
+                    raise InputError(f"{path}: line {i}: {name} = {raw!r}: must be a number") from None
+            return np.array(out)
+
+        alpha = np.deg2rad(col("aoa_deg", 0.0)) if "aoa_deg" in cols else np.zeros(len(rows))
+        lift = col("lift_n") if "lift_n" in cols else None
+        return cls(col("speed_mps"), alpha, col("drag_n"), lift)
+
+
+def fit_coefficients(model: HydroModel, params: Mapping[str, float], table: ForceTable,
+                     names: Sequence[str]) -> dict[str, float]:
+    """Least-squares fit of the named SI coefficients to a force table, by IPOPT.
+
+    Minimises sum((D - D_meas)^2 + (L - L_meas)^2) / sum(D_meas^2 + L_meas^2), the lift
+    term only where the table has lift. Other parameters stay at ``params``.
+    """
+    unknown = [n for n in names if n not in params]
+    if unknown:
+        raise InputError(f"fit: {', '.join(unknown)}: not a parameter of this family; have "
+                         f"{', '.join(sorted(params))}")
+    z = ca.SX.sym("z", len(names))
+    scale = np.array([abs(params[n]) or 1.0 for n in names])
+    p = SimpleNamespace(**{k: float(v) for k, v in params.items()})
+    for i, n in enumerate(names):
+        setattr(p, n, z[i] * scale[i])
+    L, D = model.lift_drag(p, ca.DM(table.speed), ca.DM(table.alpha))
+    res = D - table.drag
+    norm = float(np.sum(table.drag**2))
+    if table.lift is not None:
+        res = ca.vertcat(res, L - table.lift)
+        norm += float(np.sum(table.lift**2))
+    solver = ca.nlpsol("fit", "ipopt", {"x": z, "f": ca.sumsqr(res) / norm},
+                       {"ipopt.print_level": 0, "ipopt.sb": "yes", "print_time": False})
+    sol = solver(x0=np.ones(len(names)))
+    if not solver.stats()["success"]:
+        raise InputError(f"fit of {', '.join(names)} did not converge: "
+                         f"{solver.stats()['return_status']}")
+    zopt = np.array(sol["x"]).ravel() * scale
+    return dict(zip(names, map(float, zopt), strict=True))

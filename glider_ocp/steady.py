@@ -1,0 +1,503 @@
+"""Steady glide in the vertical plane: equilibrium, best glide angle, minimum ballast, polars.
+
+Unknowns (:data:`STEADY_VARS`): speed V, angle of attack alpha, glide-path angle xi (positive
+up, so dives have xi < 0), pitch theta, net buoyancy mass m0 (positive heavy) and moving-mass
+position rp1. With x forward and z down, the steady balance is (Leonard & Graver 2001)::
+
+    theta = xi + alpha
+    x:  -D cos(xi) - L sin(xi)            = 0      (so tan(xi) = -D/L)
+    z:   D sin(xi) - L cos(xi) + m0 g     = 0
+    M_h + (m_f3 - m_f1) v1 v3 - mbar g (rp1 cos(theta) + rp3 sin(theta))
+        - m_f g (x_f cos(theta) + z_f sin(theta)) - m0 g x_b cos(theta) = 0
+
+with v1 = V cos(alpha), v3 = V sin(alpha): the (m_f3 - m_f1) v1 v3 term is the Munk moment,
+m_f the fixed (non-moving) mass at (x_f, z_f), x_b the bladder's position. The paper's eq. (3)
+``zeta = -tan(D/L)`` is a misprint of the x balance.
+
+One NLP, built once, serves the optimisation modes; its parameters are the vehicle's
+(:class:`~glider_ocp.model.GliderModel`) and the problem's (:data:`PROBLEM_PARAMS`), so a
+sweep or a sensitivity re-uses it. The square modes (given ballast and angle) and the polars
+use a Newton root-finder on the same residual.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from functools import cached_property
+from types import SimpleNamespace
+
+import casadi as ca
+import numpy as np
+
+from .errors import InfeasibleError, InputError
+from .model import GliderModel
+from .units import m3_to_l, mps_to_kn, rad_to_deg
+from .variables import Var, VarSet
+
+STEADY_VARS = VarSet([
+    Var("V", "m/s", 0.02, 5.0, 1.0, "speed through the water"),
+    Var("alpha", "rad", -0.5, 0.5, 0.05, "angle of attack"),
+    Var("xi", "rad", -math.pi / 2, math.pi / 2, 0.5, "glide-path angle, positive up"),
+    Var("theta", "rad", -math.pi / 2, math.pi / 2, 0.5, "pitch, nose up positive"),
+    Var("m0", "kg", -50.0, 50.0, 1.0, "net buoyancy mass, positive heavy"),
+    Var("rp1", "m", -2.0, 2.0, 0.05, "moving-mass position, forward positive"),
+])
+PROBLEM_PARAMS = VarSet([
+    Var("w_speed", "-", description="weight of -horizontal speed in the objective"),
+    Var("w_ballast", "-", description="weight of |ballast| in the objective"),
+    Var("direction", "-", description="+1 dive, -1 climb"),
+    Var("u_target", "m/s", description="least horizontal speed"),
+])
+#: Inequality constraints of the NLP, in order, with the limit each one expresses.
+LIMITS = ("target_speed", "pitch_limit", "aoa_limit", "moving_mass_travel", "ballast_capacity")
+
+
+def steady_residual(model: GliderModel, x: SimpleNamespace, p: SimpleNamespace):
+    """The four steady-glide equations (kinematics, x and z force, pitch moment)."""
+    L, D, M_h = model.hydro.forces(p, x.V, x.alpha, 0.0)
+    g = p.g
+    v1, v3 = x.V * ca.cos(x.alpha), x.V * ca.sin(x.alpha)
+    m_fixed = p.mass - p.moving_mass
+    munk = (p.added_mass_z - p.added_mass_x) * v1 * v3
+    ct, st = ca.cos(x.theta), ca.sin(x.theta)
+    moment = (M_h + munk - p.moving_mass * g * (x.rp1 * ct + p.moving_mass_z * st)
+              - m_fixed * g * (p.fixed_cg_x * ct + p.fixed_cg_z * st) - x.m0 * g * p.bladder_x * ct)
+    return ca.vertcat(
+        x.theta - x.xi - x.alpha,
+        (-D * ca.cos(x.xi) - L * ca.sin(x.xi)) / g,
+        (D * ca.sin(x.xi) - L * ca.cos(x.xi) + x.m0 * g) / g,
+        moment / (p.moving_mass * g * 0.01),
+    )
+
+
+@dataclass
+class GlideResult:
+    """A steady glide with its status.
+
+    ``status`` is ``"ok"`` or ``"infeasible"``/``"solver_failed"``; numbers are only present
+    when ``status == "ok"``. Values are SI; :meth:`to_dict` gives the CLI's units.
+    """
+
+    status: str
+    message: str = ""
+    x: dict[str, float] = field(default_factory=dict)
+    lift: float = math.nan
+    drag: float = math.nan
+    rho: float = math.nan
+    active_limits: list[str] = field(default_factory=list)
+    iterations: int = 0
+    solve_time_s: float = 0.0
+
+    @property
+    def ok(self) -> bool:
+        return self.status == "ok"
+
+    @property
+    def horizontal_speed(self) -> float:
+        return self.x["V"] * math.cos(self.x["xi"])
+
+    @property
+    def vertical_speed(self) -> float:
+        """Depth rate w [m/s], positive downwards."""
+        return -self.x["V"] * math.sin(self.x["xi"])
+
+    def to_dict(self) -> dict[str, object]:
+        """The CLI's JSON object (issue interface; degrees, knots, litres at the edge)."""
+        out: dict[str, object] = {"status": self.status, "message": self.message}
+        if not self.ok:
+            return out
+        x = self.x
+        out.update({
+            "glide_angle_deg": rad_to_deg(x["xi"]),
+            "pitch_deg": rad_to_deg(x["theta"]),
+            "aoa_deg": rad_to_deg(x["alpha"]),
+            "speed_mps": x["V"],
+            "horizontal_speed_mps": self.horizontal_speed,
+            "horizontal_speed_kn": mps_to_kn(self.horizontal_speed),
+            "vertical_speed_mps": self.vertical_speed,
+            "ballast_kg": x["m0"],
+            "ballast_volume_l": m3_to_l(x["m0"] / self.rho),
+            "moving_mass_offset_m": x["rp1"],
+            "lift_n": self.lift,
+            "drag_n": self.drag,
+            "active_limits": list(self.active_limits),
+        })
+        return out
+
+
+class SteadyGlide:
+    """Steady-glide solvers of one model, built once; parameter vectors passed per solve.
+
+    Parameters
+    ----------
+    model : GliderModel
+    ipopt_options : dict, optional
+        Extra IPOPT options.
+    """
+
+    def __init__(self, model: GliderModel, ipopt_options: dict | None = None):
+        self.model = model
+        self._ipopt_options = ipopt_options or {}
+
+    # -- symbolic pieces -----------------------------------------------------------------
+    @cached_property
+    def _sym(self):
+        xs, x = STEADY_VARS.sym("x")
+        ps, p = self.model.params.sym("p")
+        return xs, x, ps, p
+
+    @cached_property
+    def residual(self) -> ca.Function:
+        """R(x, p) -> 4 residuals, zero at a steady glide."""
+        xs, x, ps, p = self._sym
+        return ca.Function("steady_residual", [xs, ps], [steady_residual(self.model, x, p)],
+                           ["x", "p"], ["r"])
+
+    @cached_property
+    def outputs(self) -> ca.Function:
+        """(x, p) -> lift, drag [N] and the inequality-constraint values."""
+        xs, x, ps, p = self._sym
+        L, D, _ = self.model.hydro.forces(p, x.V, x.alpha, 0.0)
+        return ca.Function("steady_outputs", [xs, ps], [L, D], ["x", "p"], ["L", "D"])
+
+    def _limits_expr(self, x, p, prob):
+        """Inequalities g >= 0 (each normalised) for the limits listed in :data:`LIMITS`."""
+        cap_heavy = p.rho * (0.5 * p.ballast_capacity - p.neutral_offset)
+        cap_light = p.rho * (0.5 * p.ballast_capacity + p.neutral_offset)
+        travel = p.moving_mass_travel_max - p.moving_mass_travel_min
+        return [
+            ("target_speed", x.V * ca.cos(x.xi) - prob.u_target),
+            ("pitch_limit", 1 - x.theta / p.pitch_limit),
+            ("pitch_limit", 1 + x.theta / p.pitch_limit),
+            ("aoa_limit", 1 - x.alpha / p.aoa_limit),
+            ("aoa_limit", 1 + x.alpha / p.aoa_limit),
+            ("moving_mass_travel", (p.moving_mass_travel_max - x.rp1) / travel),
+            ("moving_mass_travel", (x.rp1 - p.moving_mass_travel_min) / travel),
+            ("ballast_capacity", 1 - x.m0 / cap_heavy),
+            ("ballast_capacity", 1 + x.m0 / cap_light),
+        ]
+
+    @cached_property
+    def nlp(self) -> ca.Function:
+        """The IPOPT solver: x scaled by :data:`STEADY_VARS` scales, p = [vehicle, problem]."""
+        scale = STEADY_VARS.scale
+        zs = ca.SX.sym("z", len(STEADY_VARS))
+        x = STEADY_VARS.split(zs * scale)
+        ps, p = self.model.params.sym("p")
+        qs, prob = PROBLEM_PARAMS.sym("q")
+        f = (-prob.w_speed * x.V * ca.cos(x.xi)
+             + prob.w_ballast * prob.direction * x.m0 / (p.mass * 0.01))
+        lim = self._limits_expr(x, p, prob)
+        g = ca.vertcat(steady_residual(self.model, x, p), *[e for _, e in lim])
+        opts = {"ipopt.print_level": 0, "ipopt.sb": "yes", "print_time": False,
+                "ipopt.tol": 1e-10, "ipopt.acceptable_tol": 1e-8, "ipopt.max_iter": 200,
+                "error_on_fail": False, "ipopt.mu_strategy": "adaptive"}
+        opts.update(self._ipopt_options)
+        return ca.nlpsol("steady_glide", "ipopt",
+                         {"x": zs, "p": ca.vertcat(ps, qs), "f": f, "g": g}, opts)
+
+    @property
+    def n_eq(self) -> int:
+        return 4
+
+    @cached_property
+    def _limit_names(self) -> list[str]:
+        xs, x, ps, p = self._sym
+        _, prob = PROBLEM_PARAMS.sym("q")
+        return [n for n, _ in self._limits_expr(x, p, prob)]
+
+    @cached_property
+    def rootfinder(self) -> ca.Function:
+        """Newton solve of the residual for (V, alpha, theta, rp1) given m0 and xi.
+
+        Inputs: z0 (4 guesses), m0 [kg], xi [rad], p. Output: z (V, alpha, theta, rp1).
+        """
+        z = ca.SX.sym("z", 4)
+        m0, xi = ca.SX.sym("m0"), ca.SX.sym("xi")
+        ps, p = self.model.params.sym("p")
+        x = SimpleNamespace(V=z[0], alpha=z[1] * 0.05, theta=z[2], m0=m0, xi=xi, rp1=z[3] * 0.05)
+        r = steady_residual(self.model, x, p)
+        g = ca.Function("g", [z, ca.vertcat(m0, xi, ps)], [r])
+        rf = ca.rootfinder("steady_newton", "newton", g,
+                           {"abstol": 1e-12, "max_iter": 60, "error_on_fail": False})
+        zz, pp = ca.SX.sym("z0", 4), ca.SX.sym("pp", 2 + len(self.model.params))
+        sol = rf(zz, pp)
+        res = g(sol, pp)
+        out = ca.vertcat(sol[0], sol[1] * 0.05, sol[2], sol[3] * 0.05)
+        return ca.Function("steady_state", [zz, pp], [out, ca.norm_inf(res)],
+                           ["z0", "m0_xi_p"], ["z", "residual"])
+
+    # -- helpers ---------------------------------------------------------------------------
+    def _p(self, p: np.ndarray | None) -> np.ndarray:
+        return self.model.p0 if p is None else np.asarray(p, dtype=float)
+
+    def _guess(self, m0: float, xi: float, p: np.ndarray) -> np.ndarray:
+        """Initial guess from the quadratic equivalents: alpha from tan(xi) = -D/L."""
+        K = self.model.quadratic_coefficients()
+        t = math.tan(xi) if abs(math.tan(xi)) > 1e-3 else math.copysign(1e-3, xi)
+        alpha = -(K["K_D0"] + K["K_L0"] * t) / (K["K_L"] * t) if K["K_L"] > 0 else 0.0
+        alpha = float(np.clip(alpha, -0.3, 0.3))
+        kd = K["K_D0"] + K["K_D"] * alpha**2
+        V = math.sqrt(max(abs(m0) * self.model.values["g"] * abs(math.sin(xi)), 1e-6) / kd)
+        return np.array([V, alpha, xi + alpha, 0.0])
+
+    def _result(self, xvec: np.ndarray, p: np.ndarray, status="ok", msg="", it=0, t=0.0):
+        xd = STEADY_VARS.unpack(xvec)
+        L, D = (float(v) for v in self.outputs(xvec, p))
+        return GlideResult(status, msg, xd, L, D, float(self.model.numeric(p).rho),
+                           iterations=it, solve_time_s=t)
+
+    def limit_violations(self, res: GlideResult, p: np.ndarray | None = None,
+                         tol: float = 1e-7) -> list[str]:
+        """Names of the vehicle limits that a steady state violates."""
+        p = self._p(p)
+        _, x, ps, psym = self._sym
+        xs = STEADY_VARS.sym("x")[0]
+        xns = STEADY_VARS.split(xs)
+        qs, prob = PROBLEM_PARAMS.sym("q")
+        lim = self._limits_expr(xns, psym, prob)
+        f = ca.Function("lim", [xs, ps, qs], [ca.vertcat(*[e for _, e in lim])])
+        vals = np.array(f(STEADY_VARS.pack(res.x), p, [0, 0, 1, 0])).ravel()
+        return sorted({n for n, v in zip(self._limit_names, vals, strict=True) if v < -tol})
+
+    # -- square modes ------------------------------------------------------------------------
+    def state(self, ballast_kg: float, *, glide_angle: float | None = None,
+              pitch: float | None = None, p: np.ndarray | None = None) -> GlideResult:
+        """Steady state for a given ballast m0 [kg] and glide angle xi or pitch theta [rad].
+
+        The result's ``active_limits`` lists the vehicle limits the state would violate; the
+        status is then ``"infeasible"`` with the reason, the state being out of reach.
+        """
+        p = self._p(p)
+        if (glide_angle is None) == (pitch is None):
+            raise InputError("give exactly one of --glide-angle-deg and --pitch-deg")
+        if ballast_kg == 0:
+            raise InputError("--ballast-kg 0: a neutral glider does not glide; give m0 != 0")
+        sign = 1.0 if ballast_kg > 0 else -1.0
+        if glide_angle is not None:
+            xi = glide_angle
+            if not (-math.pi / 2 < xi < math.pi / 2) or xi == 0 or xi * sign > 0:
+                raise InputError(
+                    f"--glide-angle-deg {rad_to_deg(xi):g}: must be in (-90, 0) for a heavy "
+                    "glider (dive) or (0, 90) for a light one (climb)")
+            res = self._state_xi(ballast_kg, xi, p)
+        else:
+            res = self._state_theta(ballast_kg, pitch, p)
+        if res.ok:
+            res.active_limits = self.limit_violations(res, p)
+            res.active_limits = [n for n in res.active_limits if n != "target_speed"]
+            if res.active_limits:
+                res.status = "infeasible"
+                res.message = ("this steady glide exceeds the vehicle's "
+                               + ", ".join(res.active_limits))
+        return res
+
+    def _state_xi(self, m0, xi, p) -> GlideResult:
+        z0 = self._guess(m0, xi, p)
+        z0n = np.array([z0[0], z0[1] / 0.05, z0[2], 0.0])
+        z, r = self.rootfinder(z0n, np.concatenate([[m0, xi], p]))
+        z = np.array(z).ravel()
+        if not float(r) < 1e-8 or not np.all(np.isfinite(z)) or z[0] <= 0:
+            return GlideResult("infeasible", f"no steady glide at {rad_to_deg(xi):.2f} deg "
+                               f"with {m0:g} kg: the path is shallower than the best "
+                               "lift/drag ratio allows")
+        xvec = np.array([z[0], z[1], xi, z[2], m0, z[3]])
+        return self._result(xvec, p)
+
+    def _state_theta(self, m0, theta, p) -> GlideResult:
+        """Pitch given: solve for xi by a scalar Newton on theta(xi) - theta."""
+        sign = 1.0 if m0 > 0 else -1.0
+        xi = theta - sign * 0.03
+        for _ in range(60):
+            res = self._state_xi(m0, xi, p)
+            if not res.ok:
+                xi = 0.5 * (xi + -sign * math.pi / 2 * 0.9)
+                continue
+            err = res.x["theta"] - theta
+            if abs(err) < 1e-12:
+                return res
+            h = 1e-6 * -sign
+            r2 = self._state_xi(m0, xi + h, p)
+            if not r2.ok:
+                break
+            dth = (r2.x["theta"] - res.x["theta"]) / h
+            xi = xi - err / dth
+            if xi * sign > 0:
+                xi = -sign * 1e-3
+        else:
+            pass
+        return GlideResult("infeasible", f"no steady glide at pitch {rad_to_deg(theta):.2f} deg "
+                           f"with {m0:g} kg of ballast")
+
+    # -- optimisation modes ------------------------------------------------------------------
+    def _solve(self, prob: dict[str, float], p: np.ndarray, lbx=None, ubx=None,
+               x0: np.ndarray | None = None) -> GlideResult:
+        scale = STEADY_VARS.scale
+        lo = STEADY_VARS.lower if lbx is None else lbx
+        hi = STEADY_VARS.upper if ubx is None else ubx
+        if x0 is None:
+            d = prob["direction"]
+            m0g = 0.5 * d * self.model.vehicle.ballast_capacity_kg
+            z = self._guess(m0g, -d * math.radians(35), p)
+            x0 = np.array([z[0], z[1], -d * math.radians(35), z[2], m0g, 0.0])
+        n_lim = len(self._limit_names)
+        lbg = np.concatenate([np.zeros(4), np.zeros(n_lim)])
+        ubg = np.concatenate([np.zeros(4), np.full(n_lim, np.inf)])
+        sol = self.nlp(x0=np.clip(x0, lo, hi) / scale, p=np.concatenate([p, PROBLEM_PARAMS.pack(prob)]),
+                       lbx=lo / scale, ubx=hi / scale, lbg=lbg, ubg=ubg)
+        st = self.nlp.stats()
+        xvec = np.array(sol["x"]).ravel() * scale
+        it, t = int(st.get("iter_count", 0)), float(st.get("t_wall_total", 0.0))
+        if not st["success"]:
+            return GlideResult("infeasible" if "Infeasible" in st["return_status"]
+                               else "solver_failed", st["return_status"], iterations=it,
+                               solve_time_s=t)
+        res = self._result(xvec, p, it=it, t=t)
+        g = np.array(sol["g"]).ravel()[4:]
+        lam = np.array(sol["lam_g"]).ravel()[4:]
+        res.active_limits = sorted({n for n, gv, lv in zip(self._limit_names, g, lam, strict=True)
+                                    if gv < 1e-6 and abs(lv) > 1e-9})
+        return res
+
+    def _bounds(self, direction: float):
+        lo, hi = STEADY_VARS.lower.copy(), STEADY_VARS.upper.copy()
+        i_xi, i_m0 = STEADY_VARS.index("xi"), STEADY_VARS.index("m0")
+        if direction > 0:
+            hi[i_xi], lo[i_m0] = -1e-3, 1e-6
+        else:
+            lo[i_xi], hi[i_m0] = 1e-3, -1e-6
+        return lo, hi
+
+    def best_angle(self, ballast_kg: float, p: np.ndarray | None = None) -> GlideResult:
+        """The glide angle that maximises horizontal speed for a given ballast m0 [kg]."""
+        p = self._p(p)
+        if ballast_kg == 0:
+            raise InputError("--ballast-kg 0: a neutral glider does not glide; give m0 != 0")
+        d = 1.0 if ballast_kg > 0 else -1.0
+        lo, hi = self._bounds(d)
+        i = STEADY_VARS.index("m0")
+        lo[i] = hi[i] = ballast_kg
+        res = self._solve({"w_speed": 1.0, "w_ballast": 0.0, "direction": d, "u_target": 0.0},
+                          p, lo, hi)
+        if not res.ok:
+            lim = self.model.vehicle.ballast_limits
+            if not lim[0] <= ballast_kg <= lim[1]:
+                res.message = (f"--ballast-kg {ballast_kg:g} is beyond the engine's range "
+                               f"[{lim[0]:.3g}, {lim[1]:.3g}] kg")
+                res.status = "infeasible"
+            else:
+                res.message = (f"no admissible steady glide with {ballast_kg:g} kg within the "
+                               f"pitch, angle-of-attack and moving-mass limits ({res.message})")
+        return res
+
+    def max_speed(self, direction: float = 1.0, p: np.ndarray | None = None) -> GlideResult:
+        """Fastest horizontal speed over ballast and glide angle within every limit."""
+        p = self._p(p)
+        lo, hi = self._bounds(direction)
+        return self._solve({"w_speed": 1.0, "w_ballast": 0.0, "direction": direction,
+                            "u_target": 0.0}, p, lo, hi)
+
+    def min_ballast(self, target_speed: float, direction: float = 1.0,
+                    p: np.ndarray | None = None, diagnose: bool = True) -> GlideResult:
+        """Least |m0| [kg] that holds a horizontal speed [m/s] within the vehicle's limits.
+
+        When the target is out of reach the result is ``"infeasible"`` with a message that
+        states what the target needs (with the limiting bound lifted) and the best speed
+        reachable.
+        """
+        p = self._p(p)
+        if not target_speed > 0:
+            raise InputError(f"--target-speed-kn {mps_to_kn(target_speed):g}: must be > 0")
+        lo, hi = self._bounds(direction)
+        prob = {"w_speed": 0.0, "w_ballast": 1.0, "direction": direction,
+                "u_target": target_speed}
+        res = self._solve(prob, p, lo, hi)
+        if res.ok or not diagnose:
+            return res
+        res.status = "infeasible"
+        res.message = self.diagnose_target(target_speed, direction, p)
+        return res
+
+    def diagnose_target(self, target_speed: float, direction: float, p: np.ndarray) -> str:
+        """Explain an unreachable speed: what it needs, what the vehicle has, what it reaches."""
+        names = self.model.params
+        best = self.max_speed(direction, p)
+        side = "dive" if direction > 0 else "climb"
+        reach = (f"best reachable is {mps_to_kn(best.horizontal_speed):.2f} kn"
+                 if best.ok else "no steady glide is admissible at all")
+        # lift one limit at a time to see what the target needs
+        relax = {
+            "ballast_capacity": {"ballast_capacity": 20 * p[names.index("ballast_capacity")]},
+            "pitch_limit": {"pitch_limit": math.radians(89.0)},
+            "moving_mass_travel": {"moving_mass_travel_min": -0.5 * p[names.index("length")],
+                                   "moving_mass_travel_max": 0.5 * p[names.index("length")]},
+        }
+        rho = p[names.index("rho")]
+        veh = self.model.vehicle
+        have = veh.ballast_limits[1] if direction > 0 else -veh.ballast_limits[0]
+        parts = []
+        for lim, change in relax.items():
+            q = p.copy()
+            for k, v in change.items():
+                q[names.index(k)] = v
+            r = self.min_ballast(target_speed, direction, q, diagnose=False)
+            if not r.ok:
+                continue
+            m0 = abs(r.x["m0"])
+            if lim == "ballast_capacity":
+                parts.append(f"{mps_to_kn(target_speed):.2f} kn needs {m0:.3g} kg "
+                             f"({m3_to_l(m0 / rho):.3g} L) of ballast on the {side}; "
+                             f"{veh.name} has {have:.3g} kg ({m3_to_l(have / rho):.3g} L)")
+            elif lim == "pitch_limit":
+                parts.append(f"it needs a pitch of {abs(rad_to_deg(r.x['theta'])):.1f} deg; the "
+                             f"limit is {rad_to_deg(p[names.index('pitch_limit')]):.1f} deg")
+            else:
+                parts.append(f"it needs the moving mass at {r.x['rp1']:.3f} m; travel is "
+                             f"[{p[names.index('moving_mass_travel_min')]:.3f}, "
+                             f"{p[names.index('moving_mass_travel_max')]:.3f}] m")
+            break
+        if not parts:
+            parts.append(f"{mps_to_kn(target_speed):.2f} kn is not reachable on the {side} "
+                         "even with the ballast, pitch and moving-mass limits lifted")
+        return "; ".join(parts + [reach])
+
+    # -- polars ------------------------------------------------------------------------------
+    @cached_property
+    def _state_map(self):
+        return {}
+
+    def polar(self, ballast_kg: float | np.ndarray, glide_angle: float | np.ndarray,
+              p: np.ndarray | None = None) -> dict[str, np.ndarray]:
+        """Steady states over arrays of ballast [kg] and glide angle [rad] (broadcast).
+
+        One mapped Newton solve (two threads) of the same residual; points with no steady
+        glide, or beyond a vehicle limit, are NaN in ``V`` and flagged in ``admissible``.
+        """
+        p = self._p(p)
+        m0, xi = np.broadcast_arrays(np.asarray(ballast_kg, float), np.asarray(glide_angle, float))
+        shape = m0.shape
+        m0, xi = m0.ravel(), xi.ravel()
+        n = m0.size
+        guesses = np.array([self._guess(a, b, p) for a, b in zip(m0, xi, strict=True)]).T
+        guesses[1] /= 0.05
+        guesses[3] = 0.0
+        key = n
+        if key not in self._state_map:
+            self._state_map[key] = self.rootfinder.map(n, "thread", 2)
+        pp = np.vstack([m0, xi, np.repeat(p[:, None], n, axis=1)])
+        z, r = self._state_map[key](guesses, pp)
+        z, r = np.array(z), np.array(r).ravel()
+        ok = (r < 1e-8) & np.isfinite(z).all(axis=0) & (z[0] > 0)
+        V = np.where(ok, z[0], np.nan)
+        out = {"ballast_kg": m0, "glide_angle": xi, "V": V, "alpha": np.where(ok, z[1], np.nan),
+               "theta": np.where(ok, z[2], np.nan), "rp1": np.where(ok, z[3], np.nan)}
+        out["horizontal_speed"] = V * np.cos(xi)
+        out["vertical_speed"] = -V * np.sin(xi)
+        pn = self.model.numeric(p)
+        within = (ok & (np.abs(np.nan_to_num(out["theta"])) <= pn.pitch_limit + 1e-9)
+                  & (np.abs(np.nan_to_num(out["alpha"])) <= pn.aoa_limit + 1e-9)
+                  & (np.nan_to_num(out["rp1"], nan=1e9) <= pn.moving_mass_travel_max + 1e-9)
+                  & (np.nan_to_num(out["rp1"], nan=-1e9) >= pn.moving_mass_travel_min - 1e-9))
+        out["admissible"] = within
+        return {k: np.reshape(v, shape) for k, v in out.items()}
