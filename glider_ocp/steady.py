@@ -426,40 +426,38 @@ class SteadyGlide:
         side = "dive" if direction > 0 else "climb"
         reach = (f"best reachable is {mps_to_kn(best.horizontal_speed):.2f} kn"
                  if best.ok else "no steady glide is admissible at all")
-        # lift one limit at a time to see what the target needs
-        relax = {
-            "ballast_capacity": {"ballast_capacity": 20 * p[names.index("ballast_capacity")]},
-            "pitch_limit": {"pitch_limit": math.radians(89.0)},
-            "moving_mass_travel": {"moving_mass_travel_min": -0.5 * p[names.index("length")],
-                                   "moving_mass_travel_max": 0.5 * p[names.index("length")]},
-        }
+        # lift the ballast, pitch and moving-mass limits together, then name each one the
+        # target needs beyond what the vehicle has
+        q = p.copy()
+        half_l = 0.5 * p[names.index("length")]
+        q[names.index("ballast_capacity")] *= 20
+        q[names.index("pitch_limit")] = math.radians(89.0)
+        q[names.index("moving_mass_travel_min")] = -half_l
+        q[names.index("moving_mass_travel_max")] = half_l
         rho = p[names.index("rho")]
         veh = self.model.vehicle
         have = veh.ballast_limits[1] if direction > 0 else -veh.ballast_limits[0]
+        r = self.min_ballast(target_speed, direction, q, diagnose=False)
+        if not r.ok:
+            return (f"{mps_to_kn(target_speed):.2f} kn is not reachable on the {side} even with "
+                    f"the ballast, pitch and moving-mass limits lifted; {reach}")
         parts = []
-        for lim, change in relax.items():
-            q = p.copy()
-            for k, v in change.items():
-                q[names.index(k)] = v
-            r = self.min_ballast(target_speed, direction, q, diagnose=False)
-            if not r.ok:
-                continue
-            m0 = abs(r.x["m0"])
-            if lim == "ballast_capacity":
-                parts.append(f"{mps_to_kn(target_speed):.2f} kn needs {m0:.3g} kg "
-                             f"({m3_to_l(m0 / rho):.3g} L) of ballast on the {side}; "
-                             f"{veh.name} has {have:.3g} kg ({m3_to_l(have / rho):.3g} L)")
-            elif lim == "pitch_limit":
-                parts.append(f"it needs a pitch of {abs(rad_to_deg(r.x['theta'])):.1f} deg; the "
-                             f"limit is {rad_to_deg(p[names.index('pitch_limit')]):.1f} deg")
-            else:
-                parts.append(f"it needs the moving mass at {r.x['rp1']:.3f} m; travel is "
-                             f"[{p[names.index('moving_mass_travel_min')]:.3f}, "
-                             f"{p[names.index('moving_mass_travel_max')]:.3f}] m")
-            break
+        m0 = abs(r.x["m0"])
+        if m0 > have * (1 + 1e-6):
+            parts.append(f"{mps_to_kn(target_speed):.2f} kn needs {m0:.3g} kg "
+                         f"({m3_to_l(m0 / rho):.3g} L) of ballast on the {side}; "
+                         f"{veh.name} has {have:.3g} kg ({m3_to_l(have / rho):.3g} L)")
+        theta, lim = abs(r.x["theta"]), p[names.index("pitch_limit")]
+        if theta > lim * (1 + 1e-6):
+            parts.append(f"it needs a pitch of {rad_to_deg(theta):.1f} deg; the limit is "
+                         f"{rad_to_deg(lim):.1f} deg")
+        lo, hi = (p[names.index("moving_mass_travel_min")], p[names.index("moving_mass_travel_max")])
+        if not lo - 1e-9 <= r.x["rp1"] <= hi + 1e-9:
+            parts.append(f"it needs the moving mass at {r.x['rp1']:.3f} m; its travel is "
+                         f"[{lo:.3f}, {hi:.3f}] m")
         if not parts:
-            parts.append(f"{mps_to_kn(target_speed):.2f} kn is not reachable on the {side} "
-                         "even with the ballast, pitch and moving-mass limits lifted")
+            parts.append(f"{mps_to_kn(target_speed):.2f} kn is out of reach within the "
+                         "angle-of-attack limit")
         return "; ".join(parts + [reach])
 
     # -- polars ------------------------------------------------------------------------------
