@@ -214,7 +214,8 @@ class ForceTable:
                 try:
                     out.append(float(raw))
                 except (TypeError, ValueError):
-                    raise InputError(f"{path}: line {i}: {name} = {raw!r}: must be a number") from None
+                    raise InputError(
+                        f"{path}: line {i}: {name} = {raw!r}: must be a number") from None
             return np.array(out)
 
         alpha = np.deg2rad(col("aoa_deg", 0.0)) if "aoa_deg" in cols else np.zeros(len(rows))

@@ -11,9 +11,10 @@ from __future__ import annotations
 from functools import cached_property
 from types import SimpleNamespace
 
+import casadi as ca
 import numpy as np
 
-from .hydro import HydroModel, estimate_added_mass, quadratic_equivalent
+from .hydro import QUADRATIC_NAMES, HydroModel, estimate_added_mass, quadratic_equivalent
 from .variables import Var, VarSet
 from .vehicle import FIELDS, Vehicle
 
@@ -71,8 +72,63 @@ class GliderModel:
         """Design speed through the water [m/s] used for quadratic equivalents."""
         return self.vehicle.si["design_speed"]
 
-    def quadratic_coefficients(self, V: float | None = None) -> dict[str, float]:
+    @cached_property
+    def force_function(self) -> ca.Function:
+        """(V [m/s], alpha [rad], q [rad/s], p) -> lift, drag [N], moment [N m]."""
+        V, a, q = ca.SX.sym("V"), ca.SX.sym("alpha"), ca.SX.sym("q")
+        ps, p = self.params.sym("p")
+        L, D, M = self.hydro.forces(p, V, a, q)
+        return ca.Function("hydro_forces", [V, a, q, ps], [L, D, M],
+                           ["V", "alpha", "q", "p"], ["L", "D", "M"])
+
+    @cached_property
+    def quadratic_function(self) -> ca.Function:
+        """(V [m/s], p) -> the equivalent K coefficients, in :data:`QUADRATIC_NAMES` order."""
+        V = ca.SX.sym("V")
+        ps, p = self.params.sym("p")
+        K = quadratic_equivalent(self.hydro, p, V)
+        return ca.Function("quadratic_equivalent", [V, ps], [ca.vertcat(*K.values())],
+                           ["V", "p"], ["K"])
+
+    def quadratic_coefficients(self, V: float | None = None,
+                               p: np.ndarray | None = None) -> dict[str, float]:
         """Equivalent K coefficients [SI] at speed V (default: the design speed)."""
         V = self.design_speed if V is None else V
-        K = quadratic_equivalent(self.hydro, self.numeric(), V)
-        return {k: float(v) for k, v in K.items()}
+        K = np.array(self.quadratic_function(V, self.p0 if p is None else p)).ravel()
+        return dict(zip(QUADRATIC_NAMES, map(float, K), strict=True))
+
+
+def vehicle_summary(model: GliderModel) -> dict[str, object]:
+    """The resolved vehicle with its derived quantities, in the CLI's JSON names.
+
+    Whatever the family, the equivalent quadratic coefficients at the design speed appear as
+    ``K_D0 ... K_q`` [SI]; these names are also the sensitivity parameter names.
+    """
+    v, val = model.vehicle, model.values
+    K = model.quadratic_coefficients()
+    lo, hi = v.ballast_limits
+    out: dict[str, object] = {
+        "status": "ok",
+        "name": v.name,
+        "description": v.description,
+        "family": v.family,
+        "source": v.source,
+        "design_speed_mps": model.design_speed,
+        **K,
+        "mass_kg": val["mass"],
+        "displaced_volume_m3": v.displaced_volume,
+        "added_mass_kg": [val["added_mass_x"], val["added_mass_y"], val["added_mass_z"]],
+        "added_inertia_kg_m2": [val["added_inertia_xx"], val["added_inertia_yy"],
+                                val["added_inertia_zz"]],
+        "rho_kgm3": val["rho"],
+        "ballast_capacity_kg": v.ballast_capacity_kg,
+        "ballast_limits_kg": [lo, hi],
+        "pitch_limit_deg": v.values["pitch_limit_deg"],
+        "aoa_limit_deg": v.values["aoa_limit_deg"],
+        "depth_rating_m": val["depth_rating"],
+        "moving_mass_travel_m": [val["moving_mass_travel_min"], val["moving_mass_travel_max"]],
+        "values": dict(v.values),
+        "sources": {k: model.sources[k] for k in ("added_mass_x", "added_mass_y",
+                                                  "added_mass_z")},
+    }
+    return out

@@ -30,7 +30,7 @@ from types import SimpleNamespace
 import casadi as ca
 import numpy as np
 
-from .errors import InfeasibleError, InputError
+from .errors import InputError
 from .model import GliderModel
 from .units import m3_to_l, mps_to_kn, rad_to_deg
 from .variables import Var, VarSet
@@ -139,6 +139,8 @@ class SteadyGlide:
     def __init__(self, model: GliderModel, ipopt_options: dict | None = None):
         self.model = model
         self._ipopt_options = ipopt_options or {}
+        self._newtons: dict[str, ca.Function] = {}
+        self._maps: dict[int, ca.Function] = {}
 
     # -- symbolic pieces -----------------------------------------------------------------
     @cached_property
@@ -197,36 +199,41 @@ class SteadyGlide:
         return ca.nlpsol("steady_glide", "ipopt",
                          {"x": zs, "p": ca.vertcat(ps, qs), "f": f, "g": g}, opts)
 
-    @property
-    def n_eq(self) -> int:
-        return 4
-
     @cached_property
     def _limit_names(self) -> list[str]:
-        xs, x, ps, p = self._sym
+        _, x, _, p = self._sym
         _, prob = PROBLEM_PARAMS.sym("q")
         return [n for n, _ in self._limits_expr(x, p, prob)]
 
-    @cached_property
-    def rootfinder(self) -> ca.Function:
-        """Newton solve of the residual for (V, alpha, theta, rp1) given m0 and xi.
+    def _newton(self, fixed: str) -> ca.Function:
+        """Newton solve of the residual given m0 and ``fixed`` (``"xi"`` or ``"theta"``).
 
-        Inputs: z0 (4 guesses), m0 [kg], xi [rad], p. Output: z (V, alpha, theta, rp1).
+        Inputs: z0 (guesses of V, alpha, the free angle, rp1), [m0, fixed angle, p].
+        Outputs: z = (V, alpha, free angle, rp1) and the residual's infinity norm.
         """
+        if fixed in self._newtons:
+            return self._newtons[fixed]
+        free = "theta" if fixed == "xi" else "xi"
         z = ca.SX.sym("z", 4)
-        m0, xi = ca.SX.sym("m0"), ca.SX.sym("xi")
+        m0, ang = ca.SX.sym("m0"), ca.SX.sym(fixed)
         ps, p = self.model.params.sym("p")
-        x = SimpleNamespace(V=z[0], alpha=z[1] * 0.05, theta=z[2], m0=m0, xi=xi, rp1=z[3] * 0.05)
-        r = steady_residual(self.model, x, p)
-        g = ca.Function("g", [z, ca.vertcat(m0, xi, ps)], [r])
-        rf = ca.rootfinder("steady_newton", "newton", g,
+        x = SimpleNamespace(V=z[0], alpha=z[1] * 0.05, m0=m0, rp1=z[3] * 0.05,
+                            **{fixed: ang, free: z[2]})
+        g = ca.Function("g", [z, ca.vertcat(m0, ang, ps)], [steady_residual(self.model, x, p)])
+        rf = ca.rootfinder(f"steady_newton_{fixed}", "newton", g,
                            {"abstol": 1e-12, "max_iter": 60, "error_on_fail": False})
         zz, pp = ca.SX.sym("z0", 4), ca.SX.sym("pp", 2 + len(self.model.params))
         sol = rf(zz, pp)
-        res = g(sol, pp)
         out = ca.vertcat(sol[0], sol[1] * 0.05, sol[2], sol[3] * 0.05)
-        return ca.Function("steady_state", [zz, pp], [out, ca.norm_inf(res)],
-                           ["z0", "m0_xi_p"], ["z", "residual"])
+        f = ca.Function(f"steady_state_{fixed}", [zz, pp], [out, ca.norm_inf(g(sol, pp))],
+                        ["z0", "m0_angle_p"], ["z", "residual"])
+        self._newtons[fixed] = f
+        return f
+
+    @property
+    def rootfinder(self) -> ca.Function:
+        """The Newton solve for given m0 and glide angle xi (used by the polars)."""
+        return self._newton("xi")
 
     # -- helpers ---------------------------------------------------------------------------
     def _p(self, p: np.ndarray | None) -> np.ndarray:
@@ -248,24 +255,30 @@ class SteadyGlide:
         return GlideResult(status, msg, xd, L, D, float(self.model.numeric(p).rho),
                            iterations=it, solve_time_s=t)
 
+    @cached_property
+    def _limit_function(self) -> ca.Function:
+        xs, x, ps, p = self._sym
+        qs, prob = PROBLEM_PARAMS.sym("q")
+        lim = self._limits_expr(x, p, prob)
+        return ca.Function("limits", [xs, ps, qs], [ca.vertcat(*[e for _, e in lim])])
+
     def limit_violations(self, res: GlideResult, p: np.ndarray | None = None,
                          tol: float = 1e-7) -> list[str]:
-        """Names of the vehicle limits that a steady state violates."""
-        p = self._p(p)
-        _, x, ps, psym = self._sym
-        xs = STEADY_VARS.sym("x")[0]
-        xns = STEADY_VARS.split(xs)
-        qs, prob = PROBLEM_PARAMS.sym("q")
-        lim = self._limits_expr(xns, psym, prob)
-        f = ca.Function("lim", [xs, ps, qs], [ca.vertcat(*[e for _, e in lim])])
-        vals = np.array(f(STEADY_VARS.pack(res.x), p, [0, 0, 1, 0])).ravel()
-        return sorted({n for n, v in zip(self._limit_names, vals, strict=True) if v < -tol})
+        """Names of the vehicle limits that a steady state violates (target speed aside)."""
+        prob = PROBLEM_PARAMS.pack({"w_speed": 0, "w_ballast": 0, "direction": 1,
+                                    "u_target": 0})
+        vals = np.array(self._limit_function(STEADY_VARS.pack(res.x), self._p(p), prob)).ravel()
+        return sorted({n for n, v in zip(self._limit_names, vals, strict=True)
+                       if v < -tol and n != "target_speed"})
 
     # -- square modes ------------------------------------------------------------------------
     def state(self, ballast_kg: float, *, glide_angle: float | None = None,
-              pitch: float | None = None, p: np.ndarray | None = None) -> GlideResult:
+              pitch: float | None = None, p: np.ndarray | None = None,
+              method: str = "newton") -> GlideResult:
         """Steady state for a given ballast m0 [kg] and glide angle xi or pitch theta [rad].
 
+        ``method`` ``"newton"`` solves the square residual; ``"ipopt"`` (glide angle only)
+        solves the NLP with m0 and xi fixed by their bounds, and so also enforces the limits.
         The result's ``active_limits`` lists the vehicle limits the state would violate; the
         status is then ``"infeasible"`` with the reason, the state being out of reach.
         """
@@ -281,12 +294,19 @@ class SteadyGlide:
                 raise InputError(
                     f"--glide-angle-deg {rad_to_deg(xi):g}: must be in (-90, 0) for a heavy "
                     "glider (dive) or (0, 90) for a light one (climb)")
+            if method == "ipopt":
+                lo, hi = STEADY_VARS.lower.copy(), STEADY_VARS.upper.copy()
+                for name, val in (("m0", ballast_kg), ("xi", xi)):
+                    lo[STEADY_VARS.index(name)] = hi[STEADY_VARS.index(name)] = val
+                z = self._guess(ballast_kg, xi, p)
+                x0 = np.array([z[0], z[1], xi, z[2], ballast_kg, 0.0])
+                return self._solve({"w_speed": 0.0, "w_ballast": 0.0, "direction": sign,
+                                    "u_target": 0.0}, p, lo, hi, x0)
             res = self._state_xi(ballast_kg, xi, p)
         else:
             res = self._state_theta(ballast_kg, pitch, p)
         if res.ok:
             res.active_limits = self.limit_violations(res, p)
-            res.active_limits = [n for n in res.active_limits if n != "target_speed"]
             if res.active_limits:
                 res.status = "infeasible"
                 res.message = ("this steady glide exceeds the vehicle's "
@@ -294,41 +314,26 @@ class SteadyGlide:
         return res
 
     def _state_xi(self, m0, xi, p) -> GlideResult:
-        z0 = self._guess(m0, xi, p)
-        z0n = np.array([z0[0], z0[1] / 0.05, z0[2], 0.0])
-        z, r = self.rootfinder(z0n, np.concatenate([[m0, xi], p]))
-        z = np.array(z).ravel()
-        if not float(r) < 1e-8 or not np.all(np.isfinite(z)) or z[0] <= 0:
-            return GlideResult("infeasible", f"no steady glide at {rad_to_deg(xi):.2f} deg "
-                               f"with {m0:g} kg: the path is shallower than the best "
-                               "lift/drag ratio allows")
-        xvec = np.array([z[0], z[1], xi, z[2], m0, z[3]])
-        return self._result(xvec, p)
+        return self._state_newton(m0, "xi", xi, p)
 
     def _state_theta(self, m0, theta, p) -> GlideResult:
-        """Pitch given: solve for xi by a scalar Newton on theta(xi) - theta."""
+        return self._state_newton(m0, "theta", theta, p)
+
+    def _state_newton(self, m0: float, fixed: str, angle: float, p) -> GlideResult:
         sign = 1.0 if m0 > 0 else -1.0
-        xi = theta - sign * 0.03
-        for _ in range(60):
-            res = self._state_xi(m0, xi, p)
-            if not res.ok:
-                xi = 0.5 * (xi + -sign * math.pi / 2 * 0.9)
-                continue
-            err = res.x["theta"] - theta
-            if abs(err) < 1e-12:
-                return res
-            h = 1e-6 * -sign
-            r2 = self._state_xi(m0, xi + h, p)
-            if not r2.ok:
-                break
-            dth = (r2.x["theta"] - res.x["theta"]) / h
-            xi = xi - err / dth
-            if xi * sign > 0:
-                xi = -sign * 1e-3
-        else:
-            pass
-        return GlideResult("infeasible", f"no steady glide at pitch {rad_to_deg(theta):.2f} deg "
-                           f"with {m0:g} kg of ballast")
+        xi0 = angle if fixed == "xi" else angle - sign * 0.02
+        V, alpha, theta, _ = self._guess(m0, xi0, p)
+        z0 = np.array([V, alpha / 0.05, theta if fixed == "xi" else xi0, 0.0])
+        z, r = self._newton(fixed)(z0, np.concatenate([[m0, angle], p]))
+        z = np.array(z).ravel()
+        wrong_way = fixed == "theta" and z[2] * sign > 0  # a dive must point down
+        if not float(r) < 1e-8 or not np.all(np.isfinite(z)) or z[0] <= 0 or wrong_way:
+            what = "glide angle" if fixed == "xi" else "pitch"
+            return GlideResult("infeasible", f"no steady glide at {what} {rad_to_deg(angle):.2f} "
+                               f"deg with {m0:g} kg: the path would be shallower than the best "
+                               "lift/drag ratio allows")
+        xi, theta = (angle, z[2]) if fixed == "xi" else (z[2], angle)
+        return self._result(np.array([z[0], z[1], xi, theta, m0, z[3]]), p)
 
     # -- optimisation modes ------------------------------------------------------------------
     def _solve(self, prob: dict[str, float], p: np.ndarray, lbx=None, ubx=None,
@@ -344,7 +349,8 @@ class SteadyGlide:
         n_lim = len(self._limit_names)
         lbg = np.concatenate([np.zeros(4), np.zeros(n_lim)])
         ubg = np.concatenate([np.zeros(4), np.full(n_lim, np.inf)])
-        sol = self.nlp(x0=np.clip(x0, lo, hi) / scale, p=np.concatenate([p, PROBLEM_PARAMS.pack(prob)]),
+        pfull = np.concatenate([p, PROBLEM_PARAMS.pack(prob)])
+        sol = self.nlp(x0=np.clip(x0, lo, hi) / scale, p=pfull,
                        lbx=lo / scale, ubx=hi / scale, lbg=lbg, ubg=ubg)
         st = self.nlp.stats()
         xvec = np.array(sol["x"]).ravel() * scale
@@ -451,20 +457,17 @@ class SteadyGlide:
         if theta > lim * (1 + 1e-6):
             parts.append(f"it needs a pitch of {rad_to_deg(theta):.1f} deg; the limit is "
                          f"{rad_to_deg(lim):.1f} deg")
-        lo, hi = (p[names.index("moving_mass_travel_min")], p[names.index("moving_mass_travel_max")])
+        lo = p[names.index("moving_mass_travel_min")]
+        hi = p[names.index("moving_mass_travel_max")]
         if not lo - 1e-9 <= r.x["rp1"] <= hi + 1e-9:
             parts.append(f"it needs the moving mass at {r.x['rp1']:.3f} m; its travel is "
                          f"[{lo:.3f}, {hi:.3f}] m")
         if not parts:
             parts.append(f"{mps_to_kn(target_speed):.2f} kn is out of reach within the "
                          "angle-of-attack limit")
-        return "; ".join(parts + [reach])
+        return "; ".join([*parts, reach])
 
     # -- polars ------------------------------------------------------------------------------
-    @cached_property
-    def _state_map(self):
-        return {}
-
     def polar(self, ballast_kg: float | np.ndarray, glide_angle: float | np.ndarray,
               p: np.ndarray | None = None) -> dict[str, np.ndarray]:
         """Steady states over arrays of ballast [kg] and glide angle [rad] (broadcast).
@@ -480,11 +483,10 @@ class SteadyGlide:
         guesses = np.array([self._guess(a, b, p) for a, b in zip(m0, xi, strict=True)]).T
         guesses[1] /= 0.05
         guesses[3] = 0.0
-        key = n
-        if key not in self._state_map:
-            self._state_map[key] = self.rootfinder.map(n, "thread", 2)
+        if n not in self._maps:
+            self._maps[n] = self.rootfinder.map(n, "thread", 2)
         pp = np.vstack([m0, xi, np.repeat(p[:, None], n, axis=1)])
-        z, r = self._state_map[key](guesses, pp)
+        z, r = self._maps[n](guesses, pp)
         z, r = np.array(z), np.array(r).ravel()
         ok = (r < 1e-8) & np.isfinite(z).all(axis=0) & (z[0] > 0)
         V = np.where(ok, z[0], np.nan)

@@ -1,0 +1,113 @@
+"""Matplotlib figures. Each function draws on a given ``ax`` and returns it; none shows.
+
+Axis labels carry the display units (degrees, knots, litres); the data arrive in SI.
+"""
+
+from __future__ import annotations
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import matplotlib.pyplot as plt
+import numpy as np
+
+from .geometry import MyringHull
+from .units import KNOT, LITRE
+
+
+def new_axes(nrows: int = 1, ncols: int = 1, size=(6.4, 4.0)):
+    """A figure and its axes (Agg backend)."""
+    fig, axes = plt.subplots(nrows, ncols, figsize=(size[0] * ncols, size[1] * nrows),
+                             squeeze=False)
+    return fig, axes.ravel() if axes.size > 1 else axes[0, 0]
+
+
+def save(fig, path) -> None:
+    """Write a PNG and close the figure."""
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def plot_hull(ax, hull: MyringHull, label: str = ""):
+    """Myring profile r(x), mirrored."""
+    x, r = hull.profile(400)
+    ax.fill_between(x, -r, r, color="0.8")
+    ax.plot(x, r, "k", x, -r, "k", lw=1)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x from nose [m]")
+    ax.set_ylabel("r [m]")
+    ax.set_title(label or "Myring hull profile")
+    return ax
+
+
+def plot_drag_speed(ax, speeds: np.ndarray, drags: dict[str, np.ndarray], points=None):
+    """Drag against speed for one or more models (paper Fig. 2)."""
+    for name, d in drags.items():
+        ax.plot(speeds, d, label=name)
+    if points:
+        for name, (v, d) in points.items():
+            ax.plot(v, d, "o", label=name)
+    ax.set_xlabel("speed [m/s]")
+    ax.set_ylabel("drag [N]")
+    ax.grid(alpha=0.3)
+    ax.legend()
+    return ax
+
+
+def plot_path_angle_aoa(ax, alpha: np.ndarray, xi: dict[str, np.ndarray]):
+    """Glide-path angle against angle of attack, |xi| = atan(D/L) (paper Fig. 5)."""
+    for name, x in xi.items():
+        ax.plot(np.rad2deg(alpha), np.rad2deg(np.abs(x)), label=name)
+    ax.set_xlabel("angle of attack [deg]")
+    ax.set_ylabel("glide-path angle |xi| [deg]")
+    ax.grid(alpha=0.3)
+    ax.legend()
+    return ax
+
+
+def plot_speed_path_angle(ax, polar: dict[str, np.ndarray], label: str = ""):
+    """Speed, horizontal and vertical speed against the glide angle (paper Fig. 6)."""
+    xi = np.rad2deg(np.abs(polar["glide_angle"]))
+    ok = polar["admissible"]
+    for key, name, style in (("V", "speed", "-"), ("horizontal_speed", "horizontal", "--"),
+                             ("vertical_speed", "vertical", ":")):
+        y = np.abs(polar[key]) / KNOT
+        ax.plot(xi, y, style, color="0.6")
+        ax.plot(xi, np.where(ok, y, np.nan), style, label=f"{name} {label}".strip())
+    ax.set_xlabel("glide-path angle |xi| [deg]")
+    ax.set_ylabel("speed [kn]")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    return ax
+
+
+def plot_cos_sqrt_sin(ax):
+    """cos(z) sqrt(sin z) against z, its true peak and the paper's (paper Fig. 7)."""
+    z = np.linspace(0.0, np.pi / 2, 500)
+    f = np.cos(z) * np.sqrt(np.sin(z))
+    ax.plot(np.rad2deg(z), f)
+    zs = np.arctan(1 / np.sqrt(2))
+    ax.plot(np.rad2deg(zs), np.cos(zs) * np.sqrt(np.sin(zs)), "o",
+            label=f"peak {np.rad2deg(zs):.2f} deg, {np.cos(zs) * np.sqrt(np.sin(zs)):.4f}")
+    ax.plot(34.0, 0.657, "x", label="paper: 34 deg, 0.657")
+    ax.set_xlabel("glide-path angle z [deg]")
+    ax.set_ylabel("cos z sqrt(sin z)")
+    ax.grid(alpha=0.3)
+    ax.legend()
+    return ax
+
+
+def plot_speed_ballast(ax, ballast: np.ndarray, speed: dict[str, np.ndarray], rho: float,
+                       target: float | None = None):
+    """Best horizontal speed against ballast (paper Fig. 8); ballast shown in litres."""
+    for name, u in speed.items():
+        ax.plot(ballast / rho / LITRE, u / KNOT, label=name)
+    if target is not None:
+        ax.axhline(target / KNOT, color="k", ls=":", label=f"target {target / KNOT:.2f} kn")
+    ax.set_xlabel("ballast [L]")
+    ax.set_ylabel("best horizontal speed [kn]")
+    ax.grid(alpha=0.3)
+    ax.legend()
+    return ax

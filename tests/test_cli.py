@@ -1,0 +1,151 @@
+"""The CLI: JSON keys, exit statuses, one-line errors, files written only on success."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from glider_ocp.cli import main
+
+
+def run(capsys, *argv):
+    code = main(list(argv))
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def test_vehicle_json_keys(capsys):
+    code, out, _ = run(capsys, "vehicle", "--json")
+    assert code == 0
+    d = json.loads(out)
+    for k in ("K_D0", "K_D", "K_L0", "K_L", "K_M0", "K_M", "K_q", "mass_kg",
+              "displaced_volume_m3", "added_mass_kg", "rho_kgm3", "ballast_capacity_kg",
+              "pitch_limit_deg"):
+        assert k in d, k
+    assert len(d["added_mass_kg"]) == 3
+    assert d["K_D0"] == pytest.approx(5.4)
+    assert d["displaced_volume_m3"] == pytest.approx(108 / 1025)
+    assert d["ballast_capacity_kg"] == pytest.approx(2.05)
+
+
+@pytest.mark.parametrize("name", ["slocum_g2", "seaglider_sg542"])
+def test_vehicle_json_other_families(capsys, name):
+    code, out, _ = run(capsys, "vehicle", "--vehicle", name, "--json")
+    assert code == 0
+    d = json.loads(out)
+    assert d["family"] != "quadratic" and d["K_L"] > 0 and d["K_D0"] > 0
+
+
+def test_hull_json_and_plot(capsys, tmp_path):
+    code, out, _ = run(capsys, "hull", "--json", "--out", str(tmp_path / "h"))
+    assert code == 0
+    d = json.loads(out)
+    for k in ("length_m", "diameter_m", "volume_m3", "displacement_kg", "wetted_area_m2",
+              "centre_of_buoyancy_x_m", "prismatic_coefficient"):
+        assert k in d
+    assert (tmp_path / "h" / "hull.png").stat().st_size > 1000
+
+
+GLIDE_KEYS = ("status", "glide_angle_deg", "pitch_deg", "aoa_deg", "speed_mps",
+              "horizontal_speed_mps", "horizontal_speed_kn", "vertical_speed_mps", "ballast_kg",
+              "ballast_volume_l", "moving_mass_offset_m", "lift_n", "drag_n", "active_limits")
+
+
+@pytest.mark.parametrize("args", [["--target-speed-kn", "2"], ["--ballast-kg", "1.5"],
+                                  ["--ballast-kg", "1.5", "--pitch-deg", "-35"],
+                                  ["--ballast-kg", "-1.5", "--glide-angle-deg", "36"],
+                                  ["--target-speed-kn", "2", "--direction", "climb"]])
+def test_glide_json(capsys, args):
+    code, out, _ = run(capsys, "glide", "--json", *args)
+    assert code == 0, out
+    d = json.loads(out)
+    assert set(GLIDE_KEYS) <= set(d)
+    assert d["status"] == "ok"
+
+
+def test_glide_target_speed_value(capsys):
+    _, out, _ = run(capsys, "glide", "--target-speed-kn", "2", "--json")
+    d = json.loads(out)
+    assert d["horizontal_speed_kn"] == pytest.approx(2.0, rel=1e-6)
+    assert d["ballast_kg"] == pytest.approx(1.523, abs=2e-3)
+
+
+def test_unreachable_target_exit_3(capsys):
+    code, out, err = run(capsys, "glide", "--vehicle", "kiost_ug400_cd029",
+                         "--target-speed-kn", "2", "--json")
+    assert code == 3
+    d = json.loads(out)
+    assert d["status"] == "infeasible"
+    assert "needs 2.59 kg" in d["message"] and "best reachable is 1.76 kn" in d["message"]
+    assert err.count("\n") == 1 and "Traceback" not in err
+
+
+def test_state_beyond_limits_exit_3(capsys):
+    code, out, _ = run(capsys, "glide", "--ballast-kg", "2.0", "--pitch-deg", "-20", "--json")
+    assert code == 3
+    assert json.loads(out)["status"] == "infeasible"
+
+
+BAD_ARGS = [
+    (["glide", "--ballast-kg", "abc"], "--ballast-kg 'abc': must be a number"),
+    (["glide"], "give --ballast-kg"),
+    (["glide", "--ballast-kg", "1", "--target-speed-kn", "2"], "not both"),
+    (["glide", "--target-speed-kn", "-2"], "--target-speed-kn -2: must be > 0"),
+    (["glide", "--ballast-kg", "1", "--pitch-deg", "120"], "--pitch-deg 120: must be in"),
+    (["glide", "--ballast-kg", "1", "--glide-angle-deg", "30"], "(-90, 0) for a heavy"),
+    (["glide", "--ballast-kg", "0"], "--ballast-kg 0"),
+    (["glide", "--ballast-kg", "nan"], "must be a finite number"),
+    (["vehicle", "--vehicle", "nope"], "unknown vehicle"),
+    (["hull", "--vehicle", "/no/such.toml"], "no such file"),
+    (["bogus"], "invalid choice: 'bogus'"),
+    (["polar"], "--out DIR is required"),
+]
+
+
+@pytest.mark.parametrize("argv,msg", BAD_ARGS, ids=[" ".join(a[0]) for a in BAD_ARGS])
+def test_bad_arguments_exit_2(capsys, argv, msg):
+    code, _, err = run(capsys, *argv)
+    assert code == 2
+    assert msg in err
+    assert err.count("\n") == 1 and "Traceback" not in err
+
+
+def test_bad_vehicle_file_writes_nothing(capsys, tmp_path, kiost_text):
+    bad = tmp_path / "bad.toml"
+    bad.write_text(kiost_text.replace("pitch_limit_deg = 40.0", "pitch_limit_deg = 120.0"))
+    out_dir = tmp_path / "rep"
+    code, out, err = run(capsys, "report", "--vehicle", str(bad), "--out", str(out_dir),
+                         "--json")
+    assert code == 2
+    assert "pitch_limit_deg = 120.0: must be a number > 0 and <= 90" in err
+    assert json.loads(out)["status"] == "bad_input"
+    assert not out_dir.exists()
+
+
+def test_existing_output_not_overwritten_on_bad_input(capsys, tmp_path):
+    out_dir = tmp_path / "h"
+    assert run(capsys, "hull", "--out", str(out_dir))[0] == 0
+    before = (out_dir / "hull.png").read_bytes()
+    code, _, _ = run(capsys, "hull", "--vehicle", "nope", "--out", str(out_dir))
+    assert code == 2
+    assert (out_dir / "hull.png").read_bytes() == before
+
+
+def test_polar_files(capsys, tmp_path):
+    code, _, _ = run(capsys, "polar", "--out", str(tmp_path), "--json", "--points", "50")
+    assert code == 0
+    header = (tmp_path / "polar_glide_angle.csv").read_text().splitlines()[0].split(",")
+    assert header[:3] == ["ballast_kg", "ballast_volume_l", "glide_angle_deg"]
+    assert "horizontal_speed_kn" in header and "admissible" in header
+    assert (tmp_path / "polar_ballast.png").stat().st_size > 1000
+
+
+def test_console_script_no_traceback():
+    """The installed entry point, as a user runs it."""
+    p = subprocess.run([sys.executable, "-m", "glider_ocp.cli", "glide", "--ballast-kg", "x"],
+                       capture_output=True, text=True)
+    assert p.returncode == 2
+    assert "Traceback" not in p.stderr and p.stderr.count("\n") == 1

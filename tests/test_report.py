@@ -1,0 +1,37 @@
+"""The main job: the report's files and its 'where we differ' numbers."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from glider_ocp.cli import main
+
+
+@pytest.fixture(scope="module")
+def report(tmp_path_factory):
+    out = tmp_path_factory.mktemp("report")
+    assert main(["report", "--out", str(out), "--json"]) == 0
+    return out
+
+
+def test_report_files(report):
+    text = (report / "report.md").read_text()
+    for fig in ("hull.png", "fig2_drag_speed.png", "fig5_path_angle_aoa.png",
+                "fig6_speed_path_angle.png", "fig7_cos_sqrt_sin.png", "fig8_speed_ballast.png"):
+        assert (report / fig).stat().st_size > 5000
+        assert f"({fig})" in text
+    assert "## Where we differ from the paper" in text
+
+
+def test_report_numbers(report):
+    res = json.loads((report / "results.json").read_text())
+    diff = res["differences"]
+    assert diff["fig7_peak_deg"] == pytest.approx(35.26, abs=0.005)
+    assert diff["fig7_peak_value"] == pytest.approx(0.6204, abs=5e-5)
+    assert diff["cd_frontal_of_5p4N"] == pytest.approx(0.171, abs=1e-3)
+    assert diff["drag_at_1mps_cd029_n"] == pytest.approx(9.15, abs=0.01)
+    b5, b9 = diff["ballast_for_target_kg"][0], diff["ballast_for_target_cd029_lifted_kg"]
+    assert b9 / b5 == pytest.approx(1.7, abs=0.05)  # REFERENCES: a factor of 1.7
+    assert diff["w_for_target_mps"] == pytest.approx(0.73, abs=0.01)
