@@ -1,0 +1,605 @@
+"""Closed-loop simulation: on-board controller, the sea-trial scenario, results and plots.
+
+The controller runs at every integration step (sample and hold), in CasADi, inside the
+step Function, so that the whole closed loop is one ``mapaccum`` (code-generatable):
+
+* dive/climb state machine, phase 0 = dive (valve to the heavy side, pitch -theta_t),
+  1 = climb (pump to the light side, pitch +theta_t), 2 = surfaced. Dive -> climb when the
+  depth reaches the target (inflection), climb -> next dive (or surfaced after the last
+  cycle) when the depth is above ``surface_depth``;
+* pitch hold with the moving mass: rp1_cmd = rp1_ff - k_p e - k_i int(e) + k_d q,
+  e = theta_ref - theta (moving the mass aft pitches the nose up); the feed-forward rp1_ff
+  is the steady-glide solver's moving-mass position for the commanded ballast and pitch;
+* heading hold with the rudder (6-DOF): rudder_cmd = k_psi wrap(psi_ref - psi) - k_r r.
+
+The controller's gains and targets live in :class:`ControllerConfig` (the vehicle files
+carry no controller keys); the CLI sets them (:func:`add_simulate_arguments`).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import math
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+
+from .actuators import ActuatorConfig, ballast_range
+from .dynamics import OUTPUTS, GliderDynamics
+from .errors import InputError
+from .integrators import compiled, rk4_step
+from .model import GliderModel
+from .steady import SteadyGlide
+from .units import KNOT, m3_to_l, rad_to_deg
+from .variables import Var, VarSet
+from .vehicle import Vehicle, load_vehicle
+
+CONTROLLER_PARAMS = VarSet([
+    Var("target_depth", "m", description="inflection depth"),
+    Var("pitch_target", "rad", description="|pitch| to hold on dive and climb"),
+    Var("surface_depth", "m", description="depth at which a climb ends"),
+    Var("cycles", "-", description="number of dive/climb cycles"),
+    Var("kp_pitch", "m/rad"), Var("ki_pitch", "m/(rad s)"), Var("kd_pitch", "m s/rad"),
+    Var("integral_limit", "rad s"),
+    Var("rp1_ff_dive", "m"), Var("rp1_ff_climb", "m"),
+    Var("dV_dive", "m^3"), Var("dV_climb", "m^3"),
+    Var("heading", "rad"), Var("k_heading", "-"), Var("k_yaw_rate", "s"),
+])
+#: Controller states appended to the vehicle state inside the closed-loop step.
+CONTROLLER_STATES = VarSet([
+    Var("phase", "-", description="0 dive, 1 climb, 2 surfaced"),
+    Var("cycle", "-", description="completed cycles"),
+    Var("pitch_integral", "rad s"),
+    Var("time", "s"),
+])
+PHASE_NAMES = {0: "dive", 1: "climb", 2: "surfaced"}
+
+
+@dataclass(frozen=True)
+class ControllerConfig:
+    """Gains and targets of the on-board controller (SI, radians).
+
+    Parameters
+    ----------
+    kp_pitch, ki_pitch, kd_pitch : float
+        Pitch-loop gains [m/rad], [m/(rad s)], [m s/rad].
+    integral_limit : float
+        Anti-windup bound on the pitch-error integral [rad s].
+    heading : float
+        Heading to hold [rad] (6-DOF).
+    k_heading, k_yaw_rate : float
+        Heading-loop gains [rad/rad], [s].
+    ballast_fraction : float
+        Fraction of each side of the engine's swing used on dive and climb, in (0, 1].
+    surface_depth : float
+        A climb ends above this depth [m].
+    """
+
+    kp_pitch: float = 0.2
+    ki_pitch: float = 0.004
+    kd_pitch: float = 1.0
+    integral_limit: float = 5.0
+    heading: float = 0.0
+    k_heading: float = 0.5
+    k_yaw_rate: float = 5.0
+    ballast_fraction: float = 1.0
+    surface_depth: float = 1.0
+
+    def check(self) -> None:
+        """Raise InputError for a gain or target out of range (one line each)."""
+        for name in ("kp_pitch", "ki_pitch", "kd_pitch", "integral_limit", "k_heading",
+                     "k_yaw_rate", "surface_depth"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v >= 0):
+                raise InputError(f"--{name.replace('_', '-')} {v!r}: must be a number >= 0")
+        if not (math.isfinite(self.heading) and abs(self.heading) <= 2 * math.pi):
+            raise InputError(f"--heading-deg {rad_to_deg(self.heading):g}: must be in "
+                             "[-360, 360]")
+        if not (0 < self.ballast_fraction <= 1):
+            raise InputError(f"--ballast-fraction {self.ballast_fraction!r}: must be in (0, 1]")
+
+
+def _as_model(vehicle: Vehicle | GliderModel | str) -> GliderModel:
+    if isinstance(vehicle, GliderModel):
+        return vehicle
+    if isinstance(vehicle, Vehicle):
+        return GliderModel(vehicle)
+    return GliderModel(load_vehicle(vehicle))
+
+
+def controller_commands(dyn: GliderDynamics, x, cstate, c):
+    """Commands (rp1_cmd, dV_cmd, rudder_cmd) and the pitch error of the controller.
+
+    ``x`` vehicle state namespace, ``cstate`` controller-state namespace, ``c``
+    controller-parameter namespace (symbolic or numeric).
+    """
+    climb = cstate.phase > 0.5
+    done = cstate.phase > 1.5
+    theta_ref = ca.if_else(climb, c.pitch_target, -c.pitch_target)
+    ff = ca.if_else(climb, c.rp1_ff_climb, c.rp1_ff_dive)
+    e = theta_ref - x.theta
+    rp1_cmd = ff - c.kp_pitch * e - c.ki_pitch * cstate.pitch_integral + c.kd_pitch * x.q
+    rp1_cmd = ca.if_else(done, 0.0, rp1_cmd)
+    dv_cmd = ca.if_else(climb, c.dV_climb, c.dV_dive)
+    if dyn.dof == "6dof":
+        err = c.heading - x.psi
+        err = ca.atan2(ca.sin(err), ca.cos(err))
+        rudder_cmd = c.k_heading * err - c.k_yaw_rate * x.r
+    else:
+        rudder_cmd = ca.SX(0.0)
+    u = dyn.controls.stack({"rp1_cmd": rp1_cmd, "dV_cmd": dv_cmd, "rudder_cmd": rudder_cmd})
+    return u, ca.if_else(done, 0.0, e)
+
+
+def rk4_substeps(dof: str, dt: float) -> int:
+    """RK4 substeps per step: the 6-DOF's roll mode (wing strip damping, time constant about
+    (I_xx + K_xx) / (rho a_w S b^2 V / 24) = 0.03 s for kiost_ug400) needs h <= 0.05 s."""
+    return max(1, math.ceil(dt / 0.05 - 1e-9)) if dof == "6dof" else 1
+
+
+def closed_loop_step(dyn: GliderDynamics, dt: float) -> ca.Function:
+    """One closed-loop step ``F(z, p, c) -> z+``, z = [vehicle state; controller state].
+
+    The controller's commands are computed from z and held over the RK4 step; then the
+    pitch integral is advanced (clipped to +-integral_limit) and the phase updated.
+    """
+    rk4 = rk4_step(dyn.f, dt, rk4_substeps(dyn.dof, dt))
+    nx = len(dyn.states)
+    zs = ca.SX.sym("z", nx + len(CONTROLLER_STATES))
+    ps = ca.SX.sym("p", len(dyn.params))
+    cs = ca.SX.sym("c", len(CONTROLLER_PARAMS))
+    x = dyn.states.split(zs[:nx])
+    k = CONTROLLER_STATES.split(zs[nx:])
+    c = CONTROLLER_PARAMS.split(cs)
+    u, e = controller_commands(dyn, x, k, c)
+    xn = rk4(zs[:nx], u, ps)
+    depth = xn[dyn.states.index("z")]
+    # integrate the pitch error only once the vehicle flies (u > 0.3 m/s): no wind-up at rest
+    flying = x.u > 0.3
+    integ = ca.fmin(ca.fmax(k.pitch_integral + ca.if_else(flying, e * dt, 0.0),
+                            -c.integral_limit), c.integral_limit)
+    dive, climb = k.phase < 0.5, ca.logic_and(k.phase > 0.5, k.phase < 1.5)
+    inflect = ca.logic_and(dive, depth >= c.target_depth)
+    surfaced = ca.logic_and(climb, depth <= c.surface_depth)
+    cycle = k.cycle + ca.if_else(surfaced, 1.0, 0.0)
+    phase = ca.if_else(inflect, 1.0,
+                       ca.if_else(surfaced, ca.if_else(cycle >= c.cycles, 2.0, 0.0), k.phase))
+    integ = ca.if_else(ca.logic_or(inflect, surfaced), 0.0, integ)
+    zn = ca.vertcat(xn, phase, cycle, integ, k.time + dt)
+    return ca.Function("closed_loop_step", [zs, ps, cs], [zn], ["z", "p", "c"], ["zf"])
+
+
+_CACHE: dict[tuple, tuple[ca.Function, ca.Function, ca.Function]] = {}
+
+
+def _functions(dyn: GliderDynamics, dt: float, chunk: int, jit: bool):
+    """(chunk simulator, commands Function, outputs Function), cached by structure."""
+    key = (dyn.model.hydro.family, tuple(dyn.params.names), dyn.dof, dt, chunk,
+           dyn.actuators, jit)
+    if key not in _CACHE:
+        step = closed_loop_step(dyn, dt)
+        if jit:
+            step = compiled(step)
+        acc = step.mapaccum("closed_loop_acc", chunk)
+        z0 = ca.MX.sym("z0", step.size1_in(0))
+        pm, cm = ca.MX.sym("p", step.size1_in(1)), ca.MX.sym("c", step.size1_in(2))
+        sim = ca.Function("closed_loop", [z0, pm, cm],
+                          [acc(z0, ca.repmat(pm, 1, chunk), ca.repmat(cm, 1, chunk))])
+        nx = len(dyn.states)
+        zs = ca.SX.sym("z", nx + len(CONTROLLER_STATES))
+        ps = ca.SX.sym("p", len(dyn.params))
+        cs = ca.SX.sym("c", len(CONTROLLER_PARAMS))
+        u, _ = controller_commands(dyn, dyn.states.split(zs[:nx]),
+                                   CONTROLLER_STATES.split(zs[nx:]),
+                                   CONTROLLER_PARAMS.split(cs))
+        cmd = ca.Function("commands", [zs, ps, cs], [u, dyn.outputs(zs[:nx], u, ps)])
+        _CACHE[key] = (sim, cmd, dyn.outputs)
+    return _CACHE[key]
+
+
+@dataclass
+class SimulationResult:
+    """A simulated time series on a uniform grid and its summary.
+
+    Attributes
+    ----------
+    status : str
+        ``"ok"`` when every commanded cycle ended at the surface, ``"incomplete"`` when the
+        time limit came first.
+    message : str
+    columns : dict
+        Column name (unit in the name) -> numpy array, all the same length.
+    model : str
+        ``"3dof"`` or ``"6dof"``.
+    info : dict
+        Scenario inputs and the steady-glide feed-forward used.
+    """
+
+    status: str
+    message: str
+    columns: dict[str, np.ndarray]
+    model: str
+    info: dict = field(default_factory=dict)
+
+    def summary(self) -> dict[str, object]:
+        """Figures of the run (JSON-able): times [s], depths [m], speeds [kn], energy [J].
+
+        Includes the speed the paper's eq. (15), u = (dz/dt) / (-sin theta) with
+        |pitch| < 10 deg read as 0, would report from the simulated depth and pitch, the true
+        through-water speed over the same samples, and the bias 100 (u15 / u - 1) [%].
+        """
+        c = self.columns
+        t, depth, phase = c["time_s"], c["depth_m"], c["phase"]
+        spd = c["speed_mps"] / KNOT
+        u15 = c["eq15_speed_mps"] / KNOT
+        used = np.abs(c["pitch_deg"]) >= 10.0
+        dive = (phase == 0) & (depth > self.info.get("surface_depth_m", 1.0))
+        climb = phase == 1
+        flying = c["speed_mps"] > 0.3
+
+        def mean(a, sel):
+            return float(np.mean(a[sel])) if np.any(sel) else math.nan
+
+        def bias(sel):
+            tm, em = mean(spd, sel & used), mean(u15, sel & used)
+            return 100.0 * (em / tm - 1.0) if tm and math.isfinite(tm) else math.nan
+
+        ends = self.info.get("cycle_end_times_s", [])
+        out: dict[str, object] = {
+            "status": self.status,
+            "message": self.message,
+            "model": self.model,
+            "cycles": int(self.info.get("cycles", 1)),
+            "cycle_time_s": float(np.mean(np.diff([0.0, *ends]))) if ends else math.nan,
+            "total_time_s": float(t[-1]),
+            "max_depth_m": float(np.max(depth)),
+            "peak_speed_kn": float(np.max(spd)),
+            "mean_speed_kn": float(np.mean(spd)),
+            "mean_horizontal_speed_kn": float(np.mean(c["horizontal_speed_mps"]) / KNOT),
+            "mean_speed_kn_dive": mean(spd, dive),
+            "mean_speed_kn_climb": mean(spd, climb),
+            "energy_j": float(c["energy_j"][-1]),
+            "eq15_peak_speed_kn": float(np.max(u15)),
+            "eq15_mean_speed_kn": mean(u15, used),
+            "true_mean_speed_kn_eq15_samples": mean(spd, used),
+            "eq15_bias_pct": bias(np.ones_like(used)),
+            "eq15_bias_pct_dive": bias(dive),
+            "eq15_bias_pct_climb": bias(climb),
+            "max_abs_pitch_deg": float(np.max(np.abs(c["pitch_deg"]))),
+            "max_abs_aoa_deg_flying": float(np.max(np.abs(c["aoa_deg"][flying])))
+            if np.any(flying) else math.nan,
+            "depth_overshoot_m": float(np.max(depth) - self.info.get("depth_m", np.max(depth))),
+            "max_pump_power_w": float(np.max(c["pump_power_w"])),
+            "ballast_range_l": [float(np.min(c["ballast_volume_l"])),
+                                float(np.max(c["ballast_volume_l"]))],
+            "moving_mass_range_m": [float(np.min(c["moving_mass_m"])),
+                                    float(np.max(c["moving_mass_m"]))],
+            "saturated_fraction": {k[4:]: float(np.mean(v)) for k, v in c.items()
+                                   if k.startswith("sat_")},
+        }
+        return _jsonable(out)
+
+    def to_csv(self, path: str | Path) -> Path:
+        """Write the columns as CSV (header = column names with units)."""
+        path = Path(path)
+        names = list(self.columns)
+        data = np.column_stack([self.columns[n] for n in names])
+        try:
+            with open(path, "w", newline="", encoding="utf-8") as fh:
+                w = csv.writer(fh)
+                w.writerow(names)
+                for row in data:
+                    w.writerow([f"{v:.10g}" for v in row])
+        except OSError as exc:
+            raise InputError(f"--out {path}: cannot write: {exc}") from None
+        return path
+
+
+def _jsonable(obj):
+    if isinstance(obj, dict):
+        return {k: _jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [_jsonable(v) for v in obj]
+    if isinstance(obj, float | np.floating):
+        v = float(obj)
+        return v if math.isfinite(v) else None
+    if isinstance(obj, np.integer):
+        return int(obj)
+    return obj
+
+
+def check_scenario(model: GliderModel, depth: float, pitch_deg: float, dof: str, cycles: int,
+                   dt: float, output_dt: float) -> None:
+    """Raise InputError (one line naming option, value and allowed range) for bad input."""
+    v = model.values
+    rating = v["depth_rating"]
+    if not (isinstance(depth, int | float) and math.isfinite(depth) and 0 < depth <= rating):
+        raise InputError(f"--depth {depth!r}: must be in (0, {rating:g}] m (the vehicle's "
+                         "depth_rating)")
+    lim = rad_to_deg(v["pitch_limit"])
+    if not (isinstance(pitch_deg, int | float) and math.isfinite(pitch_deg)
+            and 10.0 <= pitch_deg <= lim + 1e-9):
+        raise InputError(f"--pitch-deg {pitch_deg!r}: must be in [10, {lim:g}] deg (the "
+                         "vehicle's pitch_limit)")
+    if dof not in ("3dof", "6dof"):
+        raise InputError(f"--model {dof!r}: must be 3dof or 6dof")
+    if isinstance(cycles, bool) or not isinstance(cycles, int) or not 1 <= cycles <= 100:
+        raise InputError(f"--cycles {cycles!r}: must be an integer in [1, 100]")
+    if not (isinstance(dt, int | float) and math.isfinite(dt) and 0.001 <= dt <= 1.0):
+        raise InputError(f"--dt {dt!r}: must be in [0.001, 1] s")
+    if not (math.isfinite(output_dt) and output_dt >= dt
+            and abs(output_dt / dt - round(output_dt / dt)) < 1e-9):
+        raise InputError(f"output_dt {output_dt!r}: must be a multiple of --dt {dt:g} s")
+
+
+def _float_depth(p, dV) -> float:
+    """Depth [m] at which the vehicle floats at rest with bladder dV (surface model)."""
+    sig = p.mass / (p.rho * (p.mass / p.rho + dV))
+    return float(p.diameter / 4 * math.atanh(min(max(2 * sig - 1, -0.999999), 0.999999)))
+
+
+def simulate(vehicle: Vehicle | GliderModel | str, depth: float = 250.0,
+             pitch_deg: float = 40.0, model: str = "3dof", cycles: int = 1, dt: float = 0.1,
+             output_dt: float = 1.0, controller: ControllerConfig | None = None,
+             actuators: ActuatorConfig | None = None, p: np.ndarray | None = None,
+             t_max: float | None = None, jit: bool = True) -> SimulationResult:
+    """Simulate the sea-trial scenario: dive/climb cycles to ``depth`` at +-``pitch_deg``.
+
+    Parameters
+    ----------
+    vehicle : Vehicle, GliderModel or str
+        The vehicle (name or path for :func:`~glider_ocp.vehicle.load_vehicle`).
+    depth : float
+        Inflection depth [m], in (0, depth_rating].
+    pitch_deg : float
+        Pitch to hold [deg], in [10, pitch_limit].
+    model : {"3dof", "6dof"}
+    cycles : int
+        Dive/climb cycles, 1-100.
+    dt : float
+        RK4 step [s]; the controller runs at every step.
+    output_dt : float
+        Output grid [s], a multiple of dt.
+    controller, actuators : configs, optional
+    p : numpy.ndarray, optional
+        Parameter vector (default the model's ``p0``).
+    t_max : float, optional
+        Time limit [s] (default cycles * (40 depth + 1500)).
+    jit : bool
+        Compile the closed-loop step with the C compiler when one is available.
+
+    Returns
+    -------
+    SimulationResult
+    """
+    gm = _as_model(vehicle)
+    check_scenario(gm, depth, pitch_deg, model, cycles, dt, output_dt)
+    ctrl = controller or ControllerConfig()
+    ctrl.check()
+    act = actuators or ActuatorConfig()
+    act.check(dt)
+    pvec = gm.p0 if p is None else np.asarray(p, dtype=float)
+    pn = gm.numeric(pvec)
+    dyn = GliderDynamics(gm, model, act)
+    theta_t = math.radians(pitch_deg)
+
+    lo_v, hi_v = ballast_range(pn)
+    dv_dive, dv_climb = ctrl.ballast_fraction * lo_v, ctrl.ballast_fraction * hi_v
+    sg = SteadyGlide(gm)
+    ff = {}
+    for side, dv, th in (("dive", dv_dive, -theta_t), ("climb", dv_climb, theta_t)):
+        r = sg.state(-pn.rho * dv, pitch=th, p=pvec)
+        ff[side] = float(np.clip(r.x["rp1"], pn.moving_mass_travel_min,
+                                 pn.moving_mass_travel_max)) if r.x else 0.0
+        ff[side + "_status"] = r.status
+        if r.x:
+            ff[side + "_speed_mps"] = r.x["V"]
+    cvals = {"target_depth": depth, "pitch_target": theta_t,
+             "surface_depth": ctrl.surface_depth, "cycles": float(cycles),
+             "kp_pitch": ctrl.kp_pitch, "ki_pitch": ctrl.ki_pitch, "kd_pitch": ctrl.kd_pitch,
+             "integral_limit": ctrl.integral_limit, "rp1_ff_dive": ff["dive"],
+             "rp1_ff_climb": ff["climb"], "dV_dive": dv_dive, "dV_climb": dv_climb,
+             "heading": ctrl.heading, "k_heading": ctrl.k_heading,
+             "k_yaw_rate": ctrl.k_yaw_rate}
+    cvec = CONTROLLER_PARAMS.pack(cvals)
+
+    # start floating at rest at the surface, light, level, mass centred
+    x0 = dyn.state_vector(z=_float_depth(pn, dv_climb), dV=dv_climb, rp1=0.0,
+                          **({"psi": 0.0} if model == "6dof" else {}))
+    z = np.concatenate([x0, [0.0, 0.0, 0.0, 0.0]])
+    every = round(output_dt / dt)
+    chunk = 200 * every
+    sim, cmd, _ = _functions(dyn, float(dt), chunk, jit)
+    t_max = cycles * (40.0 * depth + 1500.0) if t_max is None else float(t_max)
+    nx = len(dyn.states)
+    iph = nx + CONTROLLER_STATES.index("phase")
+    samples = [z]
+    steps = 0
+    diverged = False
+    while steps * dt < t_max - 1e-9:
+        Z = np.array(sim(z, pvec, cvec))
+        if not np.all(np.isfinite(Z)):
+            diverged = True
+            bad = int(np.argmax(~np.all(np.isfinite(Z), axis=0)))
+            samples.append(Z[:, every - 1:bad:every])
+            break
+        samples.append(Z[:, every - 1::every])
+        z = Z[:, -1]
+        steps += chunk
+        if z[iph] > 1.5:
+            break
+    Zs = np.hstack([s.reshape(len(z), -1) for s in samples])
+    # trim after the end of the last cycle (keep one sample at the surface)
+    done = np.nonzero(Zs[iph] > 1.5)[0]
+    if done.size:
+        Zs = Zs[:, : done[0] + 1]
+    finite = np.all(np.isfinite(Zs), axis=0)
+    Zs = Zs[:, finite] if not finite.all() else Zs
+    status = "ok" if done.size else "incomplete"
+    message = "" if done.size else (
+        f"the {cycles} cycle(s) did not end within {t_max:g} s" if not diverged
+        else "the integration diverged (non-finite state); try a smaller --dt")
+    n = Zs.shape[1]
+    U, Y = cmd.map(n)(Zs, np.repeat(pvec[:, None], n, axis=1),
+                      np.repeat(cvec[:, None], n, axis=1))
+    cols = _columns(dyn, Zs, np.array(U), np.array(Y), output_dt)
+    cyc = Zs[nx + CONTROLLER_STATES.index("cycle")]
+    ends = [float(cols["time_s"][i]) for i in range(1, n) if cyc[i] > cyc[i - 1]]
+    info = {"depth_m": depth, "pitch_deg": pitch_deg, "cycles": cycles, "dt_s": dt,
+            "output_dt_s": output_dt, "surface_depth_m": ctrl.surface_depth,
+            "cycle_end_times_s": ends, "feed_forward": ff,
+            "vehicle": gm.vehicle.name}
+    return SimulationResult(status, message, cols, model, info)
+
+
+def _columns(dyn: GliderDynamics, Z: np.ndarray, U: np.ndarray, Y: np.ndarray,
+             output_dt: float) -> dict[str, np.ndarray]:
+    """Output columns with units in their names (SI inside, degrees/litres at the edge)."""
+    nx = len(dyn.states)
+
+    def st(name, default=0.0):
+        return Z[dyn.states.index(name)] if name in dyn.states else np.full(Z.shape[1], default)
+
+    def y(name):
+        return Y[OUTPUTS.index(name)]
+
+    def deg(a):
+        return np.degrees(a)
+
+    t = Z[nx + CONTROLLER_STATES.index("time")]
+    z, theta = st("z"), st("theta")
+    # eq. (15): u = (z_t - z_{t-s}) / s / (-sin theta), 0 where |pitch| < 10 deg
+    dz = np.concatenate([[0.0], np.diff(z)]) / output_dt
+    s = -np.sin(theta)
+    u15 = np.where(np.abs(theta) >= math.radians(10.0), dz / np.where(s == 0, 1.0, s), 0.0)
+    cols = {
+        "time_s": t, "x_m": st("x"), "y_m": st("y"), "depth_m": z,
+        "u_mps": st("u"), "v_mps": st("v"), "w_mps": st("w"),
+        "speed_mps": y("speed"), "horizontal_speed_mps": y("horizontal_speed"),
+        "vertical_speed_mps": y("depth_rate"),
+        "pitch_deg": deg(theta), "roll_deg": deg(st("phi")),
+        "heading_deg": np.mod(deg(st("psi")), 360.0),
+        "aoa_deg": deg(y("alpha")), "sideslip_deg": deg(y("beta")),
+        "pitch_rate_deg_per_s": deg(st("q")),
+        "ballast_volume_l": m3_to_l(st("dV")), "net_buoyancy_kg": y("m0"),
+        "moving_mass_m": st("rp1"), "rudder_deg": deg(st("rudder")),
+        "moving_mass_cmd_m": U[dyn.controls.index("rp1_cmd")],
+        "ballast_cmd_l": m3_to_l(U[dyn.controls.index("dV_cmd")]),
+        "rudder_cmd_deg": deg(U[dyn.controls.index("rudder_cmd")]),
+        "pump_flow_cc_per_s": y("pump_flow") * 1e6, "pump_power_w": y("pump_power"),
+        "energy_j": st("energy"), "lift_n": y("lift"), "drag_n": y("drag"),
+        "phase": Z[nx + CONTROLLER_STATES.index("phase")],
+        "eq15_speed_mps": u15,
+    }
+    for name in ("sat_rp1", "sat_ballast", "sat_rudder", "sat_rp1_rate", "sat_ballast_rate",
+                 "sat_rudder_rate"):
+        cols[name] = y(name)
+    return {k: np.asarray(v, dtype=float).copy() for k, v in cols.items()}
+
+
+# -- plots (the paper's Figs. 13, 14, 16) -------------------------------------------------
+def plot_depth(ax, result: SimulationResult):
+    """Depth [m] against time [s] (paper Fig. 13); returns ``ax``."""
+    c = result.columns
+    ax.plot(c["time_s"], c["depth_m"], lw=1.2)
+    ax.invert_yaxis()
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("depth [m]")
+    ax.set_title(f"Depth ({result.model})")
+    ax.grid(True, alpha=0.3)
+    return ax
+
+
+def plot_pitch(ax, result: SimulationResult):
+    """Pitch and its target [deg] against time [s] (paper Fig. 14); returns ``ax``."""
+    c = result.columns
+    ax.plot(c["time_s"], c["pitch_deg"], lw=1.2, label="pitch")
+    tgt = result.info.get("pitch_deg", 40.0)
+    ref = np.where(c["phase"] == 1, tgt, np.where(c["phase"] == 0, -tgt, 0.0))
+    ax.plot(c["time_s"], ref, "k--", lw=0.8, label="target")
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("pitch [deg]")
+    ax.set_title("Pitch")
+    ax.legend(loc="best")
+    ax.grid(True, alpha=0.3)
+    return ax
+
+
+def plot_speed(ax, result: SimulationResult):
+    """Speed [kn]: true through-water and the eq. (15) estimate (paper Fig. 16); returns ax."""
+    c = result.columns
+    ax.plot(c["time_s"], c["speed_mps"] / KNOT, lw=1.2, label="true speed")
+    ax.plot(c["time_s"], c["eq15_speed_mps"] / KNOT, lw=0.8, alpha=0.8,
+            label="eq. (15) from depth and pitch")
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("speed [kn]")
+    ax.set_title("Speed")
+    ax.legend(loc="best")
+    ax.grid(True, alpha=0.3)
+    return ax
+
+
+def write_outputs(result: SimulationResult, out: Path) -> list[Path]:
+    """Write ``simulation.csv`` and ``depth.png``, ``pitch.png``, ``speed.png`` into ``out``."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out = Path(out)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise InputError(f"--out {out}: cannot create: {exc}") from None
+    files = [result.to_csv(out / "simulation.csv")]
+    for name, fn in (("depth", plot_depth), ("pitch", plot_pitch), ("speed", plot_speed)):
+        fig, ax = plt.subplots(figsize=(8, 4))
+        fn(ax, result)
+        fig.tight_layout()
+        path = out / f"{name}.png"
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
+        files.append(path)
+    return files
+
+
+# -- CLI hooks ---------------------------------------------------------------------------------
+def add_simulate_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add the ``simulate`` options to a parser (``--vehicle`` and ``--out`` are the CLI's)."""
+    d = ControllerConfig()
+    parser.add_argument("--depth", type=float, default=250.0,
+                        help="inflection depth [m] (default 250)")
+    parser.add_argument("--pitch-deg", type=float, default=40.0,
+                        help="pitch to hold on dive and climb [deg] (default 40)")
+    parser.add_argument("--model", default="3dof", help="3dof or 6dof (default 3dof)")
+    parser.add_argument("--cycles", type=int, default=1, help="dive/climb cycles (default 1)")
+    parser.add_argument("--dt", type=float, default=0.1, help="RK4 step [s] (default 0.1)")
+    parser.add_argument("--heading-deg", type=float, default=0.0,
+                        help="heading to hold [deg] (6dof; default 0)")
+    parser.add_argument("--ballast-fraction", type=float, default=d.ballast_fraction,
+                        help="fraction of the engine's swing used (default 1)")
+    parser.add_argument("--kp-pitch", type=float, default=d.kp_pitch,
+                        help=f"pitch gain [m/rad] (default {d.kp_pitch:g})")
+    parser.add_argument("--ki-pitch", type=float, default=d.ki_pitch,
+                        help=f"pitch integral gain [m/(rad s)] (default {d.ki_pitch:g})")
+
+
+def run_simulate(args: argparse.Namespace) -> dict:
+    """Run the ``simulate`` command: returns the summary; writes CSV and plots to args.out."""
+    d = ControllerConfig()
+    ctrl = replace(d, heading=math.radians(getattr(args, "heading_deg", 0.0)),
+                   ballast_fraction=getattr(args, "ballast_fraction", d.ballast_fraction),
+                   kp_pitch=getattr(args, "kp_pitch", d.kp_pitch),
+                   ki_pitch=getattr(args, "ki_pitch", d.ki_pitch))
+    veh = load_vehicle(args.vehicle)
+    res = simulate(veh, depth=args.depth, pitch_deg=args.pitch_deg, model=args.model,
+                   cycles=args.cycles, dt=getattr(args, "dt", 0.1), controller=ctrl)
+    summary = res.summary()
+    out = getattr(args, "out", None)
+    if out is not None:
+        files = write_outputs(res, Path(out))
+        summary["files"] = [str(f) for f in files]
+    return summary
