@@ -1,0 +1,337 @@
+"""Glider flight records: CSV loading, column mapping, unit conversion and bad-row masking.
+
+A flight record has the canonical columns
+
+=====================  =======  ============================================================
+name                   unit     meaning
+=====================  =======  ============================================================
+``time_s``             s        sample time (any origin, e.g. unix time)
+``depth_m``            m        depth, positive down (or one of the two pressures below)
+``pressure_dbar``      dbar     gauge pressure
+``pressure_bar``       bar      gauge pressure
+``pitch_deg``          deg      pitch, nose up positive
+``buoyancy_change_cc`` cc       pumped volume relative to neutral (+: lighter, climb)
+``density_kgm3``       kg/m^3   in-situ density (optional; else ``density=`` constant)
+``speed_mps``          m/s      measured through-water speed, e.g. DVL (optional, blank = none)
+=====================  =======  ============================================================
+
+``columns={"time_s": "time_unix_s", ...}`` (the CLI's ``--columns NAME=COLUMN,...``) maps
+other headers onto these names. Everything is converted to SI (Pa, m^3, rad) here through
+:mod:`glider_ocp.units`.
+
+Bad rows are never interpolated: each is masked (``FlightRecord.valid`` False) and counted
+under the first reason that applies, in this order:
+
+* ``non_finite``: a required value is blank, NaN or infinite (an unparsable value that is
+  not blank is an error, not a bad row);
+* ``time_not_increasing``: the time is not strictly later than the last good row's;
+* ``pitch_out_of_range``: |pitch| > 90 deg;
+* ``density_out_of_range``: density outside [900, 1100] kg/m^3.
+
+A missing optional speed only blanks the speed (``NaN``), it does not mask the row.
+A file with fewer than :data:`MIN_ROWS` good rows is unusable (:class:`InputError`).
+
+Depth and pressure: when only a pressure is given, depth = P / (rho_mean g) with the record's
+mean density (hydrostatic, as gliderflight does); when only depth is given,
+P = rho_mean g depth. The depth rate (positive downwards) is the centred difference
+w_i = (z_{i+1} - z_{i-1}) / (t_{i+1} - t_{i-1}) over good neighbours (one-sided at the ends
+of a good stretch); it is NaN where a sample has no good neighbour.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+
+from .errors import InputError
+from .units import G0, bar_to_pa, cc_to_m3, dbar_to_pa, deg_to_rad
+
+#: Canonical column names and what each one is.
+CANONICAL = {
+    "time_s": "time [s]",
+    "depth_m": "depth [m], positive down",
+    "pressure_dbar": "gauge pressure [dbar]",
+    "pressure_bar": "gauge pressure [bar]",
+    "pitch_deg": "pitch [deg], nose up positive",
+    "buoyancy_change_cc": "pumped volume relative to neutral [cc], + is buoyant",
+    "density_kgm3": "in-situ density [kg/m^3] (optional)",
+    "speed_mps": "measured through-water speed [m/s] (optional)",
+}
+#: Fewest good rows a record must have.
+MIN_ROWS = 10
+#: Masking reasons in the order they are tested.
+MASK_REASONS = ("non_finite", "time_not_increasing", "pitch_out_of_range",
+                "density_out_of_range")
+#: Name of the vendored DVL record in ``glider_ocp/data``.
+COMET_DVL = "slocum_comet_baltic2016_dvl.csv"
+#: The --columns mapping of that file.
+COMET_COLUMNS = {"time_s": "time_unix_s", "pressure_bar": "pressure_bar",
+                 "pitch_deg": "pitch_deg", "buoyancy_change_cc": "ballast_pumped_cc",
+                 "density_kgm3": "insitu_density", "speed_mps": "U_dvl_mps"}
+
+
+@dataclass
+class FlightRecord:
+    """A flight record in SI units with a mask of good rows.
+
+    Attributes
+    ----------
+    time : numpy.ndarray
+        Sample time t [s].
+    depth : numpy.ndarray
+        Depth z [m], positive down.
+    pressure : numpy.ndarray
+        Gauge pressure P [Pa].
+    pitch : numpy.ndarray
+        Pitch theta [rad], nose up positive.
+    buoyancy_change : numpy.ndarray
+        Pumped volume dV [m^3] relative to neutral, positive buoyant.
+    density : numpy.ndarray
+        In-situ density rho [kg/m^3].
+    speed : numpy.ndarray or None
+        Measured through-water speed [m/s], NaN where missing; None without the column.
+    valid : numpy.ndarray of bool
+        Good rows (bad rows keep their raw values but are never used).
+    mask_counts : dict
+        Number of masked rows per reason (:data:`MASK_REASONS`).
+    source : str
+        File name, for messages.
+    """
+
+    time: np.ndarray
+    depth: np.ndarray
+    pressure: np.ndarray
+    pitch: np.ndarray
+    buoyancy_change: np.ndarray
+    density: np.ndarray
+    speed: np.ndarray | None
+    valid: np.ndarray
+    mask_counts: dict[str, int] = field(default_factory=dict)
+    source: str = ""
+
+    def __len__(self) -> int:
+        return int(self.time.size)
+
+    @property
+    def n_valid(self) -> int:
+        """Number of good rows."""
+        return int(np.count_nonzero(self.valid))
+
+    @property
+    def has_speed(self) -> bool:
+        """Whether the record carries a measured speed with at least one value."""
+        return self.speed is not None and bool(np.any(np.isfinite(self.speed) & self.valid))
+
+    @property
+    def depth_rate(self) -> np.ndarray:
+        """Depth rate w = dz/dt [m/s], positive downwards, from good rows only.
+
+        Centred difference w_i = (z_{i+1} - z_{i-1}) / (t_{i+1} - t_{i-1}) between the
+        neighbouring good rows, one-sided at the ends; NaN on bad rows and on isolated ones.
+        """
+        w = np.full(len(self), np.nan)
+        idx = np.flatnonzero(self.valid)
+        if idx.size < 2:
+            return w
+        t, z = self.time[idx], self.depth[idx]
+        w[idx] = np.gradient(z, t)
+        return w
+
+    def summary(self) -> dict[str, object]:
+        """Counts for reports: rows, good rows and masked rows per reason."""
+        return {"rows": len(self), "valid_rows": self.n_valid,
+                "masked": dict(self.mask_counts), "has_speed": self.has_speed}
+
+
+def parse_columns(text: str | None) -> dict[str, str]:
+    """Parse ``NAME=COLUMN,...`` into ``{canonical name: header}``.
+
+    Raises
+    ------
+    InputError
+        A malformed item or an unknown canonical name.
+    """
+    out: dict[str, str] = {}
+    if not text:
+        return out
+    for item in text.split(","):
+        item = item.strip()
+        if not item:
+            continue
+        name, sep, col = item.partition("=")
+        name, col = name.strip(), col.strip()
+        if not sep or not name or not col:
+            raise InputError(f"--columns {item!r}: must be NAME=COLUMN, e.g. time_s=time_unix_s")
+        if name not in CANONICAL:
+            raise InputError(f"--columns {name}: unknown name; allowed: {', '.join(CANONICAL)}")
+        out[name] = col
+    return out
+
+
+def _read_table(path: str | Path) -> tuple[list[str], list[list[str]], str]:
+    src = str(path)
+    try:
+        text = Path(path).read_text(encoding="utf-8-sig")
+    except FileNotFoundError:
+        raise InputError(f"--data {src}: no such file") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputError(f"--data {src}: cannot read: {exc}") from None
+    return (*_parse_text(text, src), src)
+
+
+def _parse_text(text: str, src: str) -> tuple[list[str], list[list[str]]]:
+    rows = [r for r in csv.reader(io.StringIO(text)) if r and any(c.strip() for c in r)]
+    if not rows:
+        raise InputError(f"--data {src}: empty file; need a header line and data rows")
+    header = [h.strip() for h in rows[0]]
+    body = rows[1:]
+    if not body:
+        raise InputError(f"--data {src}: no data rows after the header")
+    return header, body
+
+
+def _column(src: str, header: list[str], body: list[list[str]], name: str, col: str,
+            optional: bool = False) -> np.ndarray:
+    j = header.index(col)
+    out = np.empty(len(body))
+    for i, row in enumerate(body):
+        raw = row[j].strip() if j < len(row) else ""
+        if raw == "" or raw.lower() in ("nan", "na", "null"):
+            out[i] = np.nan
+            continue
+        try:
+            out[i] = float(raw)
+        except ValueError:
+            raise InputError(f"--data {src}: line {i + 2}: column {col} ({name}) = {raw!r}: "
+                             "must be a number (blank or NaN for a missing value)") from None
+    return out
+
+
+def load_flight_record(path: str | Path, columns: Mapping[str, str] | str | None = None,
+                       density: float | None = None) -> FlightRecord:
+    """Read a flight-record CSV into a :class:`FlightRecord` (SI units, bad rows masked).
+
+    Parameters
+    ----------
+    path : str or Path
+        CSV file with a header line.
+    columns : mapping or str, optional
+        Canonical name -> header in the file (or the ``NAME=COLUMN,...`` text).
+    density : float, optional
+        Constant density [kg/m^3] when the file has no density column (overrides nothing
+        if it has one; the file's values are used).
+
+    Raises
+    ------
+    InputError
+        Unreadable file, missing column, unparsable value or too few good rows.
+    """
+    header, body, src = _read_table(path)
+    return _build_record(header, body, src, columns, density)
+
+
+def _build_record(header, body, src, columns, density) -> FlightRecord:
+    cmap = parse_columns(columns) if isinstance(columns, str) or columns is None else dict(columns)
+    for name in cmap:
+        if name not in CANONICAL:
+            raise InputError(f"--columns {name}: unknown name; allowed: {', '.join(CANONICAL)}")
+    names = {n: cmap.get(n, n) for n in CANONICAL}
+    have = set(header)
+    for n, col in cmap.items():
+        if col not in have:
+            raise InputError(f"--data {src}: column {col} (for {n}) missing; have "
+                             f"{', '.join(header)}")
+
+    def get(n, optional=False):
+        col = names[n]
+        if col not in have:
+            if optional:
+                return None
+            raise InputError(f"--data {src}: column {n} missing ({CANONICAL[n]}); have "
+                             f"{', '.join(header)}; map one with --columns {n}=COLUMN")
+        return _column(src, header, body, n, col)
+
+    t = get("time_s")
+    pitch_deg = get("pitch_deg")
+    dv_cc = get("buoyancy_change_cc")
+    depth = get("depth_m", optional=True)
+    p_dbar = get("pressure_dbar", optional=True)
+    p_bar = get("pressure_bar", optional=True)
+    if depth is None and p_dbar is None and p_bar is None:
+        raise InputError(f"--data {src}: no depth_m, pressure_dbar or pressure_bar column; "
+                         f"have {', '.join(header)}; map one with --columns")
+    rho = get("density_kgm3", optional=True)
+    if rho is None:
+        if density is None:
+            raise InputError(f"--data {src}: no density_kgm3 column; give --density RHO "
+                             "(kg/m^3, 900..1100) or map one with --columns")
+        if not (isinstance(density, int | float) and 900.0 <= density <= 1100.0):
+            raise InputError(f"--density {density!r}: must be a number in [900, 1100] kg/m^3")
+        rho = np.full(t.size, float(density))
+    speed = get("speed_mps", optional=True)
+
+    pressure = None
+    if p_bar is not None:
+        pressure = np.array([bar_to_pa(v) for v in p_bar])
+    elif p_dbar is not None:
+        pressure = np.array([dbar_to_pa(v) for v in p_dbar])
+
+    n = t.size
+    valid = np.ones(n, bool)
+    counts = dict.fromkeys(MASK_REASONS, 0)
+    req = [t, pitch_deg, dv_cc, rho, depth if pressure is None else pressure]
+    finite = np.logical_and.reduce([np.isfinite(a) for a in req])
+    bad = ~finite
+    counts["non_finite"] = int(bad.sum())
+    valid &= finite
+    last = -math.inf
+    for i in range(n):
+        if not valid[i]:
+            continue
+        if not t[i] > last:
+            valid[i] = False
+            counts["time_not_increasing"] += 1
+            continue
+        last = t[i]
+    over = valid & (np.abs(pitch_deg) > 90.0)
+    counts["pitch_out_of_range"] = int(over.sum())
+    valid &= ~over
+    dens = valid & ((rho < 900.0) | (rho > 1100.0))
+    counts["density_out_of_range"] = int(dens.sum())
+    valid &= ~dens
+    if valid.sum() < MIN_ROWS:
+        reasons = ", ".join(f"{k} {v}" for k, v in counts.items() if v)
+        raise InputError(f"--data {src}: only {int(valid.sum())} usable rows of {n} "
+                         f"(masked: {reasons or 'none'}); need at least {MIN_ROWS}")
+    rho_mean = float(np.mean(rho[valid]))
+    if pressure is None:
+        pressure = rho_mean * G0 * depth
+    elif depth is None:
+        depth = pressure / (rho_mean * G0)
+    pitch = np.array([deg_to_rad(v) for v in pitch_deg])
+    dv = np.array([cc_to_m3(v) for v in dv_cc])
+    if speed is not None:
+        speed = np.where(valid & (speed >= 0), speed, np.nan)
+    return FlightRecord(t, depth, pressure, pitch, dv, rho, speed, valid, counts, src)
+
+
+def comet_dvl_path():
+    """Traversable of the vendored Slocum DVL record (``importlib.resources``)."""
+    return resources.files("glider_ocp") / "data" / COMET_DVL
+
+
+def load_comet_dvl() -> FlightRecord:
+    """The vendored Slocum "comet" Baltic 2016 DVL record (gliderflight 1.2.1, MIT).
+
+    Read through ``importlib.resources`` so that it works from an installed package.
+    """
+    res = comet_dvl_path()
+    header, body = _parse_text(res.read_text(encoding="utf-8"), COMET_DVL)
+    return _build_record(header, body, COMET_DVL, COMET_COLUMNS, None)

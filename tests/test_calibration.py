@@ -1,0 +1,198 @@
+"""Speed reconstruction and calibration against independent references.
+
+References: hand-computed eq. (15); the steady solver of :mod:`glider_ocp.steady`; known
+coefficients of synthetic records made with the model plus noise; the published 0.031 m/s
+RMS of the gliderflight steady calibration against the DVL of the Slocum "comet" record.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+
+import numpy as np
+import pytest
+
+from glider_ocp import GliderModel, SteadyGlide, load_vehicle
+from glider_ocp.calibration import (
+    FlightModel,
+    add_fit_arguments,
+    add_speed_arguments,
+    calibrate,
+    eq15_speed,
+    parse_fit_names,
+    reconstruct_speed,
+    run_fit,
+    run_speed,
+)
+from glider_ocp.errors import InputError
+from glider_ocp.flightdata import FlightRecord, load_comet_dvl
+from glider_ocp.units import G0
+
+JSON_KEYS = {"status", "n_samples_used", "parameters", "rms_w_mps", "rms_speed_mps", "dive",
+             "climb"}
+
+
+@pytest.fixture(scope="module")
+def slocum():
+    return GliderModel(load_vehicle("slocum_g2"))
+
+
+def test_eq15_hand_computed():
+    w = np.array([0.1, -0.15, 0.05, 0.2])
+    th = np.radians([-30.0, 20.0, -9.0, -90.0])
+    U = eq15_speed(w, th)
+    assert U[0] == pytest.approx(0.2)                   # 0.1 / sin 30
+    assert U[1] == pytest.approx(0.15 / math.sin(math.radians(20)))
+    assert U[2] == 0.0                                  # |pitch| < 10 deg
+    assert U[3] == pytest.approx(0.2)
+
+
+def test_steady_speed_matches_steady_module(slocum):
+    """Per-sample (V, alpha) from measured pitch equal SteadyGlide.state at the same m0."""
+    fm = FlightModel(slocum)
+    rho = slocum.values["rho"]
+    m0 = np.array([0.2, -0.15, 0.1])                    # kg, heavy positive
+    theta = np.radians([-22.0, 25.0, -30.0])
+    V, a, w, F = fm.solve_steady(theta, np.full(3, rho), np.zeros(3), -m0 / rho)
+    assert np.allclose(F, -m0 * slocum.values["g"])
+    glide = SteadyGlide(slocum)
+    for i in range(3):
+        ref = glide._state_theta(float(m0[i]), float(theta[i]), slocum.p0)
+        assert ref.ok
+        assert V[i] == pytest.approx(ref.x["V"], rel=1e-7)
+        assert a[i] == pytest.approx(ref.x["alpha"], abs=1e-9)
+        assert w[i] == pytest.approx(-ref.x["V"] * math.sin(ref.x["xi"]), rel=1e-7)
+
+
+def _synthetic(model, truth, family=None, noise_depth=0.002, seed=1):
+    """A record of dives and climbs flown by the steady model with ``truth`` values."""
+    rng = np.random.default_rng(seed)
+    fm = FlightModel(model, family, truth)
+    pitch, dv = [], []
+    for pit, cc in ((20, 230), (26, 160), (18, 200), (24, 230)):
+        for sgn in (-1, 1):
+            pitch += [sgn * math.radians(pit)] * 260
+            dv += [sgn * cc * 1e-6] * 260
+    pitch = np.array(pitch) + math.radians(0.5) * rng.standard_normal(len(pitch))
+    dv = np.array(dv)
+    n = pitch.size
+    t = np.arange(n, dtype=float)
+    rho = np.full(n, model.values["rho"])
+    # two passes: pressure depends on depth which depends on the flight
+    depth = np.full(n, 20.0)
+    for _ in range(3):
+        P = rho * G0 * depth
+        V, _a, w, _ = fm.solve_steady(pitch, rho, P, dv)
+        depth = 6.0 + np.concatenate([[0.0], np.cumsum(0.5 * (w[1:] + w[:-1]))])
+        depth = depth - depth.min() + 6.0
+    meas = depth + noise_depth * rng.standard_normal(n)
+    speed = V + 0.005 * rng.standard_normal(n)
+    return FlightRecord(t, meas, rho * G0 * meas, pitch, dv, rho, speed, np.ones(n, bool),
+                        {}, "synthetic")
+
+
+@pytest.mark.parametrize(("vehicle", "family", "truth", "fit"), [
+    ("slocum_g2", None, {"Cd0": 0.20, "volume_offset": 30e-6}, "Cd0,volume_offset"),
+    ("seaglider_sg542", None, {"b": 0.012, "volume_offset": -40e-6}, "b,volume_offset"),
+])
+def test_recovers_known_coefficients_from_depth_rate(vehicle, family, truth, fit):
+    model = GliderModel(load_vehicle(vehicle))
+    rec = _synthetic(model, truth, family)
+    res = calibrate(rec, model, fit, family, use_speed=False)
+    assert res.ok
+    for name, se in zip(res.names, res.std_errors, strict=True):
+        est = res.parameters[name]["value"]
+        assert abs(est - truth[name]) < 4 * se + 1e-3 * abs(truth[name]), (name, est, se)
+        assert abs(est - truth[name]) < 0.03 * abs(truth[name])
+    assert res.correlation.shape == (2, 2)
+    assert res.correlation[0, 0] == pytest.approx(1.0)
+
+
+def test_recovers_lift_with_measured_speed(slocum):
+    truth = {"Cd0": 0.18, "ah": 5.0, "volume_offset": 20e-6}
+    rec = _synthetic(slocum, truth)
+    res = calibrate(rec, slocum, "Cd0,ah,volume_offset")
+    assert res.ok
+    for name in truth:
+        p = res.parameters[name]
+        assert abs(p["value"] - truth[name]) < 4 * p["std_error"] + 0.02 * abs(truth[name])
+    assert res.rms_speed < 0.01
+
+
+def test_dvl_validation_depth_rate_only(slocum):
+    """Calibrated on the depth rate only, the model's speed matches the DVL to <= 0.031 m/s."""
+    rec = load_comet_dvl()
+    res = calibrate(rec, slocum, "Cd0,volume_offset", use_speed=False)
+    assert res.ok
+    assert res.rms_speed <= 0.031                        # published gliderflight figure
+    assert res.per_direction["dive"]["rms_speed_mps"] <= 0.031
+    assert res.per_direction["climb"]["rms_speed_mps"] is None   # no DVL on climbs
+    d = res.to_dict()
+    assert set(d) == JSON_KEYS
+    assert 0.10 < d["parameters"]["Cd0"]["value"] < 0.20
+
+
+def test_bad_fit_names(slocum):
+    with pytest.raises(InputError, match="K_D0: not a fittable parameter"):
+        parse_fit_names("K_D0", "merckelbach")
+    with pytest.raises(InputError, match="repeated"):
+        parse_fit_names("Cd0,Cd0", "merckelbach")
+    assert parse_fit_names(None, "quadratic") == ["K_D0", "volume_offset"]
+
+
+def _args(add, argv, tmp_path):
+    parser = argparse.ArgumentParser()
+    add(parser)
+    ns = parser.parse_args(argv)
+    ns.vehicle = "slocum_g2"
+    ns.out = tmp_path
+    return ns
+
+
+def test_cli_hooks_write_outputs(tmp_path, slocum):
+    rec = _synthetic(slocum, {"Cd0": 0.2, "volume_offset": 30e-6})
+    path = tmp_path / "rec.csv"
+    with open(path, "w", encoding="utf-8") as fh:
+        fh.write("t,z,pitch,dv,U\n")
+        for i in range(len(rec)):
+            fh.write(f"{rec.time[i]},{rec.depth[i]:.5f},{math.degrees(rec.pitch[i]):.4f},"
+                     f"{rec.buoyancy_change[i] * 1e6:.2f},{rec.speed[i]:.4f}\n")
+    cols = "time_s=t,depth_m=z,pitch_deg=pitch,buoyancy_change_cc=dv,speed_mps=U"
+    ns = _args(add_fit_arguments, ["--data", str(path), "--columns", cols, "--density", "1006",
+                                   "--fit", "Cd0,volume_offset"], tmp_path / "fit")
+    out = run_fit(ns)
+    assert set(out) == JSON_KEYS
+    json.dumps(out)
+    assert abs(out["parameters"]["Cd0"]["value"] - 0.2) < 0.01
+    header = (tmp_path / "fit" / "fit.csv").read_text().splitlines()[0].split(",")
+    assert header[:6] == ["time_s", "w_measured_mps", "w_model_mps", "speed_model_mps",
+                          "aoa_deg", "used"]
+    assert (tmp_path / "fit" / "fit_depth_rate.png").stat().st_size > 0
+    ns = _args(add_speed_arguments, ["--data", str(path), "--columns", cols, "--density",
+                                     "1006", "--method", "eq15"], tmp_path / "speed")
+    sp = run_speed(ns)
+    json.dumps(sp)
+    assert sp["method"] == "eq15"
+    assert (tmp_path / "speed" / "speed.csv").exists()
+    with pytest.raises(InputError, match="not a fittable"):
+        run_fit(_args(add_fit_arguments, ["--data", str(path), "--columns", cols, "--density",
+                                          "1006", "--fit", "K_L"], tmp_path / "x"))
+
+
+def test_speed_methods_agree_in_steady_flight(slocum):
+    rec = _synthetic(slocum, {"Cd0": 0.15, "volume_offset": 0.0}, noise_depth=0.0)
+    sp = reconstruct_speed(rec, slocum, values={"Cd0": 0.15})
+    mid = np.zeros(len(rec), bool)
+    for k in range(8):                                 # middle of each 260 s leg
+        mid[k * 260 + 100: k * 260 + 240] = True
+    assert np.nanmax(np.abs(sp.steady - rec.speed)[mid]) < 0.03     # noise 0.005
+    # settled: the dynamic estimate follows the steady one, filtering the 0.5 deg pitch noise
+    assert np.nanmean(np.abs(sp.dynamic - sp.steady)[mid]) < 0.005
+    assert np.nanmax(np.abs(sp.dynamic - sp.steady)[mid]) < 0.03
+    # eq. 15 ignores alpha: U15 sin(theta) = w = V sin(theta - alpha)
+    th = rec.pitch[mid]
+    ref = sp.steady[mid] * np.sin(th - sp.aoa_steady[mid]) / np.sin(th)
+    assert np.nanmax(np.abs(sp.eq15[mid] - ref)) < 0.03
+    assert np.nanmean(sp.eq15[mid] / sp.steady[mid]) > 1.1         # alpha ~ 4 deg at 20 deg
