@@ -1,0 +1,222 @@
+"""Generated C code: it compiles cleanly, and computes what the in-process CasADi Functions do.
+
+One export (dynamics, simulator, steady) is built per session; each test then checks one
+property against it: C against CasADi on random valid inputs, the work sizes, the steady
+solver against the package's own Newton solve, the example program (plain, under valgrind
+and with the address/undefined sanitizers), the manifest and the skip of an unchanged model.
+"""
+
+from __future__ import annotations
+
+import argparse
+import ctypes
+import json
+import shutil
+import subprocess
+
+import numpy as np
+import pytest
+
+from glider_ocp import GliderModel, SteadyGlide, load_vehicle
+from glider_ocp.codegen import (
+    EXAMPLE,
+    LIBNAME,
+    TOL_PLAIN,
+    TOL_SOLVER,
+    CFunction,
+    _casadi_call,
+    export_c,
+    find_compiler,
+    rel_error,
+    report_section,
+    run_export,
+    run_sanitized,
+    run_valgrind,
+    sanitizer_supported,
+    verify_export,
+)
+from glider_ocp.errors import InputError
+
+HAVE_CC = any(shutil.which(c) for c in ("cc", "gcc", "clang"))
+needs_cc = pytest.mark.skipif(not HAVE_CC, reason="no C compiler")
+
+
+@pytest.fixture(scope="session")
+def export(tmp_path_factory, kiost):
+    out = tmp_path_factory.mktemp("codegen") / "kiost"
+    res = export_c(kiost, out)
+    if HAVE_CC:
+        res.verification = verify_export(res, n_samples=2, bench_reps=5)
+    return res
+
+
+@pytest.fixture(scope="session")
+def lib(export):
+    return ctypes.CDLL(str((export.out / LIBNAME).resolve()))
+
+
+def test_files_and_manifest(export, kiost):
+    man = json.loads((export.out / "manifest.json").read_text())
+    for f in man["files"]:
+        assert (export.out / f).is_file(), f
+    assert {"Makefile", "CMakeLists.txt", f"{EXAMPLE}.c", "glider.h",
+            "glider_params.h"} <= set(man["files"])
+    assert man["casadi_version"]
+    assert len(man["vehicle_sha256"]) == 64 and len(man["model_hash"]) == 64
+    names = [f["name"] for f in man["functions"]]
+    assert names == ["glider_dynamics_6dof", "glider_dynamics_3dof", "glider_rk4_step",
+                     "glider_simulate", "glider_steady_angle", "glider_steady_speed"]
+    steady = man["functions"][names.index("glider_steady_speed")]
+    assert [i["name"] for i in steady["inputs"]] == ["xi", "u", "p"]
+    assert steady["inputs"][0]["unit"] == "rad" and steady["outputs"][2]["unit"] == "kg"
+    assert len(man["parameters"]) == len(kiost.params)
+    hdr = (export.out / "glider_params.h").read_text()
+    assert "GLIDER_P_MASS" in hdr and "glider_params_default" in hdr
+    mk = (export.out / "Makefile").read_text()
+    assert "CC ?=" in mk and "CFLAGS ?=" in mk
+
+
+def test_unchanged_model_not_regenerated(export, kiost):
+    before = {f: (export.out / f).stat().st_mtime_ns for f in export.manifest["files"]}
+    again = export_c(kiost, export.out)
+    assert again.regenerated is False
+    assert {f: (export.out / f).stat().st_mtime_ns for f in before} == before
+    other = GliderModel(load_vehicle("slocum_g2"))
+    from glider_ocp.codegen import model_hash
+    assert model_hash(other, ["dynamics"], {}) != model_hash(kiost, ["dynamics"], {})
+
+
+def test_bad_input(tmp_path):
+    with pytest.raises(InputError, match="--targets"):
+        export_c(GliderModel(load_vehicle("kiost_ug400")), tmp_path, "dynamics,warp")
+    args = argparse.Namespace(vehicle="kiost_ug400", out=None, json=True)
+    with pytest.raises(InputError, match="--out"):
+        run_export(args)
+
+
+def test_no_compiler_is_input_error(monkeypatch):
+    monkeypatch.setenv("CC", "no-such-compiler-xyz")
+    with pytest.raises(InputError, match="no C compiler"):
+        find_compiler()
+
+
+@needs_cc
+def test_verification_passes(export):
+    v = export.verification
+    assert v["status"] == "ok", v.get("message")
+    assert v["compile_time_s"] > 0
+    for ep in export.entry_points:
+        tol = TOL_PLAIN if ep.kind == "plain" else TOL_SOLVER
+        assert v["errors"][ep.name] <= tol, ep.name
+        assert v["timings"][ep.name]["c_s"] > 0
+
+
+@needs_cc
+def test_c_matches_casadi_random(export, lib):
+    """Independently of verify_export: fresh random inputs through ctypes."""
+    rng = np.random.default_rng(42)
+    for ep in export.entry_points:
+        if ep.sample is None or ep.name == "glider_simulate":
+            continue
+        cf = CFunction(lib, ep)
+        assert cf.work == ep.work()
+        for _ in range(3):
+            inputs = ep.sample(rng)
+            for a, b in zip(cf(*inputs), _casadi_call(ep.function, inputs), strict=True):
+                assert rel_error(a, b) <= (TOL_PLAIN if ep.kind == "plain" else TOL_SOLVER)
+
+
+@needs_cc
+def test_steady_c_matches_package_newton(export, lib, kiost_glide):
+    ep = next(e for e in export.entry_points if e.name == "glider_steady_angle")
+    cf = CFunction(lib, ep)
+    xi, m0 = np.radians(-30.0), 0.8
+    ref = kiost_glide.state(m0, glide_angle=xi)
+    theta, rp1, V, _, r = (float(np.ravel(o)[0]) for o in cf([xi], [m0], kiost_glide.model.p0))
+    assert r < 1e-8
+    assert theta == pytest.approx(ref.x["theta"], abs=1e-9)
+    assert rp1 == pytest.approx(ref.x["rp1"], abs=1e-9)
+    assert V == pytest.approx(ref.x["V"], rel=1e-9)
+    # the speed mode inverts it: the ballast for that glide angle and horizontal speed
+    sp = next(e for e in export.entry_points if e.name == "glider_steady_speed")
+    out = CFunction(lib, sp)([xi], [ref.horizontal_speed], kiost_glide.model.p0)
+    assert float(np.ravel(out[2])[0]) == pytest.approx(m0, rel=1e-8)
+
+
+@needs_cc
+def test_parameters_are_an_input(export, lib, kiost):
+    """One build serves a parameter change: a heavier drag slows the steady glide."""
+    sg = SteadyGlide(kiost)
+    ep = next(e for e in export.entry_points if e.name == "glider_steady_angle")
+    cf = CFunction(lib, ep)
+    i = kiost.params.index("rho")
+    p = kiost.p0.copy()
+    p[i] *= 1.01
+    V = float(np.ravel(cf([-0.5], [0.8], p)[2])[0])
+    assert V == pytest.approx(sg.state(0.8, glide_angle=-0.5, p=p).x["V"], rel=1e-9)
+
+
+@needs_cc
+def test_example_runs(export):
+    r = subprocess.run([str(export.out / EXAMPLE)], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0, r.stderr
+    for ep in export.entry_points:
+        assert f"{ep.name}: flag 0" in r.stdout
+    assert "nan" not in r.stdout.lower()
+
+
+@needs_cc
+@pytest.mark.skipif(shutil.which("valgrind") is None, reason="valgrind not installed")
+def test_example_valgrind_clean(export):
+    v = run_valgrind(export)
+    assert v["status"] == "ok", v["stderr"]
+
+
+@needs_cc
+def test_example_sanitizers_clean(export):
+    cc = find_compiler()
+    if not sanitizer_supported(cc):
+        pytest.skip("compiler lacks -fsanitize=address,undefined")
+    s = run_sanitized(export, cc)
+    assert s["status"] == "ok", s["stderr"]
+
+
+@needs_cc
+@pytest.mark.skipif(shutil.which("make") is None, reason="make not installed")
+def test_makefile_builds(export, tmp_path):
+    d = tmp_path / "mk"
+    shutil.copytree(export.out, d)
+    for f in (LIBNAME, EXAMPLE):
+        (d / f).unlink(missing_ok=True)
+    r = subprocess.run(["make", "-s", EXAMPLE, "CFLAGS=-std=c99 -O0 -Wall -Wextra -Werror"],
+                       cwd=d, capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    assert (d / EXAMPLE).is_file()
+
+
+@needs_cc
+def test_run_export_json(export):
+    """The CLI hook: the JSON keys of ``export-c --verify --json`` (the cached export)."""
+    args = argparse.Namespace(vehicle="kiost_ug400", out=export.out, json=True,
+                              targets="dynamics,simulator,steady", verify=True,
+                              ocp_solver="sqpmethod", ocp_intervals=40, force=False)
+    d = run_export(args)
+    assert d["status"] == "ok" and d["regenerated"] is False
+    assert d["files"]["manifest.json"] > 0 and d["files"][LIBNAME] > 0
+    assert d["compile_time_s"] > 0 and d["max_rel_error"] <= TOL_SOLVER
+    assert set(d["timings"]) == {e.name for e in export.entry_points}
+    json.dumps(d)
+
+
+@needs_cc
+def test_report_section(export, kiost, tmp_path):
+    class Ctx:
+        model, out, results = kiost, tmp_path, {}
+
+        def figure(self, name, fig):  # pragma: no cover - the section draws none
+            raise AssertionError
+
+    text = report_section(Ctx())
+    assert text.startswith("## Generated C code")
+    assert "glider_rk4_step" in text
+    assert Ctx.results["codegen"]["status"] == "ok"
