@@ -33,13 +33,17 @@ and buoyancy (zero-order hold), alpha limited smoothly to +-``aoa_limit`` (stall
 
 Calibration
 -----------
-Nonlinear least squares by IPOPT with exact CasADi derivatives in the full space: unknowns
-are the scaled fit parameters and every used sample's (V, alpha); the steady balance is an
-equality constraint per sample, the objective
-sum (w - w_meas)^2 + weight_speed * sum (V - U_meas)^2 (U_meas where measured and asked).
-Standard errors: s^2 (J^T J)^-1 with J the reduced Jacobian of the residuals with respect
-to the parameters (implicit-function theorem through each sample's 2x2 balance) and s^2 the
-residual variance; correlations from the same matrix.
+Nonlinear least squares over the fit parameters only (reduced problem, a handful of
+unknowns): residuals w(p) - w_meas and sqrt(weight_speed) (V(p) - U_meas) (U_meas where
+measured and asked), with (V, alpha) of every used sample solved from its steady balance at
+each trial p (vectorised damped Newton, warm-started with the first-order predictor
+dz/dp dp), minimised by Levenberg-Marquardt. The Jacobian is exact: CasADi derivatives of
+the balance through the implicit-function theorem on each sample's 2x2 system,
+dz/dp = -(dr/dz)^-1 dr/dp. The per-sample kernel (an SX function with its derivatives) is
+vectorised once into an MX function of vector operations (:class:`SteadyKernel`) and cached
+by family, fitted names and constant values, so a re-fit or a second record reuses it.
+Standard errors: s^2 (J^T J)^-1 with J that Jacobian at the optimum and s^2 the residual
+variance; correlations from the same matrix.
 
 Exclusion rules (``used`` flag); a sample is used when all hold:
 
@@ -69,7 +73,7 @@ import casadi as ca
 import numpy as np
 
 from .errors import InfeasibleError, InputError
-from .flightdata import FlightRecord, load_flight_record
+from .flightdata import COMET_DVL, FlightRecord, load_comet_dvl, load_flight_record
 from .hydro import HydroModel, family_from_quadratic, wing_lift_slope
 from .model import GliderModel
 from .units import cc_to_m3, deg_to_rad, m3_to_cc, rad_to_deg
@@ -164,6 +168,124 @@ def parse_fit_names(text: str | Sequence[str] | None, family: str) -> list[str]:
     return names
 
 
+#: Built steady kernels, by family, fitted names and the constant values.
+_KERNELS: dict[tuple, SteadyKernel] = {}
+#: Samples per kernel evaluation (longer arrays are chunked, shorter ones padded).
+KERNEL_WIDTH = 1024
+#: Most kernels kept (least recently used ones are dropped).
+MAX_KERNELS = 32
+
+
+#: Quadratic equivalents for the initial guess, by family, design speed and values.
+_GUESS_K: dict[tuple, dict[str, float]] = {}
+
+
+def clear_solver_cache() -> None:
+    """Forget every built steady kernel (the next fit builds its own: a cold start)."""
+    _KERNELS.clear()
+    _GUESS_K.clear()
+
+
+def _vectorise(f: ca.Function, width: int, mapped: Sequence[bool]) -> ca.Function:
+    """The scalar SX function ``f`` applied elementwise to ``width`` samples, as an MX
+    function of vector operations (inputs ``j`` with ``mapped[j]`` become nnz x width).
+
+    Replays ``f``'s instructions with MX operands, so that every operation runs once over
+    all samples (CasADi's MX virtual machine) instead of once per sample (``Function.map``).
+    """
+    if any(f.nnz_out(j) != f.numel_out(j) for j in range(f.n_out())):
+        raise ValueError(f"{f.name()}: outputs must be dense")
+    ins = [ca.MX.sym(f"in{j}", f.nnz_in(j), width if mapped[j] else 1)
+           for j in range(f.n_in())]
+    rows: list[list] = [[None] * f.nnz_out(j) for j in range(f.n_out())]
+    reg: dict[int, ca.MX] = {}
+    for i in range(f.n_instructions()):
+        op, arg, res = f.instruction_id(i), f.instruction_input(i), f.instruction_output(i)
+        if op == ca.OP_INPUT:
+            reg[res[0]] = ins[arg[0]][arg[1], :]
+        elif op == ca.OP_OUTPUT:
+            rows[res[0]][res[1]] = reg[arg[0]]
+        elif op == ca.OP_CONST:
+            reg[res[0]] = ca.MX(f.instruction_constant(i))
+        elif len(arg) == 1:
+            reg[res[0]] = ca.MX.unary(op, reg[arg[0]])
+        else:
+            reg[res[0]] = ca.MX.binary(op, reg[arg[0]], reg[arg[1]])
+    outs = [ca.vertcat(*[x if x.shape[1] == width else ca.repmat(x, 1, width) for x in r])
+            for r in rows]
+    return ca.Function(f.name() + "_vec", ins, outs)
+
+
+class SteadyKernel:
+    """One damped Newton step on many samples' steady balances, with exact derivatives.
+
+    Per sample (an SX function, differentiated by CasADi): inputs z = (V, alpha),
+    d = (theta, rho, P, dV) and the fitted parameters p (k); outputs
+
+    ``V_next, alpha_next, max|r|, w, F, dV/dp (k), dalpha/dp (k), dw/dp (k)``
+
+    evaluated at z (``*_next`` is the damped Newton update). dz/dp = -B^-1 C with
+    B = dr/dz, C = dr/dp (implicit-function theorem on the 2 x 2 balance) and
+    dw/dp = w_p + w_z dz/dp. The function is vectorised over :data:`KERNEL_WIDTH` samples
+    (:func:`_vectorise`) and evaluated through CasADi's zero-copy buffers on numpy arrays;
+    longer arrays are chunked, shorter ones padded. Built once per family, fitted names and
+    constant values (:meth:`FlightModel.kernel`); data and p are inputs. Not thread-safe
+    (one set of buffers per kernel).
+    """
+
+    def __init__(self, fm: FlightModel, names: Sequence[str], width: int = KERNEL_WIDTH):
+        self.names, self.width, self.k = tuple(names), int(width), len(names)
+        k = self.k
+        z, d, ps = ca.SX.sym("z", 2), ca.SX.sym("d", 4), ca.SX.sym("p", k)
+        V, a = z[0], z[1]
+        p = fm.namespace({nm: ps[i] for i, nm in enumerate(self.names)})
+        r1, r2, w, F = fm.balance(p, V, a, d[0], d[1], d[2], d[3])
+        E = ca.vertcat(r1, r2, w)
+        Jz, Cp = ca.jacobian(E, z), ca.jacobian(E, ps)
+        j11, j12, j21, j22, jwV, jwa = Jz[0, 0], Jz[0, 1], Jz[1, 0], Jz[1, 1], Jz[2, 0], Jz[2, 1]
+        det = j11 * j22 - j12 * j21
+        det = ca.if_else(ca.fabs(det) < 1e-300, 1e-300, det)
+        dVs = -(j22 * r1 - j12 * r2) / det
+        das = -(-j21 * r1 + j11 * r2) / det
+        step = ca.fmin(1.0, 0.1 / ca.fmax(ca.fabs(das), 1e-12))
+        step = ca.fmin(step, ca.fmax(0.5 * V, 0.01) / ca.fmax(ca.fabs(dVs), 1e-12))
+        Vn = ca.fmin(ca.fmax(V + step * dVs, 1e-4), 5.0)
+        an = ca.fmin(ca.fmax(a + step * das, -0.5), 0.5)
+        dVp = -(j22 * Cp[0, :] - j12 * Cp[1, :]) / det
+        dap = -(-j21 * Cp[0, :] + j11 * Cp[1, :]) / det
+        dwp = Cp[2, :] + jwV * dVp + jwa * dap
+        out = ca.densify(ca.vertcat(Vn, an, ca.fmax(ca.fabs(r1), ca.fabs(r2)), w, F, dVp.T,
+                                    dap.T, dwp.T))
+        self.rows = 5 + 3 * k
+        self.scalar = ca.Function("steady_kernel", [z, d, ps], [out])
+        self.function = _vectorise(self.scalar, self.width, (True, True, False))
+        self._buf, self._eval = self.function.buffer()
+        self._z = np.empty((self.width, 2))
+        self._d = np.empty((self.width, 4))
+        self._r = np.empty((self.width, self.rows))
+        self._p = np.empty(self.k)
+        for j, arr in enumerate((self._z, self._d, self._p)):
+            self._buf.set_arg(j, memoryview(arr))
+        self._buf.set_res(0, memoryview(self._r))
+
+    def __call__(self, Z: np.ndarray, D: np.ndarray, p: np.ndarray,
+                 idx: np.ndarray | None = None) -> np.ndarray:
+        """Outputs (n x rows) at Z (n x 2) for data D (n x 4) and parameters p (k); with
+        ``idx``, at the rows ``idx`` only (len(idx) x rows)."""
+        n, W = (Z.shape[0] if idx is None else idx.size), self.width
+        out = np.empty((n, self.rows))
+        self._p[:] = np.asarray(p, float).reshape(self.k)
+        for s in range(0, n, W):
+            m = min(W, n - s)
+            rows = slice(s, s + m) if idx is None else idx[s:s + m]
+            self._z[:m], self._d[:m] = Z[rows], D[rows]
+            if m < W:  # pad with copies of the first sample
+                self._z[m:], self._d[m:] = self._z[0], self._d[0]
+            self._eval()
+            out[s:s + m] = self._r[:m]
+        return out
+
+
 class FlightModel:
     """Vectorised steady and dynamic flight of one vehicle over a flight record.
 
@@ -242,14 +364,15 @@ class FlightModel:
     # -- steady solve ----------------------------------------------------------------------
     def initial_guess(self, theta, F, rho):
         """(V, alpha) from the quadratic equivalents with the small-angle lift/drag ratio."""
-        p = self.namespace()
         Vd = max(self.model.design_speed, 0.1)
-        a0 = ca.SX.sym("a")
-        pp = SimpleNamespace(**vars(p))
-        L, D = self.hydro.lift_drag(pp, Vd, a0)
-        fK = ca.Function("K", [a0], [L / Vd**2, D / Vd**2, ca.jacobian(L, a0) / Vd**2])
-        _kl0, kd0, kl = (float(v) for v in fK(0.0))
-        K = {"K_L": max(kl, 1e-6), "K_D0": max(kd0, 1e-6)}
+        key = (self.family, Vd, tuple(sorted(self.values.items())))
+        K = _GUESS_K.get(key)
+        if K is None:
+            a0 = ca.SX.sym("a")
+            L, D = self.hydro.lift_drag(self.namespace(), Vd, a0)
+            fK = ca.Function("K", [a0], [L / Vd**2, D / Vd**2, ca.jacobian(L, a0) / Vd**2])
+            _kl0, kd0, kl = (float(v) for v in fK(0.0))
+            K = _GUESS_K[key] = {"K_L": max(kl, 1e-6), "K_D0": max(kd0, 1e-6)}
         t = np.tan(theta)
         t = np.where(np.abs(t) < 0.05, np.copysign(0.05, t), t)
         alpha = np.clip(-K["K_D0"] / (K["K_L"] * t), -0.2, 0.2)
@@ -257,53 +380,94 @@ class FlightModel:
         V = np.sqrt(np.maximum(np.abs(F * np.sin(xi)), 1e-6) / K["K_D0"])
         return np.clip(V, 0.02, 3.0), alpha
 
+    def kernel(self, names: Sequence[str]) -> SteadyKernel:
+        """The vectorised steady-balance kernel with the fitted ``names`` as inputs and the
+        other values as constants (built once, cached: see :class:`SteadyKernel`)."""
+        names = tuple(names)
+        key = (self.family, names, self.m_ref, self.rho_ref,
+               tuple(sorted((k, v) for k, v in self.values.items() if k not in names)))
+        kern = _KERNELS.pop(key, None)
+        if kern is None:
+            kern = SteadyKernel(self, names)
+            while len(_KERNELS) >= MAX_KERNELS:  # forget the least recently used
+                _KERNELS.pop(next(iter(_KERNELS)))
+        _KERNELS[key] = kern
+        return kern
+
+    def steady_newton(self, names: Sequence[str], pvals, theta, rho, P, dV, z0=None,
+                      iters: int = 30, mask=None, data: np.ndarray | None = None
+                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Vectorised damped Newton on every sample's steady balance at parameters ``pvals``.
+
+        ``z0`` is (V, alpha) or an n x 2 array (default: :meth:`initial_guess`); ``data``
+        optionally the n x 4 array (theta, rho, P, dV) already stacked. Returns the
+        evaluation points Z (n x 2: V, alpha), the kernel outputs at Z (rows of
+        :class:`SteadyKernel`) and the converged flags (max |r| < 1e-11). Only the samples in
+        ``mask`` (default: those whose buoyancy and pitch agree in sign) are waited for; once
+        fewer than half are left, only those are iterated.
+        """
+        names = list(names)
+        n = theta.size
+        kern = self.kernel(names)
+        pv = np.asarray(pvals, float).ravel()
+        D = np.column_stack([theta, rho, P, dV]) if data is None else data
+        if z0 is None:
+            p_num = self.namespace(dict(zip(names, pv, strict=True)))
+            F = np.asarray(self.net_buoyancy(p_num, rho, P, dV), float).ravel()
+            V, a = self.initial_guess(theta, F, rho)
+            Z = np.column_stack([V, a])
+            if mask is None:
+                mask = np.sign(F) == np.sign(theta)
+        elif isinstance(z0, np.ndarray) and z0.ndim == 2:
+            Z = np.array(z0, float)
+        else:
+            Z = np.column_stack([np.asarray(z0[0], float), np.asarray(z0[1], float)])
+        if mask is None:
+            mask = np.ones(n, bool)
+        self.newton_iterations = 0
+        R = kern(Z, D, pv)
+        conv = R[:, 2] < 1e-11
+        n_conv, stalled = -1, 0
+        for _ in range(iters):
+            todo = mask & ~conv
+            n_todo = int(np.count_nonzero(todo))
+            if not n_todo:
+                break
+            # samples that have no steady glide never converge: stop when the set of
+            # converged samples has not grown for three iterations
+            c = int(np.count_nonzero(conv))
+            stalled = stalled + 1 if c == n_conv and c > 0 else 0
+            n_conv = c
+            if stalled >= 3:
+                break
+            self.newton_iterations += 1
+            if 2 * n_todo > n:  # most samples still move: step them all
+                Z = R[:, :2].copy()
+                R = kern(Z, D, pv)
+                conv = R[:, 2] < 1e-11
+            else:
+                act = np.flatnonzero(todo)
+                Z[act] = R[act, :2]
+                Ra = kern(Z, D, pv, act)
+                R[act] = Ra
+                conv[act] = Ra[:, 2] < 1e-11
+        return Z, R, conv
+
     def solve_steady(self, theta, rho, P, dV, names: Sequence[str] = (), pvals=(),
                      z0=None, iters: int = 30):
         """Steady (V, alpha, w, F) per sample by a vectorised damped Newton iteration.
 
         Samples with no steady glide (F and theta of opposite sign, or no convergence) are NaN.
         """
-        names = list(names)
+        theta = np.asarray(theta, float).ravel()
         n = theta.size
-        f = self.vector_function(names, n)
-        self.newton_iterations = 0
-        pv = np.asarray(pvals, float).ravel()
-        p_num = self.namespace(dict(zip(names, pv, strict=True)))
-        F = np.asarray(self.net_buoyancy(p_num, rho, P, dV), float).ravel()
-        if z0 is None:
-            V, a = self.initial_guess(theta, F, rho)
-        else:
-            V, a = np.array(z0[0], float), np.array(z0[1], float)
-        feasible = np.sign(F) == np.sign(theta)
-        n_conv, stalled = -1, 0
-        for _ in range(iters):
-            out = [np.array(o).ravel() for o in f(V, a, theta, rho, P, dV, pv)[:6]]
-            r1, r2, j11, j12, j21, j22 = out
-            det = j11 * j22 - j12 * j21
-            det = np.where(np.abs(det) < 1e-300, 1e-300, det)
-            dVs = -(j22 * r1 - j12 * r2) / det
-            das = -(-j21 * r1 + j11 * r2) / det
-            step = np.minimum(1.0, 0.1 / np.maximum(np.abs(das), 1e-12))
-            step = np.minimum(step, np.maximum(0.5 * V, 0.01) / np.maximum(np.abs(dVs), 1e-12))
-            V = np.clip(V + step * dVs, 1e-4, 5.0)
-            a = np.clip(a + step * das, -0.5, 0.5)
-            self.newton_iterations += 1
-            conv = np.maximum(np.abs(r1), np.abs(r2)) < 1e-11
-            if not feasible.any() or conv[feasible].all():
-                break
-            # the samples that have no steady glide never converge: stop when the set of
-            # converged samples has not grown for three iterations
-            c = int(conv.sum())
-            stalled = stalled + 1 if c == n_conv else 0
-            n_conv = c
-            if stalled >= 3:
-                break
-        out = f(V, a, theta, rho, P, dV, pv)
-        r = np.maximum(np.abs(np.array(out[0]).ravel()), np.abs(np.array(out[1]).ravel()))
-        w = np.array(out[6]).ravel()
-        ok = (r < 1e-8) & feasible & (V > 1e-3)
+        Z, R, _conv = self.steady_newton(names, pvals, theta, np.asarray(rho, float).ravel(),
+                                         np.asarray(P, float).ravel(),
+                                         np.asarray(dV, float).ravel(), z0, iters)
+        V, a, r, w, F = Z[:, 0], Z[:, 1], R[:, 2], R[:, 3], R[:, 4]
+        ok = (r < 1e-8) & (np.sign(F) == np.sign(theta)) & (V > 1e-3)
         nan = np.full(n, np.nan)
-        return (np.where(ok, V, nan), np.where(ok, a, nan), np.where(ok, w, nan), F)
+        return (np.where(ok, V, nan), np.where(ok, a, nan), np.where(ok, w, nan), F.copy())
 
     # -- dynamic ---------------------------------------------------------------------------
     def dynamic_speed(self, time_s, theta, F, rho, v0=(0.0, 0.0), substeps: int = 2):
@@ -489,7 +653,7 @@ class FitResult:
     Attributes
     ----------
     status : str
-        ``"ok"`` (IPOPT converged) or the solver's return status.
+        ``"ok"`` (the least-squares iteration converged).
     names : list of str
         Fitted parameters (public SI names).
     values, std_errors : numpy.ndarray
@@ -579,11 +743,19 @@ def _rms(a) -> float | None:
     return float(np.sqrt(np.mean(a**2))) if a.size else None
 
 
+def _free_set(x, g, lo, hi) -> np.ndarray:
+    """Parameters not held at a bound by the gradient g of the cost (projected steps)."""
+    tight = 1e-12 * np.maximum(np.abs(x), 1.0)
+    held = ((x <= lo + tight) & (g > 0)) | ((x >= hi - tight) & (g < 0))
+    return ~held
+
+
 def calibrate(rec: FlightRecord, model: GliderModel, fit: Sequence[str] | str | None = None,
               family: str | None = None, use_speed: bool = True, weight_speed: float = 1.0,
               rules: UsageRules | None = None, tol: float = 1e-10,
               max_iter: int = 200) -> FitResult:
-    """Fit flight-model parameters to a record by nonlinear least squares (IPOPT).
+    """Fit flight-model parameters to a record by nonlinear least squares
+    (Levenberg-Marquardt on the reduced problem, exact CasADi derivatives; module notes).
 
     Parameters
     ----------
@@ -602,7 +774,7 @@ def calibrate(rec: FlightRecord, model: GliderModel, fit: Sequence[str] | str | 
     InputError
         Too few usable samples or a bad parameter name.
     InfeasibleError
-        IPOPT failure (the message carries its status).
+        No convergence (the message carries the reason and the iteration count).
     """
     fmod = FlightModel(model, family)
     names = parse_fit_names(fit, fmod.family)
@@ -629,8 +801,9 @@ def calibrate(rec: FlightRecord, model: GliderModel, fit: Sequence[str] | str | 
         lo[j], hi[j] = -0.1 * vg, 0.1 * vg
 
     t0 = time.perf_counter()
-    V0, a0, _, F0 = fmod.solve_steady(th, rho, P, dV, names, p0)
-    good = np.isfinite(V0)
+    D = np.column_stack([th, rho, P, dV])
+    Z, R, conv = fmod.steady_newton(names, p0, th, rho, P, dV, data=D)
+    good = conv & (np.sign(R[:, 4]) == np.sign(th)) & (Z[:, 0] > 1e-3)
     if good.sum() < max(10, 3 * len(names)):
         raise InputError(f"--data {rec.source}: no steady glide at the starting coefficients "
                          f"for {n - good.sum()} of {n} used samples; check the vehicle")
@@ -638,68 +811,108 @@ def calibrate(rec: FlightRecord, model: GliderModel, fit: Sequence[str] | str | 
     if not good.all():
         excluded["stall"] += int((~good).sum())
         used[idx[~good]] = False
-        idx, th, rho, P, dV, wm, V0, a0 = (a[good] for a in (idx, th, rho, P, dV, wm, V0, a0))
+        idx, th, rho, P, dV, wm, D, Z = (a[good] for a in (idx, th, rho, P, dV, wm, D, Z))
         n = idx.size
+        Z, R, conv = fmod.steady_newton(names, p0, th, rho, P, dV, Z, data=D)
     um = None
     if use_speed and rec.has_speed:
         um = rec.speed[idx]
     has_u = um is not None and np.isfinite(um).any()
-
-    # full-space NLP in vector form (MX): elementwise physics over all samples
-    pz = ca.MX.sym("pz", len(names))
-    Vs = ca.MX.sym("V", n)
-    As = ca.MX.sym("alpha_s", n)
-    a_sc = SAMPLE_VARS["alpha"].scale
-    pars = pz * scale
-    p = fmod.namespace({k: pars[i] for i, k in enumerate(names)})
-    r1, r2, w, _ = fmod.balance(p, Vs, As * a_sc, ca.DM(th), ca.DM(rho), ca.DM(P), ca.DM(dV))
-    fsc = max(float(np.mean(np.abs(F0))) / float(fmod.values["g"]), 1e-6)
-    sig = 0.01
-    obj = ca.sumsqr(w - wm) / (n * sig**2)
-    if has_u:
-        ku = np.flatnonzero(np.isfinite(um))
-        obj += weight_speed * ca.sumsqr(Vs[ku.tolist()] - um[ku]) / (n * sig**2)
-    x = ca.vertcat(pz, Vs, As)
-    g = ca.vertcat(r1, r2) / fsc
-    opts = {"ipopt.print_level": 0, "ipopt.sb": "yes", "print_time": False,
-            "ipopt.tol": tol, "ipopt.max_iter": max_iter,
-            "ipopt.mu_strategy": "adaptive"}
-    solver = ca.nlpsol("calibrate", "ipopt", {"x": x, "f": obj, "g": g}, opts)
-    lbx = np.concatenate([lo / scale, np.full(n, 1e-4), np.full(n, -0.5 / a_sc)])
-    ubx = np.concatenate([hi / scale, np.full(n, 5.0), np.full(n, 0.5 / a_sc)])
-    x0 = np.concatenate([p0 / scale, V0, a0 / a_sc])
-    sol = solver(x0=np.clip(x0, lbx, ubx), lbx=lbx, ubx=ubx, lbg=0, ubg=0)
-    st = solver.stats()
-    elapsed = time.perf_counter() - t0
-    if not st["success"]:
-        raise InfeasibleError(f"calibration of {', '.join(names)} failed: IPOPT "
-                              f"{st['return_status']} after {st.get('iter_count', 0)} "
-                              "iterations")
-    xs = np.array(sol["x"]).ravel()
-    pv = xs[: len(names)] * scale
-    Vf = xs[len(names): len(names) + n]
-    af = xs[len(names) + n:] * a_sc
-
-    # standard errors from the reduced Jacobian (implicit-function theorem per sample)
-    f = fmod.vector_function(names, n)
-    out = [np.array(o) for o in f(Vf, af, th, rho, P, dV, pv)]
-    j11, j12, j21, j22 = (out[i].ravel() for i in (2, 3, 4, 5))
-    dwV, dwa = out[7].ravel(), out[8].ravel()
+    ku = np.flatnonzero(np.isfinite(um)) if has_u else np.zeros(0, int)
+    sw = math.sqrt(weight_speed)
     k = len(names)
-    c1, c2, cw = out[10], out[11], out[12]
-    det = j11 * j22 - j12 * j21
-    # dz/dp = -B^-1 C per sample, B = [[dr1/dV, dr1/da], [dr2/dV, dr2/da]], C = dr/dp
-    dVp = -(j22[:, None] * c1 - j12[:, None] * c2) / det[:, None]
-    dap = -(-j21[:, None] * c1 + j11[:, None] * c2) / det[:, None]
-    Jw = cw + dwV[:, None] * dVp + dwa[:, None] * dap
-    w_fit = out[6].ravel()
-    res = [w_fit - wm]
-    Jr = [Jw]
-    if has_u:
-        res.append(np.sqrt(weight_speed) * (Vf[ku] - um[ku]))
-        Jr.append(np.sqrt(weight_speed) * dVp[ku])
-    res_v = np.concatenate(res)
-    Jm = np.vstack(Jr)
+    lo_x, hi_x = lo / scale, hi / scale
+
+    def residuals(Zx, Rx):
+        """Residual vector and its Jacobian in the scaled parameters at states Zx."""
+        dVp, dwp = Rx[:, 5:5 + k], Rx[:, 5 + 2 * k:5 + 3 * k]
+        res, jac = [Rx[:, 3] - wm], [dwp]
+        if has_u:
+            res.append(sw * (Zx[ku, 0] - um[ku]))
+            jac.append(sw * dVp[ku])
+        return np.concatenate(res), np.vstack(jac) * scale
+
+    def solve_at(x, Zs):
+        """Steady states at scaled parameters x from Zs (None: failure)."""
+        Zx, Rx, cx = fmod.steady_newton(names, x * scale, th, rho, P, dV, Zs, iters=20,
+                                        mask=np.ones(n, bool), data=D)
+        if not cx.all():
+            return None
+        return Zx, Rx
+
+    # reduced nonlinear least squares over the parameters only: Levenberg-Marquardt with
+    # the exact Jacobian through every sample's steady balance (implicit-function theorem)
+    x = p0 / scale
+    Zcur = Z
+    r, J = residuals(Z, R)
+    cost = 0.5 * float(r @ r)
+    lam, nu = 1e-3, 2.0
+    status, it = "", 0
+    for it in range(1, max_iter + 1):  # noqa: B007 (it is reported)
+        A = J.T @ J
+        g = J.T @ r
+        free = _free_set(x, g, lo_x, hi_x)
+        dA = np.maximum(np.diag(A), 1e-30)
+        d = np.zeros(k)
+        try:
+            d[free] = np.linalg.solve((A + lam * np.diag(dA))[np.ix_(free, free)], -g[free])
+        except np.linalg.LinAlgError:
+            status = "singular normal equations"
+            break
+        xn = np.clip(x + d, lo_x, hi_x)
+        d = xn - x
+        if not np.any(d):
+            status = "converged (at a bound)"
+            break
+        # first-order predictor of the states (exact dz/dp) as the Newton start
+        dz = np.column_stack([R[:, 5:5 + k] @ (d * scale), R[:, 5 + k:5 + 2 * k] @ (d * scale)])
+        Zs = Zcur + dz
+        Zs[:, 0] = np.clip(Zs[:, 0], 1e-4, 5.0)
+        Zs[:, 1] = np.clip(Zs[:, 1], -0.5, 0.5)
+        sol = solve_at(xn, Zs)
+        if sol is None:
+            lam *= nu
+            nu *= 2.0
+            continue
+        Zprev = Zcur
+        Zcur = sol[0]
+        rn, Jn = residuals(*sol)
+        cost_n = 0.5 * float(rn @ rn)
+        pred = -(g @ d + 0.5 * d @ A @ d)
+        if cost_n <= cost:
+            rho_lm = (cost - cost_n) / pred if pred > 0 else 1.0
+            x, R, r, J, cost = xn, sol[1], rn, Jn, cost_n
+            # converged when the full Gauss-Newton step from here would gain (to first
+            # order) less than tol of the cost, or when the step has become negligible
+            gn = J.T @ r
+            fr = _free_set(x, gn, lo_x, hi_x)
+            try:
+                dec = 0.5 * float(gn[fr] @ np.linalg.solve((J.T @ J)[np.ix_(fr, fr)], gn[fr]))
+            except np.linalg.LinAlgError:
+                dec = math.inf
+            small = dec <= tol * max(cost, 1e-300) or \
+                np.max(np.abs(d) / (np.abs(x) + 1e-8)) < 1e-10
+            lam *= max(1.0 / 3.0, 1.0 - (2.0 * rho_lm - 1.0) ** 3)
+            nu = 2.0
+            if small:
+                status = "converged"
+                break
+        else:
+            Zcur = Zprev
+            if np.max(np.abs(d) / (np.abs(x) + 1e-8)) < 1e-12:  # no decrease left to find
+                status = "converged (no further decrease)"
+                break
+            lam *= nu
+            nu *= 2.0
+    if not status.startswith("converged"):
+        raise InfeasibleError(f"calibration of {', '.join(names)} failed: Levenberg-Marquardt "
+                              f"{status or 'did not converge'} after {it} iterations")
+    pv = x * scale
+    Vf, af, w_fit = Zcur[:, 0], Zcur[:, 1], R[:, 3]
+
+    # standard errors from the reduced Jacobian (SI parameters)
+    res_v = r
+    Jm = J / scale
     dof = max(res_v.size - k, 1)
     s2 = float(res_v @ res_v) / dof
     try:
@@ -710,17 +923,22 @@ def calibrate(rec: FlightRecord, model: GliderModel, fit: Sequence[str] | str | 
         se = np.full(k, np.inf)
         corr = np.full((k, k), np.nan)
 
-    # model over the whole record with the fitted values
-    values = dict(zip(names, map(float, pv), strict=True))
-    full = FlightModel(model, fmod.family, values)
+    # model over the whole record with the fitted values (same kernel, fitted p as input)
     N = len(rec)
     v = rec.valid
     Vall, Aall, Wall = np.full(N, np.nan), np.full(N, np.nan), np.full(N, np.nan)
-    Vv, Av, Wv, _ = full.solve_steady(rec.pitch[v], rec.density[v], rec.pressure[v],
-                                      rec.buoyancy_change[v])
-    Vall[v], Aall[v], Wall[v] = Vv, Av, Wv
+    rest = np.flatnonzero(v & ~used)
+    if rest.size:
+        ths = rec.pitch[rest]
+        Zr, Rr, _ = fmod.steady_newton(names, pv, ths, rec.density[rest], rec.pressure[rest],
+                                        rec.buoyancy_change[rest])
+        ok = (Rr[:, 2] < 1e-8) & (np.sign(Rr[:, 4]) == np.sign(ths)) & (Zr[:, 0] > 1e-3)
+        Vall[rest] = np.where(ok, Zr[:, 0], np.nan)
+        Aall[rest] = np.where(ok, Zr[:, 1], np.nan)
+        Wall[rest] = np.where(ok, Rr[:, 3], np.nan)
     Vall[idx], Aall[idx], Wall[idx] = Vf, af, w_fit
     speed_meas = rec.speed if rec.has_speed else None
+    elapsed = time.perf_counter() - t0
 
     def figures(sel):
         d: dict[str, object] = {"n_samples_used": int(sel.sum()),
@@ -733,8 +951,8 @@ def calibrate(rec: FlightRecord, model: GliderModel, fit: Sequence[str] | str | 
     tot = figures(used)
     return FitResult("ok", fmod.family, names, pv, se, corr, tot["rms_w_mps"],
                      tot.get("rms_speed_mps"), per, rec.time, w_all, Wall, Vall, Aall, used,
-                     speed_meas, excluded, int(st.get("iter_count", 0)), elapsed,
-                     st["return_status"])
+                     speed_meas, excluded, it, elapsed,
+                     f"{status} (Levenberg-Marquardt, {it} iterations)")
 
 
 # -- plots --------------------------------------------------------------------------------------
@@ -815,6 +1033,130 @@ def plot_speed_estimates(ax, sp: SpeedResult):
     return ax
 
 
+# -- report section -----------------------------------------------------------------------------
+#: gliderflight's published RMS of its steady calibration against the comet DVL [m/s].
+PUBLISHED_DVL_RMS = 0.031
+#: eq. (15) against the Seaglider model on real dives, median % (REFERENCES sec. 1).
+SEAGLIDER_EQ15_BIAS = {"dive": 8.0, "climb": -16.0}
+
+
+def _median_pct(a, ref, sel) -> tuple[float | None, int]:
+    """Median of 100 (a - ref) / ref over the finite samples of ``sel``, and their count."""
+    s = sel & np.isfinite(a) & np.isfinite(ref) & (np.abs(ref) > 1e-6)
+    if not s.any():
+        return None, 0
+    return float(np.median(100.0 * (a[s] - ref[s]) / ref[s])), int(s.sum())
+
+
+def _pct(x: float | None) -> str:
+    return "n/a" if x is None else f"{x:+.1f} %"
+
+
+def report_section(ctx) -> str:
+    """``## Validation on real gliders``: the Slocum G2 calibrated on the vendored comet DVL
+    record from the depth rate only, its speed against the DVL, and eq. (15) judged on the
+    same record. Numbers go to ``ctx.results["validation"]``, the figure to
+    ``validation_speed.png``; returns the markdown."""
+    from .plots import new_axes
+
+    model = GliderModel(load_vehicle("slocum_g2"))
+    rec = load_comet_dvl()
+    fit = "Cd0,volume_offset"
+    res = calibrate(rec, model, fit, use_speed=False)
+    used = res.used
+    dive, climb = used & (rec.pitch < 0), used & (rec.pitch > 0)
+    dvl = rec.speed
+    U15 = np.where(rec.valid, eq15_speed(rec.depth_rate, rec.pitch), np.nan)
+    Vm = res.speed_model
+    # eq. (15) applied to the model's own depth rate: the angle-of-attack part alone
+    U15_model = np.where(np.abs(rec.pitch) >= EQ15_MIN_PITCH, Vm * np.sin(rec.pitch - res.aoa)
+                         / np.sin(rec.pitch), np.nan)
+    eq15: dict[str, object] = {}
+    for name, sel in (("dive", dive), ("climb", climb)):
+        b_dvl, n_dvl = _median_pct(U15, dvl, sel)
+        b_mod, n_mod = _median_pct(U15, Vm, sel)
+        b_aoa, _ = _median_pct(U15_model, Vm, sel)
+        m_dvl, _ = _median_pct(Vm, dvl, sel)
+        eq15[name] = {"bias_vs_dvl_median_pct": b_dvl, "n_dvl": n_dvl,
+                      "bias_vs_model_median_pct": b_mod, "n_model": n_mod,
+                      "angle_of_attack_part_median_pct": b_aoa,
+                      "model_bias_vs_dvl_median_pct": m_dvl}
+    ok15 = used & np.isfinite(dvl) & np.isfinite(U15)
+    eq15["rms_vs_dvl_mps"] = _rms((U15 - dvl)[ok15])
+    eq15["seaglider_reference_median_pct"] = dict(SEAGLIDER_EQ15_BIAS)
+    d = res.to_dict()
+    val = {"vehicle": "slocum_g2", "record": COMET_DVL, "fit": res.names,
+           "use_speed": False, "n_samples_used": d["n_samples_used"],
+           "parameters": d["parameters"], "rms_w_mps": res.rms_w,
+           "rms_speed_mps": res.rms_speed, "published_rms_speed_mps": PUBLISHED_DVL_RMS,
+           "meets_published": bool(res.rms_speed is not None
+                                   and res.rms_speed <= PUBLISHED_DVL_RMS),
+           "dive": res.per_direction["dive"], "climb": res.per_direction["climb"],
+           "eq15": eq15, "fit_time_s": res.solve_time_s}
+    ctx.results["validation"] = val
+
+    fig, (ax1, ax2) = new_axes(1, 2, size=(6.4, 4.0))
+    t = (rec.time - rec.time[0]) / 3600.0
+    ax1.plot(t, dvl, ".", ms=1, color="k", label="DVL")
+    ax1.plot(t, np.where(used, U15, np.nan), ".", ms=1, color="C0", alpha=0.5,
+             label="eq. (15)")
+    ax1.plot(t, Vm, "-", lw=0.6, color="C1", label="calibrated steady model")
+    ax1.set_xlabel("time [h]")
+    ax1.set_ylabel("speed through the water [m/s]")
+    ax1.set_ylim(0, 0.8)
+    ax1.legend(loc="upper right", fontsize="small", markerscale=5)
+    s = used & np.isfinite(dvl)
+    ax2.plot(dvl[s], U15[s], ".", ms=1, color="C0", alpha=0.5, label="eq. (15)")
+    ax2.plot(dvl[s], Vm[s], ".", ms=1, color="C1", label="model")
+    ax2.plot([0, 0.8], [0, 0.8], "k-", lw=0.5)
+    ax2.set_xlim(0, 0.8)
+    ax2.set_ylim(0, 0.8)
+    ax2.set_xlabel("DVL speed [m/s]")
+    ax2.set_ylabel("estimated speed [m/s]")
+    ax2.legend(loc="upper left", fontsize="small", markerscale=5)
+    img = ctx.figure("validation_speed.png", fig)
+
+    p = d["parameters"]
+    ex = ", ".join(f"{k} {v}" for k, v in res.excluded.items())
+    dv, cl = eq15["dive"], eq15["climb"]
+    verdict = "within" if val["meets_published"] else "outside"
+    return (
+        "## Validation on real gliders\n\n"
+        f"Slocum G2 (`slocum_g2`, family `{res.family}`) calibrated on the Slocum \"comet\" "
+        "Baltic 2016 record (13 140 samples at 1 Hz, 0-42 m; from the gliderflight 1.2.1 "
+        "source distribution, MIT licence, copyright 2018 Lucas Merckelbach) from the depth "
+        f"rate only: {d['n_samples_used']} samples pass the exclusion rules ({ex}). Fitted "
+        f"Cd0 = {p['Cd0']['value']:.4f} +- {p['Cd0']['std_error']:.4f} and volume offset "
+        f"{p['volume_offset']['value'] * 1e6:.1f} +- "
+        f"{p['volume_offset']['std_error'] * 1e6:.1f} cc (correlation "
+        f"{res.correlation[0, 1]:+.2f}); depth-rate RMS {res.rms_w:.4f} m/s.\n\n"
+        "| speed against the DVL (dives; no DVL on climbs) | RMS [m/s] |\n|---|---|\n"
+        f"| calibrated steady model (this package) | {res.rms_speed:.4f} |\n"
+        f"| gliderflight steady model, published | {PUBLISHED_DVL_RMS:.3f} |\n"
+        f"| eq. (15) | {eq15['rms_vs_dvl_mps']:.4f} |\n\n"
+        f"The model's speed is {verdict} the published figure; its median bias against the "
+        f"DVL is {_pct(dv['model_bias_vs_dvl_median_pct'])}.\n\n"
+        f"![validation speed]({img})\n\n"
+        "Eq. (15), U = -w / sin(theta), judged on the same record and samples (median of "
+        "(U15 - U) / U):\n\n"
+        "| against | dives | climbs |\n|---|---|---|\n"
+        f"| DVL | {_pct(dv['bias_vs_dvl_median_pct'])} | "
+        f"{_pct(cl['bias_vs_dvl_median_pct'])} (no DVL) |\n"
+        f"| calibrated model | {_pct(dv['bias_vs_model_median_pct'])} | "
+        f"{_pct(cl['bias_vs_model_median_pct'])} |\n"
+        f"| angle of attack alone (eq. 15 on the model's own w) | "
+        f"{_pct(dv['angle_of_attack_part_median_pct'])} | "
+        f"{_pct(cl['angle_of_attack_part_median_pct'])} |\n"
+        f"| Seaglider model on real dives (REFERENCES sec. 1) | "
+        f"{SEAGLIDER_EQ15_BIAS['dive']:+.0f} % | {SEAGLIDER_EQ15_BIAS['climb']:+.0f} % |\n\n"
+        "Ignoring the angle of attack makes eq. (15) read high both ways, since "
+        "|xi| = |theta| + |alpha| on dives and on climbs; a low reading on climbs, as in "
+        "the Seaglider figure, has to come from the measured depth rate departing from the "
+        "steady model's (vertical water motion, unsteady flight, buoyancy errors), not from "
+        "alpha. On this Slocum record eq. (15) over-reads on both legs, by about what the "
+        "angle of attack alone explains.\n")
+
+
 # -- CLI hooks ----------------------------------------------------------------------------------
 def _add_data_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--data", required=True, help="flight-record CSV")
@@ -883,7 +1225,25 @@ def run_speed(args: argparse.Namespace) -> dict:
     return sp.to_dict()
 
 
-__all__ = ["DEFAULT_FIT", "FIT_VARS", "METHODS", "FitResult", "FlightModel", "SpeedResult",
-           "UsageRules", "add_fit_arguments", "add_speed_arguments", "calibrate", "eq15_speed",
-           "m3_to_cc", "parse_fit_names", "reconstruct_speed", "run_fit", "run_speed",
-           "usage_mask", "wing_lift_slope"]
+__all__ = [
+    "DEFAULT_FIT",
+    "FIT_VARS",
+    "METHODS",
+    "FitResult",
+    "FlightModel",
+    "SpeedResult",
+    "UsageRules",
+    "add_fit_arguments",
+    "add_speed_arguments",
+    "calibrate",
+    "clear_solver_cache",
+    "eq15_speed",
+    "m3_to_cc",
+    "parse_fit_names",
+    "reconstruct_speed",
+    "report_section",
+    "run_fit",
+    "run_speed",
+    "usage_mask",
+    "wing_lift_slope",
+]

@@ -6,35 +6,55 @@ depth rate only, over the same used samples (glider_ocp's exclusion rules), from
 file's starting values, and are compared with the DVL speed. gliderflight is an optional
 benchmark dependency (``pip install gliderflight``): without it that half is skipped.
 
-Run: ``python scripts/bench_fit.py``
+What is timed is the fit call a user makes, after the record is loaded:
+
+* glider_ocp: the whole ``calibrate(...)`` call -- exclusion rules, the fit, standard
+  errors and the model over the whole record. **cold** includes building the CasADi
+  kernel (the first fit of a vehicle/parameter set in a process; ``clear_solver_cache()``
+  before each repeat); **warm** reuses it: a re-fit of the same record, and a second record
+  (the first 60 % of the same one, a different sample count).
+* gliderflight: ``SteadyStateCalibrate.calibrate("Cd0", "mg")`` only (its model set-up and the
+  final ``solve()`` are not timed); it has no build step, its first and later calls are
+  both shown.
+
+Figures are medians over ``--repeat`` runs (default 5); the machine's load matters, so the
+two packages are timed in the same process, interleaved.
+
+Run: ``python scripts/bench_fit.py [--repeat N]``
 """
 
 from __future__ import annotations
 
+import argparse
+import dataclasses
 import time
 
 import numpy as np
 
 from glider_ocp import GliderModel, load_vehicle
-from glider_ocp.calibration import calibrate, usage_mask
+from glider_ocp.calibration import calibrate, clear_solver_cache, usage_mask
 from glider_ocp.flightdata import load_comet_dvl
 
+FIT = "Cd0,volume_offset"
 
-def main() -> None:
-    rec = load_comet_dvl()
-    model = GliderModel(load_vehicle("slocum_g2"))
-    calibrate(rec, model, "Cd0,volume_offset", use_speed=False)  # warm-up (imports, plugins)
+
+def _head(rec, frac=0.6):
+    """The first ``frac`` of a record as a record of its own."""
+    m = int(len(rec) * frac)
+    cut = {f.name: (getattr(rec, f.name)[:m] if isinstance(getattr(rec, f.name), np.ndarray)
+                    else getattr(rec, f.name)) for f in dataclasses.fields(rec)}
+    return dataclasses.replace(rec, **cut)
+
+
+def _timed(fn):
     t0 = time.perf_counter()
-    res = calibrate(rec, model, "Cd0,volume_offset", use_speed=False)
-    t_ours = time.perf_counter() - t0
-    print(f"glider_ocp  : {t_ours * 1e3:8.1f} ms  Cd0 = {res.values[0]:.4f}  "
-          f"volume_offset = {res.values[1] * 1e6:.1f} cc  RMS w = {res.rms_w:.4f} m/s  "
-          f"RMS speed vs DVL = {res.rms_speed:.4f} m/s  ({int(res.used.sum())} samples)")
-    try:
-        import gliderflight
-    except ImportError:
-        print("gliderflight: not installed (pip install gliderflight); comparison skipped")
-        return
+    out = fn()
+    return time.perf_counter() - t0, out
+
+
+def _gliderflight(rec, model):
+    import gliderflight
+
     used, _ = usage_mask(rec)
     v = model.values
     gm = gliderflight.SteadyStateCalibrate(rho0=float(np.mean(rec.density)))
@@ -44,17 +64,57 @@ def main() -> None:
     gm.set_input_data(rec.time, rec.pressure / 1e5, rec.pitch, rec.buoyancy_change * 1e6,
                       rec.density, dhdt=-rec.depth_rate)
     gm.OR(~used)
-    t0 = time.perf_counter()
-    r = gm.calibrate("Cd0", "mg")
-    t_gf = time.perf_counter() - t0
+    return gm, used
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeat", type=int, default=5)
+    args = ap.parse_args()
+    rec = load_comet_dvl()
+    rec2 = _head(rec)
+    model = GliderModel(load_vehicle("slocum_g2"))
+    try:
+        import gliderflight  # noqa: F401
+        have_gf = True
+    except ImportError:
+        have_gf = False
+
+    cold, warm, warm2, gf_first, gf = [], [], [], [], []
+    for i in range(args.repeat):
+        clear_solver_cache()
+        t, res = _timed(lambda: calibrate(rec, model, FIT, use_speed=False))
+        cold.append(t)
+        warm.append(_timed(lambda: calibrate(rec, model, FIT, use_speed=False))[0])
+        warm2.append(_timed(lambda: calibrate(rec2, model, FIT, use_speed=False))[0])
+        if have_gf:
+            gm, used = _gliderflight(rec, model)
+            t, r = _timed(lambda gm=gm: gm.calibrate("Cd0", "mg"))
+            (gf_first if i == 0 else gf).append(t)
+            gf.append(_timed(lambda gm=gm: gm.calibrate("Cd0", "mg"))[0])
+    med = {k: 1e3 * float(np.median(v)) for k, v in
+           (("cold", cold), ("warm", warm), ("warm2", warm2), ("gf", gf))}
+    print(f"glider_ocp   cold (build included)    : {med['cold']:7.1f} ms  (median of "
+          f"{args.repeat}; first ever call in this process {cold[0] * 1e3:.1f} ms)")
+    print(f"glider_ocp   warm (re-fit, same record): {med['warm']:7.1f} ms")
+    print(f"glider_ocp   warm (second record, {len(rec2)} rows, "
+          f"{int(usage_mask(rec2)[0].sum())} used): {med['warm2']:7.1f} ms")
+    print(f"             Cd0 = {res.values[0]:.4f}  volume_offset = {res.values[1] * 1e6:.1f} "
+          f"cc  RMS w = {res.rms_w:.4f} m/s  RMS speed vs DVL = {res.rms_speed:.4f} m/s  "
+          f"({int(res.used.sum())} samples, {res.iterations} LM iterations)")
+    if not have_gf:
+        print("gliderflight: not installed (pip install gliderflight); comparison skipped")
+        return
     m = gm.solve()
     ok = used & np.isfinite(rec.speed)
     rms_u = float(np.sqrt(np.mean((m.U - rec.speed)[ok] ** 2)))
     rms_w = float(np.sqrt(np.mean((m.w - (-rec.depth_rate))[used] ** 2)))
-    print(f"gliderflight: {t_gf * 1e3:8.1f} ms  Cd0 = {r['Cd0']:.4f}  mg = {r['mg']:.3f} kg"
-          f"  RMS w = {rms_w:.4f} m/s  RMS speed vs DVL = {rms_u:.4f} m/s")
-    print(f"speed-up    : {t_gf / t_ours:.2f}x  (target >= 10x); RMS speed difference "
-          f"{res.rms_speed - rms_u:+.4f} m/s (target <= 0)")
+    print(f"gliderflight calibrate                : {med['gf']:7.1f} ms  (first call "
+          f"{gf_first[0] * 1e3:.1f} ms)  Cd0 = {r['Cd0']:.4f}  mg = {r['mg']:.3f} kg  "
+          f"RMS w = {rms_w:.4f} m/s  RMS speed vs DVL = {rms_u:.4f} m/s")
+    print(f"speed-up     cold {med['gf'] / med['cold']:.1f}x, warm {med['gf'] / med['warm']:.1f}x,"
+          f" second record {med['gf'] / med['warm2']:.1f}x (target >= 10x); RMS speed "
+          f"difference {res.rms_speed - rms_u:+.4f} m/s (target <= 0)")
 
 
 if __name__ == "__main__":

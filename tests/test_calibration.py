@@ -196,3 +196,48 @@ def test_speed_methods_agree_in_steady_flight(slocum):
     ref = sp.steady[mid] * np.sin(th - sp.aoa_steady[mid]) / np.sin(th)
     assert np.nanmax(np.abs(sp.eq15[mid] - ref)) < 0.03
     assert np.nanmean(sp.eq15[mid] / sp.steady[mid]) > 1.1         # alpha ~ 4 deg at 20 deg
+
+
+def test_kernel_derivatives_match_central_differences(slocum):
+    """The kernel's implicit-function derivatives dV/dp, dw/dp equal differences of re-solves."""
+    fm = FlightModel(slocum)
+    rho = slocum.values["rho"]
+    theta = np.radians([-22.0, 25.0, -30.0, 18.0])
+    dV = np.array([-200e-6, 180e-6, -150e-6, 230e-6])
+    rho_v, P = np.full(4, rho), np.full(4, 2e5)
+    names, p = ["Cd0", "volume_offset"], np.array([0.15, 30e-6])
+    _, R, conv = fm.steady_newton(names, p, theta, rho_v, P, dV)
+    assert conv.all()
+    for i, h in enumerate((1e-6, 1e-9)):
+        dp = np.zeros(2)
+        dp[i] = h
+        Vp, _, wp, _ = fm.solve_steady(theta, rho_v, P, dV, names, p + dp)
+        Vm, _, wm, _ = fm.solve_steady(theta, rho_v, P, dV, names, p - dp)
+        assert np.allclose(R[:, 5 + i], (Vp - Vm) / (2 * h), rtol=1e-5)
+        assert np.allclose(R[:, 9 + i], (wp - wm) / (2 * h), rtol=1e-5)
+
+
+def test_report_section_validation(tmp_path):
+    """The report's validation section: the DVL figure, eq. (15) biases and the PNG."""
+    from glider_ocp.calibration import report_section
+    from glider_ocp.report import ReportContext
+
+    ctx = ReportContext(GliderModel(load_vehicle("kiost_ug400")), tmp_path)
+    md = report_section(ctx)
+    assert md.startswith("## Validation on real gliders")
+    v = ctx.results["validation"]
+    assert v["vehicle"] == "slocum_g2"
+    assert v["rms_speed_mps"] <= v["published_rms_speed_mps"] == 0.031
+    assert v["meets_published"]
+    assert f"{v['rms_speed_mps']:.4f}" in md
+    e = v["eq15"]
+    # eq. (15) ignores alpha, so it reads high against the DVL and the model on dives
+    assert 5.0 < e["dive"]["bias_vs_dvl_median_pct"] < 30.0
+    assert 5.0 < e["dive"]["bias_vs_model_median_pct"] < 30.0
+    assert e["climb"]["bias_vs_dvl_median_pct"] is None          # no DVL on climbs
+    assert e["climb"]["bias_vs_model_median_pct"] > 0.0
+    assert e["seaglider_reference_median_pct"] == {"dive": 8.0, "climb": -16.0}
+    png = tmp_path / "validation_speed.png"
+    assert png.stat().st_size > 10_000
+    assert ctx.files == [str(png)]
+    json.dumps(v)
