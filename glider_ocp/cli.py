@@ -203,6 +203,10 @@ def _extra_commands() -> list[tuple[str, str, Callable, Callable]]:
     found = []
     for mod, items in (("simulation", [("simulate", "simulate dive-climb cycles",
                                          "add_simulate_arguments", "run_simulate")]),
+                       ("ocp", [("optimize", "optimal ballast and pitch schedules over cycles",
+                                 "add_optimize_arguments", "run_optimize")]),
+                       ("codegen", [("export-c", "generate C code for the vehicle",
+                                     "add_export_arguments", "run_export")]),
                        ("calibration", [("fit", "calibrate the flight model on data",
                                          "add_fit_arguments", "run_fit"),
                                         ("speed", "reconstruct speed through water from data",

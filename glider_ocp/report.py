@@ -275,9 +275,18 @@ def _lifted(ctx: ReportContext, readings: dict[str, np.ndarray]) -> np.ndarray:
     return p
 
 
+def _late(module: str, name: str = "report_section") -> Section:
+    """A section defined in a later module (imported when the report runs)."""
+    def run(ctx: ReportContext) -> str:
+        mod = __import__(f"glider_ocp.{module}", fromlist=[name])
+        return getattr(mod, name)(ctx)
+    run.__name__ = f"{module}.{name}"
+    return run
+
+
 #: The report's sections, in order. Later capabilities append theirs.
 SECTIONS: list[Section] = [section_hull, section_coefficients, section_glide,
-                           section_differences]
+                           section_differences, _late("calibration"), _late("codegen")]
 
 
 def write_report(model: GliderModel, out: Path) -> dict:

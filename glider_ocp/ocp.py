@@ -1,0 +1,839 @@
+"""Trajectory optimisation: pump and moving-mass schedules over dive-climb cycles.
+
+Three separate parts, as in rockit:
+
+* the **problem** (:class:`CycleProblem`): the dynamics of :class:`~glider_ocp.dynamics.
+  GliderDynamics` with the actuators written as rates (moving-mass velocity, pump flow,
+  valve flow) so that their limits are smooth path constraints, the objective, the path and
+  boundary constraints, and the problem parameters (:data:`PROBLEM_PARAMS`);
+* the **transcription** (:class:`MultipleShooting` with RK4, :class:`Collocation` with
+  Legendre points), which turns the problem into an NLP with a ``map`` over the stages;
+* the **solver** (:class:`CycleOptimizer`): IPOPT on that NLP, built once; vehicle and
+  problem parameters are passed at solve time, and a solve can warm-start from the last.
+
+A cycle is two phases of free duration: the dive from the top of the depth band to its
+bottom, and the climb back. Every state but the horizontal position and the energy is
+periodic, so the schedule can be flown cycle after cycle. The top of the band defaults to
+3 m, below the surface layer of the dynamics (the hull fully submerged); the surface
+interval itself is not part of the cycle.
+
+The optimum is re-simulated with CVODES under the same piecewise-constant controls; a
+schedule whose re-simulation misses the optimum or breaks a limit is not a success.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from functools import cached_property
+from types import SimpleNamespace
+
+import casadi as ca
+import numpy as np
+
+from .actuators import ballast_range
+from .dynamics import GliderDynamics
+from .errors import InputError
+from .integrators import rk4_step
+from .model import GliderModel
+from .steady import SteadyGlide
+from .units import KNOT, m3_to_cc, m3_to_l, mps_to_kn
+from .variables import Var, VarSet
+
+OBJECTIVES = ("speed", "energy", "range", "sizing")
+
+#: Actuator states of the OCP (the rudder is held at zero: the cycle is flown straight).
+OCP_ACTUATOR_STATES = VarSet([
+    Var("rp1", "m", scale=0.05, description="moving-mass position, forward positive"),
+    Var("dV", "m^3", scale=1e-3, description="bladder volume relative to neutral, + lighter"),
+    Var("energy", "J", 0.0, np.inf, 1e4, "pump energy used"),
+])
+#: Controls of the OCP: rates, so that every actuator limit is a smooth constraint.
+OCP_CONTROLS = VarSet([
+    Var("rp1_rate", "m/s", scale=2e-3, description="moving-mass velocity"),
+    Var("q_pump", "m^3/s", 0.0, np.inf, 1e-5, "pump flow into the bladder"),
+    Var("q_valve", "m^3/s", 0.0, np.inf, 1e-5, "valve flow out of the bladder"),
+])
+#: Parameters of the problem (beside the vehicle's), passed at solve time.
+PROBLEM_PARAMS = VarSet([
+    Var("depth", "m", description="bottom of the depth band"),
+    Var("top_depth", "m", description="top of the depth band"),
+    Var("target_speed", "m/s", description="required mean (energy) or straight-leg (sizing) "
+                                           "horizontal speed"),
+    Var("energy_budget", "J", description="energy per cycle (range)"),
+    Var("time_budget", "s", description="longest cycle time"),
+])
+#: Path constraints g(x, u) >= 0, each normalised, with the limit each one expresses.
+PATH_LIMITS = ("pitch_limit", "pitch_limit", "aoa_limit", "aoa_limit", "moving_mass_travel",
+               "moving_mass_travel", "ballast_capacity", "ballast_capacity",
+               "moving_mass_speed", "moving_mass_speed", "pump_flow", "pump_power",
+               "valve_flow", "depth_band", "depth_band")
+
+
+def phase_grid(n: int, ratio: float = 4.0) -> np.ndarray:
+    """Fractions of a phase's duration for its n intervals, finer at both ends.
+
+    The turns (inflections) sit at the ends of each phase, where the pitch swings within
+    seconds; the straight leg in the middle needs less resolution. Interval k gets a weight
+    1 + (ratio - 1) sin(pi (k + 1/2) / n): the middle ones are ``ratio`` times the end ones.
+    """
+    w = 1 + (ratio - 1) * np.sin(np.pi * (np.arange(n) + 0.5) / n)
+    return w / w.sum()
+
+
+def time_grid(T: np.ndarray, N: int, n1: int) -> np.ndarray:
+    """Node times [s] of a two-phase cycle of durations T = (T1, T2)."""
+    t1 = np.concatenate([[0.0], np.cumsum(T[0] * phase_grid(n1))])
+    t2 = T[0] + np.cumsum(T[1] * phase_grid(N - n1))
+    return np.concatenate([t1, t2])
+
+
+@dataclass(frozen=True)
+class CycleProblem:
+    """A dive-climb cycle problem.
+
+    Parameters
+    ----------
+    model : GliderModel
+    objective : {"speed", "energy", "range", "sizing"}
+        ``speed``: maximise x(T)/T. ``energy``: minimise E(T)/x(T) with x(T)/T >= target.
+        ``range``: maximise x(T) with E(T) <= energy budget. ``sizing``: minimise the
+        bladder capacity C (and, second, the pump flow it needs) with the horizontal speed
+        >= target on the straight parts (the middle half of each phase).
+    dof : {"3dof", "6dof"}
+    """
+
+    model: GliderModel
+    objective: str = "speed"
+    dof: str = "3dof"
+
+    def __post_init__(self):
+        if self.objective not in OBJECTIVES:
+            raise InputError(f"--objective {self.objective}: must be one of "
+                             f"{', '.join(OBJECTIVES[:3])} (or --problem sizing)")
+
+    @cached_property
+    def dynamics(self) -> GliderDynamics:
+        return GliderDynamics(self.model, self.dof)
+
+    @cached_property
+    def states(self) -> VarSet:
+        return VarSet([*self.dynamics.rigid, *OCP_ACTUATOR_STATES])
+
+    @property
+    def controls(self) -> VarSet:
+        return OCP_CONTROLS
+
+    @property
+    def params(self) -> VarSet:
+        return self.model.params
+
+    # -- symbolic pieces -------------------------------------------------------------------
+    def rhs(self, x: SimpleNamespace, u: SimpleNamespace, p: SimpleNamespace):
+        """State rates of the OCP model (dict by state name), SI.
+
+        Rigid body from :meth:`GliderDynamics.rigid_rhs`; rp1' = rp1_rate,
+        dV' = q_pump - q_valve, E' = rho g z q_pump / eta (the pump's electrical power).
+        """
+        a = SimpleNamespace(rp1=x.rp1, dV=x.dV, rudder=0.0)
+        rates, _ = self.dynamics.rigid_rhs(x, a, p)
+        rates["rp1"] = u.rp1_rate
+        rates["dV"] = u.q_pump - u.q_valve
+        rates["energy"] = p.rho * p.g * ca.fmax(x.z, 0.0) * u.q_pump / p.pump_efficiency
+        return rates
+
+    @cached_property
+    def f(self) -> ca.Function:
+        """f(x, u, p) -> x_dot, SI."""
+        xs, x = self.states.sym("x")
+        us, u = self.controls.sym("u")
+        ps, p = self.params.sym("p")
+        return ca.Function("f_cycle", [xs, us, ps], [self.states.stack(self.rhs(x, u, p))],
+                           ["x", "u", "p"], ["xdot"])
+
+    @cached_property
+    def f_tau(self) -> ca.Function:
+        """Time-scaled rates dt * f(x, u, p) on tau in [0, 1], p_ext = [p; dt]."""
+        xs = ca.SX.sym("x", len(self.states))
+        us = ca.SX.sym("u", len(self.controls))
+        pe = ca.SX.sym("pe", len(self.params) + 1)
+        return ca.Function("f_tau", [xs, us, pe], [pe[-1] * self.f(xs, us, pe[:-1])],
+                           ["x", "u", "p"], ["xdot"])
+
+    def path(self, x, u, p, capacity, pump_cap, prob):
+        """Path constraints (all >= 0), in the order of :data:`PATH_LIMITS`."""
+        ta = ca.tan(p.aoa_limit)
+        travel = p.moving_mass_travel_max - p.moving_mass_travel_min
+        lo_v, hi_v = capacity
+        dp = p.rho * p.g * ca.fmax(x.z, 0.0)
+        return [
+            1 - x.theta / p.pitch_limit, 1 + x.theta / p.pitch_limit,
+            (ta * x.u - x.w) / (ta * 0.5), (ta * x.u + x.w) / (ta * 0.5),
+            (p.moving_mass_travel_max - x.rp1) / travel,
+            (x.rp1 - p.moving_mass_travel_min) / travel,
+            (hi_v - x.dV) / p.ballast_capacity, (x.dV - lo_v) / p.ballast_capacity,
+            1 - u.rp1_rate / p.moving_mass_speed, 1 + u.rp1_rate / p.moving_mass_speed,
+            1 - u.q_pump / pump_cap, 1 - dp * u.q_pump / p.pump_max_power,
+            1 - u.q_valve / p.valve_flow,
+            (x.z - prob.top_depth) / 100.0, (prob.depth - x.z) / 100.0,
+        ]
+
+
+class MultipleShooting:
+    """Multiple shooting with RK4 (``substeps`` per interval), the stages mapped."""
+
+    name = "shooting"
+
+    def __init__(self, intervals: int = 200, substeps: int = 8):
+        if intervals < 10 or intervals % 2:
+            raise InputError(f"--intervals {intervals}: must be an even number >= 10")
+        self.intervals, self.substeps = int(intervals), int(substeps)
+
+    def defects(self, problem: CycleProblem, X, U, Pext):
+        """Continuity constraints X_{k+1} - F(X_k, U_k), scaled; no extra variables."""
+        F = rk4_step(problem.f_tau, 1.0, self.substeps).map(self.intervals)
+        return X[:, 1:] - F(X[:, :-1], U, Pext), None
+
+    def extra(self, problem: CycleProblem):
+        return 0
+
+
+class Collocation:
+    """Direct collocation on Legendre points of a given degree, the stages mapped."""
+
+    name = "collocation"
+
+    def __init__(self, intervals: int = 200, degree: int = 3):
+        if intervals < 10 or intervals % 2:
+            raise InputError(f"--intervals {intervals}: must be an even number >= 10")
+        self.intervals, self.degree = int(intervals), int(degree)
+        tau = [0.0, *ca.collocation_points(self.degree, "legendre")]
+        n = len(tau)
+        self.C = np.zeros((n, n))
+        self.D = np.zeros(n)
+        for j in range(n):
+            basis = np.poly1d([1.0])
+            for r in range(n):
+                if r != j:
+                    basis *= np.poly1d([1.0, -tau[r]]) / (tau[j] - tau[r])
+            self.D[j] = basis(1.0)
+            der = np.polyder(basis)
+            for r in range(n):
+                self.C[j, r] = der(tau[r])
+
+    def extra(self, problem: CycleProblem) -> int:
+        return len(problem.states) * self.degree
+
+    def defects(self, problem: CycleProblem, X, U, Pext, Z=None):
+        nx, d = len(problem.states), self.degree
+        xk, uk = ca.SX.sym("xk", nx), ca.SX.sym("uk", len(problem.controls))
+        zk, pk = ca.SX.sym("zk", nx * d), ca.SX.sym("pk", Pext.shape[0])
+        pts = [xk] + [zk[i * nx:(i + 1) * nx] for i in range(d)]
+        res = []
+        for j in range(1, d + 1):
+            xp = sum(self.C[r, j] * pts[r] for r in range(d + 1))
+            res.append(xp - problem.f_tau(pts[j], uk, pk))
+        xend = sum(self.D[r] * pts[r] for r in range(d + 1))
+        stage = ca.Function("coll_stage", [xk, zk, uk, pk], [ca.vertcat(*res), xend])
+        R, Xend = stage.map(self.intervals)(X[:, :-1], Z, U, Pext)
+        return X[:, 1:] - Xend, R
+
+
+@dataclass
+class CycleResult:
+    """An optimal cycle with its status and its re-simulation check.
+
+    ``status``: ``"ok"``, ``"infeasible"``, ``"solver_failed"`` or ``"verification_failed"``.
+    Numbers other than the diagnosis are only meaningful with ``"ok"``; :meth:`to_dict`
+    drops them otherwise.
+    """
+
+    status: str
+    objective: str
+    message: str = ""
+    t: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    X: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    U: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    states: VarSet | None = None
+    cycle_time: float = math.nan
+    distance: float = math.nan
+    energy: float = math.nan
+    max_constraint_violation: float = math.nan
+    resim_final_error: float = math.nan
+    iterations: int = 0
+    solve_time: float = 0.0
+    capacity: float = math.nan
+    pump_flow: float = math.nan
+    rho: float = math.nan
+    objective_value: float = math.nan
+    w_opt: np.ndarray | None = None
+    dual: dict | None = None
+
+    @property
+    def ok(self) -> bool:
+        return self.status == "ok"
+
+    @property
+    def mean_horizontal_speed(self) -> float:
+        return self.distance / self.cycle_time
+
+    def x(self, name: str) -> np.ndarray:
+        """A state's time series (SI)."""
+        return self.X[self.states.index(name)]
+
+    def to_dict(self) -> dict[str, object]:
+        """The CLI's JSON object."""
+        out: dict[str, object] = {"status": self.status, "objective": self.objective,
+                                  "message": self.message}
+        if not self.ok and self.status != "verification_failed":
+            return out
+        out.update({
+            "cycle_time_s": self.cycle_time,
+            "horizontal_distance_m": self.distance,
+            "mean_horizontal_speed_kn": mps_to_kn(self.mean_horizontal_speed),
+            "energy_j": self.energy,
+            "energy_per_km_j": self.energy / (self.distance / 1000.0),
+            "max_constraint_violation": self.max_constraint_violation,
+            "resim_final_error": self.resim_final_error,
+            "iterations": self.iterations,
+            "solve_time_s": self.solve_time,
+        })
+        if self.objective == "sizing":
+            out["bladder_capacity_l"] = m3_to_l(self.capacity)
+            out["pump_flow_ccs"] = m3_to_cc(self.pump_flow)
+        return out
+
+    def columns(self) -> dict[str, np.ndarray]:
+        """The schedule as named columns with units (CSV)."""
+        u = np.hstack([self.U, self.U[:, -1:]])
+        th, uu, ww = self.x("theta"), self.x("u"), self.x("w")
+        xdot = uu * np.cos(th) + ww * np.sin(th)
+        zdot = -uu * np.sin(th) + ww * np.cos(th)
+        return {
+            "time_s": self.t,
+            "pump_flow_ccs": m3_to_cc(u[OCP_CONTROLS.index("q_pump")]),
+            "valve_flow_ccs": m3_to_cc(u[OCP_CONTROLS.index("q_valve")]),
+            "ballast_volume_l": m3_to_l(self.x("dV")),
+            "moving_mass_m": self.x("rp1"),
+            "moving_mass_rate_mps": u[OCP_CONTROLS.index("rp1_rate")],
+            "pitch_deg": np.rad2deg(th),
+            "aoa_deg": np.rad2deg(np.arctan2(ww, uu)),
+            "depth_m": self.x("z"),
+            "x_m": self.x("x"),
+            "speed_mps": np.hypot(uu, ww),
+            "horizontal_speed_mps": xdot,
+            "vertical_speed_mps": zdot,
+            "horizontal_speed_kn": xdot / KNOT,
+            "energy_j": self.x("energy"),
+        }
+
+
+class CycleOptimizer:
+    """IPOPT on a transcribed cycle problem, built once.
+
+    Parameters
+    ----------
+    problem : CycleProblem
+    method : MultipleShooting or Collocation
+    ipopt_options : dict, optional
+    """
+
+    def __init__(self, problem: CycleProblem, method: MultipleShooting | Collocation,
+                 ipopt_options: dict | None = None):
+        self.problem = problem
+        self.method = method
+        self._ipopt_options = ipopt_options or {}
+        self._last: dict | None = None
+        t0 = time.perf_counter()
+        self._build()
+        self.build_time = time.perf_counter() - t0
+
+    # -- NLP ---------------------------------------------------------------------------------
+    def _build(self) -> None:
+        pr, meth = self.problem, self.method
+        N = meth.intervals
+        n1 = N // 2
+        nx, nu, npar = len(pr.states), len(pr.controls), len(pr.params)
+        sx, su = pr.states.scale, pr.controls.scale
+        sizing = pr.objective == "sizing"
+        # decision variables (scaled): X, U, [Z], T1, T2 (phase durations), [C, Q]
+        Xs = ca.MX.sym("X", nx, N + 1)
+        Us = ca.MX.sym("U", nu, N)
+        nz = meth.extra(pr)
+        Zs = ca.MX.sym("Z", nz, N) if nz else None
+        Ts = ca.MX.sym("T", 2)
+        Ks = ca.MX.sym("K", 2) if sizing else None
+        P = ca.MX.sym("p", npar)
+        Q = ca.MX.sym("q", len(PROBLEM_PARAMS))
+        X = Xs * ca.DM(sx)
+        U = Us * ca.DM(su)
+        T1, T2 = 1000.0 * Ts[0], 1000.0 * Ts[1]
+        f1, f2 = phase_grid(n1), phase_grid(N - n1)
+        dt = ca.horzcat(T1 * ca.DM(f1).T, T2 * ca.DM(f2).T)
+        Pext = ca.vertcat(ca.repmat(P, 1, N), dt)
+        if Zs is not None:
+            Zsc = Zs * ca.DM(np.tile(sx, meth.degree))
+            gaps, R = meth.defects(pr, X, U, Pext, Zsc)
+        else:
+            gaps, R = meth.defects(pr, X, U, Pext)
+        g_list = [ca.vec(gaps / ca.DM(sx))]
+        if R is not None:
+            g_list.append(ca.vec(R / ca.DM(np.tile(sx, meth.degree))))
+        n_eq = sum(gi.shape[0] for gi in g_list)
+        # path constraints at every node (the last node with the last control)
+        xs, x = pr.states.sym("x")
+        us, u = pr.controls.sym("u")
+        ps, p = pr.params.sym("p")
+        qs, prob = PROBLEM_PARAMS.sym("q")
+        cap_s = ca.SX.sym("cap", 2)  # [capacity C, pump flow cap]
+        if sizing:
+            lo_v, hi_v = -0.5 * cap_s[0], 0.5 * cap_s[0]
+        else:
+            lo_v, hi_v = ballast_range(p)
+        h = ca.vertcat(*pr.path(x, u, p, (lo_v, hi_v), cap_s[1], prob))
+        hf = ca.Function("path", [xs, us, ps, cap_s, qs], [h]).map(N + 1)
+        if sizing:
+            cap = ca.vertcat(1e-3 * Ks[0], 1e-5 * Ks[1])
+        else:
+            pn = pr.params
+            cap = ca.vertcat(P[pn.index("ballast_capacity")], P[pn.index("pump_flow")])
+        Ulast = ca.horzcat(U, U[:, -1])
+        H = hf(X, Ulast, ca.repmat(P, 1, N + 1), ca.repmat(cap, 1, N + 1),
+               ca.repmat(Q, 1, N + 1))
+        g_list.append(ca.vec(H))
+        n_path = H.numel()
+        # boundary conditions
+        st = pr.states
+        qn = PROBLEM_PARAMS
+        top, bottom = Q[qn.index("top_depth")], Q[qn.index("depth")]
+        bnd = [(X[st.index("z"), 0] - top) / 100, (X[st.index("z"), n1] - bottom) / 100,
+               (X[st.index("z"), N] - top) / 100, X[st.index("x"), 0] / 100,
+               X[st.index("energy"), 0] / 1e4]
+        periodic = [n for n in st.names if n not in ("x", "z", "energy", "y")]
+        if pr.dof == "6dof":
+            bnd += [X[st.index("y"), 0] / 100, X[st.index("psi"), 0]]
+        for n in periodic:
+            i = st.index(n)
+            bnd.append((X[i, N] - X[i, 0]) / sx[i])
+        g_list.append(ca.vertcat(*bnd))
+        n_eq += len(bnd)
+        n_bnd = len(bnd)
+        # objective and problem-specific constraints
+        dist = X[st.index("x"), N]
+        energy = X[st.index("energy"), N]
+        Ttot = T1 + T2
+        extra_g, extra_lo, extra_hi = [], [], []
+        tgt = Q[qn.index("target_speed")]
+        if pr.objective == "speed":
+            J = -dist / Ttot
+        elif pr.objective == "energy":
+            J = energy / dist  # J/m
+            extra_g.append(dist / Ttot - tgt)
+            extra_lo.append(0.0)
+            extra_hi.append(np.inf)
+        elif pr.objective == "range":
+            J = -dist / 1000.0
+            extra_g.append((Q[qn.index("energy_budget")] - energy) / 1e4)
+            extra_lo.append(0.0)
+            extra_hi.append(np.inf)
+        else:  # sizing
+            J = Ks[0] + 1e-2 * Ks[1]
+            n2 = N - n1
+            idx = [k for k in range(N + 1)
+                   if n1 // 4 <= k <= 3 * n1 // 4 or n1 + n2 // 4 <= k <= n1 + 3 * n2 // 4]
+            th, uu, ww = (X[st.index(n), idx] for n in ("theta", "u", "w"))
+            uh = uu * ca.cos(th) + ww * ca.sin(th)
+            extra_g.append(ca.vec(uh - tgt))
+            extra_lo += [0.0] * len(idx)
+            extra_hi += [np.inf] * len(idx)
+        extra_g.append((Q[qn.index("time_budget")] - Ttot) / 1000.0)
+        extra_lo.append(0.0)
+        extra_hi.append(np.inf)
+        # light regularisation: smooth controls, no simultaneous pump and valve
+        dU = Us[:, 1:] - Us[:, :-1]
+        J = J + 1e-6 * ca.sumsqr(dU) + 1e-6 * ca.sum2(Us[OCP_CONTROLS.index("q_valve"), :]
+                                                     * Us[OCP_CONTROLS.index("q_pump"), :])
+        parts = [ca.vec(Xs), ca.vec(Us)] + ([ca.vec(Zs)] if Zs is not None else []) + [Ts]
+        if sizing:
+            parts.append(Ks)
+        w = ca.vertcat(*parts)
+        g = ca.vertcat(*g_list, *[ca.vec(e) for e in extra_g])
+        self._n_eq, self._n_path = n_eq, n_path
+        # bounds in the order of g: defects (and collocation residuals), path, boundary, extra
+        self.lbg = np.concatenate([np.zeros(n_eq - n_bnd), np.zeros(n_path),
+                                    np.zeros(n_bnd), np.asarray(extra_lo, float)])
+        self.ubg = np.concatenate([np.zeros(n_eq - n_bnd), np.full(n_path, np.inf),
+                                    np.zeros(n_bnd), np.asarray(extra_hi, float)])
+        self._layout = {"N": N, "n1": n1, "nx": nx, "nu": nu, "nz": nz, "sizing": sizing}
+        opts = {"expand": True, "print_time": False, "error_on_fail": False,
+                "ipopt.print_level": 0, "ipopt.sb": "yes", "ipopt.tol": 1e-8,
+                "ipopt.acceptable_tol": 1e-6, "ipopt.max_iter": 1000,
+                "ipopt.mu_strategy": "monotone", "ipopt.linear_solver": "mumps"}
+        # collocation stages are small: expanding to SX pays; RK4 shooting stages hold many
+        # substeps, whose SX Hessian over the whole NLP is slow to build: keep MX there
+        opts["expand"] = isinstance(meth, Collocation)
+        opts.update(self._ipopt_options)
+        #: The NLP as expressions: x (scaled decision variables), p = [vehicle; problem], f, g.
+        self.nlp_dict = {"x": w, "p": ca.vertcat(P, Q), "f": J, "g": g}
+        self.nlp = ca.nlpsol("cycle", "ipopt", self.nlp_dict, opts)
+        self._w_sym = w
+        self._fun_outputs = ca.Function("outs", [w, P, Q], [dist, energy, Ttot, J])
+
+    # -- helpers -----------------------------------------------------------------------------
+    def _unpack(self, wopt: np.ndarray):
+        L = self._layout
+        N, nx, nu, nz = L["N"], L["nx"], L["nu"], L["nz"]
+        i = 0
+        Xs = wopt[i:i + nx * (N + 1)].reshape((N + 1, nx)).T
+        i += nx * (N + 1)
+        Us = wopt[i:i + nu * N].reshape((N, nu)).T
+        i += nu * N
+        i += nz * N
+        T = 1000.0 * wopt[i:i + 2]
+        i += 2
+        K = wopt[i:i + 2] * np.array([1e-3, 1e-5]) if L["sizing"] else None
+        X = Xs * self.problem.states.scale[:, None]
+        U = Us * self.problem.controls.scale[:, None]
+        return X, U, T, K
+
+    def initial_guess(self, p: np.ndarray, q: np.ndarray) -> np.ndarray:
+        """Scaled initial guess x0 of the NLP from the steady glides (:meth:`steady_guess`)."""
+        return self._pack_guess(*self.steady_guess(p, q))
+
+    def _pack_guess(self, X, U, T, K=None, Z=None) -> np.ndarray:
+        pr = self.problem
+        N = self._layout["N"]
+        Xs = X / pr.states.scale[:, None]
+        Us = U / pr.controls.scale[:, None]
+        parts = [Xs.T.ravel(), Us.T.ravel()]
+        if self._layout["nz"]:
+            if Z is None:
+                Z = np.tile(Xs[:, :-1], (self.method.degree, 1))
+            parts.append(Z.T.ravel())
+        parts.append(np.asarray(T) / 1000.0)
+        if self._layout["sizing"]:
+            parts.append(np.asarray(K) / np.array([1e-3, 1e-5]))
+        out = np.concatenate(parts)
+        assert out.size == self._w_sym.numel(), (out.size, self._w_sym.numel(), N)
+        return out
+
+    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """(lbx, ubx) of the scaled decision variables."""
+        pr = self.problem
+        N, nz = self._layout["N"], self._layout["nz"]
+        lx = np.tile(pr.states.lower / pr.states.scale, N + 1)
+        ux = np.tile(pr.states.upper / pr.states.scale, N + 1)
+        lu = np.tile(pr.controls.lower / pr.controls.scale, N)
+        uu = np.tile(pr.controls.upper / pr.controls.scale, N)
+        lo = [lx, lu, np.full(nz * N, -np.inf), np.array([0.01, 0.01])]
+        hi = [ux, uu, np.full(nz * N, np.inf), np.array([100.0, 100.0])]
+        if self._layout["sizing"]:
+            lo.append(np.array([0.0, 0.0]))
+            hi.append(np.array([np.inf, np.inf]))
+        return np.concatenate(lo), np.concatenate(hi)
+
+    def problem_values(self, depth: float = 250.0, top_depth: float = 3.0,
+                       target_speed: float | None = None, energy_budget: float = 2e4,
+                       time_budget: float = 1e5) -> np.ndarray:
+        """The problem-parameter vector (SI)."""
+        model = self.problem.model
+        if target_speed is None:
+            target_speed = model.design_speed
+        rating = model.values["depth_rating"]
+        if not top_depth + 10.0 <= depth <= rating:
+            raise InputError(f"--depth {depth:g}: must be between {top_depth + 10:g} m and the "
+                             f"vehicle's rating {rating:g} m")
+        if not target_speed > 0:
+            raise InputError(f"--target-speed-kn {mps_to_kn(target_speed):g}: must be > 0")
+        if not energy_budget > 0:
+            raise InputError(f"--energy-budget-j {energy_budget:g}: must be > 0")
+        return PROBLEM_PARAMS.pack({"depth": depth, "top_depth": top_depth,
+                                    "target_speed": target_speed,
+                                    "energy_budget": energy_budget,
+                                    "time_budget": time_budget})
+
+    def steady_guess(self, p: np.ndarray, q: np.ndarray):
+        """Initial guess: straight steady glides down and up (the steady-glide solver)."""
+        pr = self.problem
+        model = pr.model
+        sg = SteadyGlide(model)
+        qv = PROBLEM_PARAMS.unpack(q)
+        N = self._layout["N"]
+        n1 = self._layout["n1"]
+        if pr.objective in ("energy", "sizing"):
+            dive = sg.min_ballast(qv["target_speed"], 1.0, p, diagnose=False)
+            if not dive.ok:
+                dive = sg.max_speed(1.0, p)
+        else:
+            dive = sg.max_speed(1.0, p)
+        if not dive.ok:
+            raise InputError("no steady glide is admissible for this vehicle: nothing to start "
+                             f"the cycle from ({dive.message})")
+        climb = sg.state(-dive.x["m0"], glide_angle=-dive.x["xi"], p=p)
+        if not climb.ok:
+            climb = sg.max_speed(-1.0, p)
+        rho = model.numeric(p).rho
+        span = qv["depth"] - qv["top_depth"]
+        T1, T2 = span / dive.vertical_speed, span / -climb.vertical_speed
+        X = np.zeros((len(pr.states), N + 1))
+        st = pr.states
+        t = time_grid(np.array([T1, T2]), N, n1)
+        for k in range(N + 1):
+            g = dive if k <= n1 else climb
+            X[st.index("theta"), k] = g.x["theta"]
+            X[st.index("u"), k] = g.x["V"] * math.cos(g.x["alpha"])
+            X[st.index("w"), k] = g.x["V"] * math.sin(g.x["alpha"])
+            X[st.index("rp1"), k] = g.x["rp1"]
+            X[st.index("dV"), k] = -g.x["m0"] / rho
+        X[st.index("z")] = np.where(t <= T1, qv["top_depth"] + span * t / T1,
+                                    qv["depth"] - span * (t - T1) / T2)
+        X[st.index("x")] = np.where(t <= T1, dive.horizontal_speed * t,
+                                    dive.horizontal_speed * T1 + climb.horizontal_speed * (t - T1))
+        U = np.zeros((len(pr.controls), N))
+        K = None
+        if self._layout["sizing"]:
+            K = np.array([2 * abs(dive.x["m0"]) / rho, model.values["pump_flow"]])
+        return X, U, np.array([T1, T2]), K
+
+    # -- solve -------------------------------------------------------------------------------
+    def solve(self, p: np.ndarray | None = None, q: np.ndarray | None = None,
+              warm: bool = False, verify: bool = True) -> CycleResult:
+        """Solve for vehicle parameters ``p`` and problem parameters ``q`` (SI)."""
+        pr = self.problem
+        p = pr.model.p0 if p is None else np.asarray(p, float)
+        q = self.problem_values() if q is None else np.asarray(q, float)
+        lbx, ubx = self.bounds()
+        args = {"p": np.concatenate([p, q]), "lbx": lbx, "ubx": ubx, "lbg": self.lbg,
+                "ubg": self.ubg}
+        if warm and self._last is not None:
+            args.update(x0=self._last["x"], lam_x0=self._last["lam_x"],
+                        lam_g0=self._last["lam_g"])
+            solver = self._warm_solver
+        else:
+            X, U, T, K = self.steady_guess(p, q)
+            args["x0"] = self._pack_guess(X, U, T, K)
+            solver = self.nlp
+        t0 = time.perf_counter()
+        sol = solver(**args)
+        wall = time.perf_counter() - t0
+        stats = solver.stats()
+        res = CycleResult(status="ok", objective=pr.objective, states=pr.states,
+                          iterations=int(stats.get("iter_count", 0)), solve_time=wall,
+                          rho=pr.model.numeric(p).rho)
+        if not stats["success"]:
+            rs = stats["return_status"]
+            res.status = "infeasible" if "Infeasible" in rs else "solver_failed"
+            res.message = rs
+            return res
+        wopt = np.array(sol["x"]).ravel()
+        self._last = {"x": wopt, "lam_x": np.array(sol["lam_x"]).ravel(),
+                      "lam_g": np.array(sol["lam_g"]).ravel()}
+        X, U, T, K = self._unpack(wopt)
+        N, n1 = self._layout["N"], self._layout["n1"]
+        res.t = time_grid(T, N, n1)
+        res.X, res.U = X, U
+        res.cycle_time = float(T.sum())
+        res.distance = float(X[pr.states.index("x"), -1])
+        res.energy = float(X[pr.states.index("energy"), -1])
+        res.objective_value = float(sol["f"])
+        res.w_opt = wopt
+        res.dual = {"lam_g": self._last["lam_g"], "lam_x": self._last["lam_x"]}
+        if K is not None:
+            res.capacity = float(K[0])
+            res.pump_flow = float(np.max(U[OCP_CONTROLS.index("q_pump")]))
+        else:
+            res.capacity = float(pr.model.numeric(p).ballast_capacity)
+            res.pump_flow = float(np.max(U[OCP_CONTROLS.index("q_pump")]))
+        if verify:
+            self.verify(res, p, q)
+        return res
+
+    @cached_property
+    def _warm_solver(self) -> ca.Function:
+        opts = {"expand": isinstance(self.method, Collocation), "print_time": False,
+                "error_on_fail": False, "ipopt.print_level": 0, "ipopt.sb": "yes",
+                "ipopt.tol": 1e-8, "ipopt.acceptable_tol": 1e-6, "ipopt.max_iter": 1000,
+                "ipopt.warm_start_init_point": "yes", "ipopt.mu_init": 1e-6,
+                "ipopt.warm_start_bound_push": 1e-9, "ipopt.warm_start_mult_bound_push": 1e-9,
+                "ipopt.warm_start_slack_bound_push": 1e-9,
+                "ipopt.linear_solver": "mumps"}
+        opts.update(self._ipopt_options)
+        return ca.nlpsol("cycle_warm", "ipopt", self.nlp_dict, opts)
+
+    # -- verification ------------------------------------------------------------------------
+    @cached_property
+    def _cvodes(self) -> ca.Function:
+        f = self.problem.f_tau
+        x = ca.MX.sym("x", f.size1_in(0))
+        u = ca.MX.sym("u", f.size1_in(1))
+        pe = ca.MX.sym("pe", f.size1_in(2))
+        integ = ca.integrator("cycle_cvodes", "cvodes", {"x": x, "u": u, "p": pe,
+                                                         "ode": f(x, u, pe)}, 0.0, 1.0,
+                              {"reltol": 1e-10, "abstol": 1e-10, "max_num_steps": 100000})
+        return integ.mapaccum("cycle_resim", self._layout["N"])
+
+    @cached_property
+    def _path_numeric(self) -> ca.Function:
+        pr = self.problem
+        xs, x = pr.states.sym("x")
+        us, u = pr.controls.sym("u")
+        ps, p = pr.params.sym("p")
+        qs, prob = PROBLEM_PARAMS.sym("q")
+        cap = ca.SX.sym("cap", 2)
+        lohi = (-0.5 * cap[0], 0.5 * cap[0]) if self._layout["sizing"] else ballast_range(p)
+        return ca.Function("path_n", [xs, us, ps, cap, qs],
+                           [ca.vertcat(*pr.path(x, u, p, lohi, cap[1], prob))])
+
+    def verify(self, res: CycleResult, p: np.ndarray, q: np.ndarray) -> None:
+        """Re-simulate the controls with CVODES; record the errors; fail if they are large.
+
+        ``resim_final_error``: largest |x| or |z| error at the end of the cycle [m].
+        ``max_constraint_violation``: largest violation of a path constraint on the
+        re-simulated nodes, as a fraction of its limit; above 1 % the schedule fails.
+        """
+        N = self._layout["N"]
+        dt = np.diff(res.t)
+        Pext = np.vstack([np.repeat(p[:, None], N, axis=1), dt[None, :]])
+        Xr = np.array(self._cvodes(x0=res.X[:, 0], u=res.U, p=Pext)["xf"])
+        Xr = np.hstack([res.X[:, :1], Xr])
+        st = self.problem.states
+        err = max(abs(Xr[st.index("x"), -1] - res.X[st.index("x"), -1]),
+                  abs(Xr[st.index("z"), -1] - res.X[st.index("z"), -1]))
+        cap = np.array([res.capacity, res.pump_flow if self._layout["sizing"]
+                        else self.problem.model.numeric(p).pump_flow])
+        Ul = np.hstack([res.U, res.U[:, -1:]])
+        viol = 0.0
+        for k in range(N + 1):
+            h = np.array(self._path_numeric(Xr[:, k], Ul[:, k], p, cap, q)).ravel()
+            viol = max(viol, float(np.max(-h)))
+        res.resim_final_error = float(err)
+        res.max_constraint_violation = max(viol, 0.0)
+        tol = max(1.0, 1e-3 * abs(res.distance))
+        if err > tol or viol > 1e-2:
+            res.status = "verification_failed"
+            res.message = (f"re-simulation with CVODES misses the optimum: final position error "
+                           f"{err:.3g} m (tolerance {tol:.3g} m), largest constraint violation "
+                           f"{viol:.3g}: refine --intervals")
+
+
+def diagnose_cycle(problem: CycleProblem, res: CycleResult, p: np.ndarray, q: np.ndarray,
+                   speed_optimizer: CycleOptimizer | None = None) -> str:
+    """A user-facing reason for a failed cycle request, with the closest feasible value."""
+    model = problem.model
+    qv = PROBLEM_PARAMS.unpack(q)
+    sg = SteadyGlide(model)
+    tgt = qv["target_speed"]
+    best = sg.max_speed(1.0, p)
+    steady_best = mps_to_kn(best.horizontal_speed) if best.ok else math.nan
+    if problem.objective in ("energy", "sizing"):
+        if problem.objective == "sizing":
+            return (f"no bladder capacity holds {mps_to_kn(tgt):.2f} kn on the straight legs "
+                    f"within the pitch, angle-of-attack and moving-mass limits: "
+                    f"{sg.diagnose_target(tgt, 1.0, p)}")
+        msg = sg.min_ballast(tgt, 1.0, p)
+        reach = ""
+        if speed_optimizer is not None:
+            r = speed_optimizer.solve(p, q, verify=False)
+            if r.ok:
+                reach = (f"; the fastest cycle reaches a mean of "
+                         f"{mps_to_kn(r.mean_horizontal_speed):.2f} kn")
+        why = msg.message if not msg.ok else (
+            "the inflections cost more time than the straight legs can make up")
+        return (f"a mean horizontal speed of {mps_to_kn(tgt):.2f} kn is out of reach: {why}"
+                f"{reach} (steady glide at best: {steady_best:.2f} kn)")
+    return (f"{problem.objective} cycle not found ({res.message}); the steady glide reaches "
+            f"{steady_best:.2f} kn within the limits")
+
+
+# -- plots and CLI ------------------------------------------------------------------------------
+def plot_schedule(axes, res: CycleResult):
+    """Depth, pitch, ballast and moving mass, and horizontal speed against time (4 axes)."""
+    c = res.columns()
+    t = c["time_s"]
+    panels = (("depth_m", "depth [m]", True), ("pitch_deg", "pitch [deg]", False),
+              ("ballast_volume_l", "ballast volume [L]", False),
+              ("horizontal_speed_kn", "horizontal speed [kn]", False))
+    for ax, (key, label, invert) in zip(axes, panels, strict=True):
+        ax.plot(t, c[key])
+        ax.set_ylabel(label)
+        ax.grid(alpha=0.3)
+        if invert:
+            ax.invert_yaxis()
+    axes[-1].set_xlabel("time [s]")
+    ax2 = axes[2].twinx()
+    ax2.plot(t, c["moving_mass_m"], color="C1")
+    ax2.set_ylabel("moving mass [m]", color="C1")
+    return axes
+
+
+def add_optimize_arguments(parser) -> None:
+    """Options of ``glider-ocp optimize``."""
+    parser.add_argument("--problem", choices=("cycle", "sizing"), default="cycle",
+                        help="cycle: best schedule; sizing: least bladder for the target speed")
+    parser.add_argument("--objective", choices=("speed", "energy", "range"), default="speed",
+                        help="for --problem cycle (default speed)")
+    parser.add_argument("--depth", type=float, default=250.0, help="bottom of the cycle [m]")
+    parser.add_argument("--top-depth", type=float, default=3.0,
+                        help="top of the cycle [m] (default 3, below the surface layer)")
+    parser.add_argument("--target-speed-kn", type=float, default=None,
+                        help="mean (energy) or straight-leg (sizing) horizontal speed [kn] "
+                             "(default: the vehicle's design speed)")
+    parser.add_argument("--energy-budget-j", type=float, default=2e4,
+                        help="pump energy per cycle for --objective range [J]")
+    parser.add_argument("--time-budget-s", type=float, default=1e5,
+                        help="longest cycle time [s]")
+    parser.add_argument("--model", choices=("3dof", "6dof"), default="3dof")
+    parser.add_argument("--method", choices=("shooting", "collocation"), default="collocation")
+    parser.add_argument("--intervals", type=int, default=200, help="intervals (even, >= 10)")
+
+
+def make_optimizer(model: GliderModel, objective: str, dof: str = "3dof",
+                   method: str = "collocation", intervals: int = 200,
+                   ipopt_options: dict | None = None) -> CycleOptimizer:
+    """A built optimizer for one problem, transcription and solver."""
+    meth = (MultipleShooting(intervals) if method == "shooting" else Collocation(intervals))
+    return CycleOptimizer(CycleProblem(model, objective, dof), meth, ipopt_options)
+
+
+def run_optimize(args) -> dict:
+    """``glider-ocp optimize``: solve, verify, write the schedule and plots."""
+    from .cli import prepare_out, save_figure, write_csv
+    from .errors import InfeasibleError
+    from .plots import new_axes
+    from .units import kn_to_mps
+    from .vehicle import load_vehicle
+
+    objective = "sizing" if args.problem == "sizing" else args.objective
+    for name, val in (("--depth", args.depth), ("--energy-budget-j", args.energy_budget_j),
+                      ("--time-budget-s", args.time_budget_s), ("--top-depth", args.top_depth)):
+        if not math.isfinite(val):
+            raise InputError(f"{name} {val}: must be a finite number")
+    if args.top_depth < 1.5:
+        raise InputError(f"--top-depth {args.top_depth:g}: must be >= 1.5 m (below the surface "
+                         "layer)")
+    if args.target_speed_kn is not None and not args.target_speed_kn > 0:
+        raise InputError(f"--target-speed-kn {args.target_speed_kn:g}: must be > 0")
+    if args.time_budget_s <= 0:
+        raise InputError(f"--time-budget-s {args.time_budget_s:g}: must be > 0")
+    model = GliderModel(load_vehicle(args.vehicle))
+    opt = make_optimizer(model, objective, args.model, args.method, args.intervals)
+    tgt = None if args.target_speed_kn is None else kn_to_mps(args.target_speed_kn)
+    q = opt.problem_values(args.depth, args.top_depth, tgt, args.energy_budget_j,
+                           args.time_budget_s)
+    res = opt.solve(model.p0, q)
+    out = res.to_dict()
+    if not res.ok:
+        if res.status in ("infeasible", "solver_failed"):
+            speed = (make_optimizer(model, "speed", args.model, args.method, args.intervals)
+                     if objective == "energy" else None)
+            res.message = diagnose_cycle(opt.problem, res, model.p0, q, speed)
+            out = res.to_dict()
+        raise InfeasibleError(res.message, out)
+    if prepare_out(args.out):
+        write_csv(args.out / "schedule.csv", res.columns())
+        fig, axes = new_axes(4, 1, size=(8, 2.2))
+        plot_schedule(axes, res)
+        save_figure(fig, args.out / "schedule.png")
+        out["files"] = [str(args.out / "schedule.csv"), str(args.out / "schedule.png")]
+    return out
