@@ -42,6 +42,13 @@ from .units import KNOT, m3_to_cc, m3_to_l, mps_to_kn
 from .variables import Var, VarSet
 
 OBJECTIVES = ("speed", "energy", "range", "sizing")
+#: IPOPT settings shared by the cold and the warm solver.
+IPOPT_OPTIONS = {"print_time": False, "error_on_fail": False, "show_eval_warnings": False,
+                 "ipopt.print_level": 0, "ipopt.sb": "yes", "ipopt.tol": 1e-7,
+                 "ipopt.acceptable_tol": 1e-5, "ipopt.acceptable_iter": 8,
+                 "ipopt.max_iter": 600, "ipopt.linear_solver": "mumps"}
+#: Longest RK4 substep [s] of the shooting method (the KIOST heave mode is near -3 1/s).
+RK4_MAX_STEP = 0.7
 
 #: Actuator states of the OCP (the rudder is held at zero: the cycle is flown straight).
 OCP_ACTUATOR_STATES = VarSet([
@@ -99,8 +106,9 @@ class CycleProblem:
     objective : {"speed", "energy", "range", "sizing"}
         ``speed``: maximise x(T)/T. ``energy``: minimise E(T)/x(T) with x(T)/T >= target.
         ``range``: maximise x(T) with E(T) <= energy budget. ``sizing``: minimise the
-        bladder capacity C (and, second, the pump flow it needs) with the horizontal speed
-        >= target on the straight parts (the middle half of each phase).
+        bladder capacity C, with the vehicle's pump (the flow the schedule uses at most is
+        reported as the pump flow it needs), with the horizontal speed
+        >= target on average over the straight parts (the middle half of the depth band).
     dof : {"3dof", "6dof"}
     """
 
@@ -393,8 +401,8 @@ class CycleOptimizer:
             lo_v, hi_v = ballast_range(p)
         h = ca.vertcat(*pr.path(x, u, p, (lo_v, hi_v), cap_s[1], prob))
         hf = ca.Function("path", [xs, us, ps, cap_s, qs], [h]).map(N + 1)
-        if sizing:
-            cap = ca.vertcat(1e-3 * Ks[0], 1e-5 * Ks[1])
+        if sizing:  # the capacity is free; the pump is the vehicle's (its flow is reported)
+            cap = ca.vertcat(1e-3 * Ks[0], P[pr.params.index("pump_flow")])
         else:
             pn = pr.params
             cap = ca.vertcat(P[pn.index("ballast_capacity")], P[pn.index("pump_flow")])
@@ -438,15 +446,23 @@ class CycleOptimizer:
             extra_lo.append(0.0)
             extra_hi.append(np.inf)
         else:  # sizing
-            J = Ks[0] + 1e-2 * Ks[1]
-            n2 = N - n1
-            idx = [k for k in range(N + 1)
-                   if n1 // 4 <= k <= 3 * n1 // 4 or n1 + n2 // 4 <= k <= n1 + 3 * n2 // 4]
-            th, uu, ww = (X[st.index(n), idx] for n in ("theta", "u", "w"))
+            # Ks[1] is fixed at zero by its bounds; the small time term picks the quickest
+            # of the cycles that need the least capacity (time is otherwise free)
+            J = Ks[0] + 1e-2 * Ks[1] ** 2 + 1e-2 * Ttot / 1000.0
+            # straight legs: the middle half of the depth band, smoothly (5 m sigmoids), so
+            # that the turns may take what depth they need at both ends
+            z = X[st.index("z"), :]
+            za = top + 0.25 * (bottom - top)
+            zb = top + 0.75 * (bottom - top)
+            inside = 1 / (1 + ca.exp(-(z - za) / 5.0)) / (1 + ca.exp(-(zb - z) / 5.0))
+            th, uu, ww = (X[st.index(n), :N] for n in ("theta", "u", "w"))
             uh = uu * ca.cos(th) + ww * ca.sin(th)
-            extra_g.append(ca.vec(uh - tgt))
-            extra_lo += [0.0] * len(idx)
-            extra_hi += [np.inf] * len(idx)
+            wgt = inside[:N] * dt
+            # the mean horizontal speed over the straight legs (one well-posed constraint;
+            # a node-wise bound is degenerate at the optimum)
+            extra_g.append((ca.sum2(uh * wgt) / ca.sum2(wgt) - tgt) / tgt)
+            extra_lo.append(0.0)
+            extra_hi.append(np.inf)
         extra_g.append((Q[qn.index("time_budget")] - Ttot) / 1000.0)
         extra_lo.append(0.0)
         extra_hi.append(np.inf)
@@ -466,10 +482,7 @@ class CycleOptimizer:
         self.ubg = np.concatenate([np.zeros(n_eq - n_bnd), np.full(n_path, np.inf),
                                     np.zeros(n_bnd), np.asarray(extra_hi, float)])
         self._layout = {"N": N, "n1": n1, "nx": nx, "nu": nu, "nz": nz, "sizing": sizing}
-        opts = {"expand": True, "print_time": False, "error_on_fail": False,
-                "ipopt.print_level": 0, "ipopt.sb": "yes", "ipopt.tol": 1e-8,
-                "ipopt.acceptable_tol": 1e-6, "ipopt.max_iter": 1000,
-                "ipopt.mu_strategy": "monotone", "ipopt.linear_solver": "mumps"}
+        opts = {**IPOPT_OPTIONS, "ipopt.mu_strategy": "monotone"}
         # collocation stages are small: expanding to SX pays; RK4 shooting stages hold many
         # substeps, whose SX Hessian over the whole NLP is slow to build: keep MX there
         opts["expand"] = isinstance(meth, Collocation)
@@ -526,11 +539,17 @@ class CycleOptimizer:
         ux = np.tile(pr.states.upper / pr.states.scale, N + 1)
         lu = np.tile(pr.controls.lower / pr.controls.scale, N)
         uu = np.tile(pr.controls.upper / pr.controls.scale, N)
+        t_max = 100.0  # phase durations, scaled by 1000 s
+        if isinstance(self.method, MultipleShooting):
+            # explicit RK4 is stable for h |lambda| < 2.8: cap the phases so that the longest
+            # substep stays below RK4_MAX_STEP (an active cap shows in the result)
+            n1 = self._layout["n1"]
+            t_max = self.method.substeps * RK4_MAX_STEP / phase_grid(n1).max() / 1000.0
         lo = [lx, lu, np.full(nz * N, -np.inf), np.array([0.01, 0.01])]
-        hi = [ux, uu, np.full(nz * N, np.inf), np.array([100.0, 100.0])]
+        hi = [ux, uu, np.full(nz * N, np.inf), np.array([t_max, t_max])]
         if self._layout["sizing"]:
             lo.append(np.array([0.0, 0.0]))
-            hi.append(np.array([np.inf, np.inf]))
+            hi.append(np.array([np.inf, 0.0]))
         return np.concatenate(lo), np.concatenate(hi)
 
     def problem_values(self, depth: float = 250.0, top_depth: float = 3.0,
@@ -593,13 +612,18 @@ class CycleOptimizer:
         U = np.zeros((len(pr.controls), N))
         K = None
         if self._layout["sizing"]:
-            K = np.array([2 * abs(dive.x["m0"]) / rho, model.values["pump_flow"]])
+            K = np.array([2 * abs(dive.x["m0"]) / rho, 0.0])
         return X, U, np.array([T1, T2]), K
 
     # -- solve -------------------------------------------------------------------------------
     def solve(self, p: np.ndarray | None = None, q: np.ndarray | None = None,
-              warm: bool = False, verify: bool = True) -> CycleResult:
-        """Solve for vehicle parameters ``p`` and problem parameters ``q`` (SI)."""
+              warm: bool = False, verify: bool = True,
+              start: CycleResult | None = None) -> CycleResult:
+        """Solve for vehicle parameters ``p`` and problem parameters ``q`` (SI).
+
+        The initial guess is the last solution (``warm``), a given cycle (``start``, e.g.
+        the speed-optimal one on the same grid), or straight steady glides.
+        """
         pr = self.problem
         p = pr.model.p0 if p is None else np.asarray(p, float)
         q = self.problem_values() if q is None else np.asarray(q, float)
@@ -610,6 +634,12 @@ class CycleOptimizer:
             args.update(x0=self._last["x"], lam_x0=self._last["lam_x"],
                         lam_g0=self._last["lam_g"])
             solver = self._warm_solver
+        elif start is not None and start.ok:
+            t1 = start.t[self._layout["n1"]]
+            T = np.array([t1, start.cycle_time - t1])
+            K = np.array([start.capacity, 0.0])
+            args["x0"] = self._pack_guess(start.X, start.U, T, K)
+            solver = self.nlp
         else:
             X, U, T, K = self.steady_guess(p, q)
             args["x0"] = self._pack_guess(X, U, T, K)
@@ -651,9 +681,7 @@ class CycleOptimizer:
 
     @cached_property
     def _warm_solver(self) -> ca.Function:
-        opts = {"expand": isinstance(self.method, Collocation), "print_time": False,
-                "error_on_fail": False, "ipopt.print_level": 0, "ipopt.sb": "yes",
-                "ipopt.tol": 1e-8, "ipopt.acceptable_tol": 1e-6, "ipopt.max_iter": 1000,
+        opts = {**IPOPT_OPTIONS, "expand": isinstance(self.method, Collocation),
                 "ipopt.warm_start_init_point": "yes", "ipopt.mu_init": 1e-6,
                 "ipopt.warm_start_bound_push": 1e-9, "ipopt.warm_start_mult_bound_push": 1e-9,
                 "ipopt.warm_start_slack_bound_push": 1e-9,
@@ -718,14 +746,14 @@ class CycleOptimizer:
 
 
 def diagnose_cycle(problem: CycleProblem, res: CycleResult, p: np.ndarray, q: np.ndarray,
-                   speed_optimizer: CycleOptimizer | None = None) -> str:
+                   best: CycleResult | None = None) -> str:
     """A user-facing reason for a failed cycle request, with the closest feasible value."""
     model = problem.model
     qv = PROBLEM_PARAMS.unpack(q)
     sg = SteadyGlide(model)
     tgt = qv["target_speed"]
-    best = sg.max_speed(1.0, p)
-    steady_best = mps_to_kn(best.horizontal_speed) if best.ok else math.nan
+    steady = sg.max_speed(1.0, p)
+    steady_best = mps_to_kn(steady.horizontal_speed) if steady.ok else math.nan
     if problem.objective in ("energy", "sizing"):
         if problem.objective == "sizing":
             return (f"no bladder capacity holds {mps_to_kn(tgt):.2f} kn on the straight legs "
@@ -733,11 +761,9 @@ def diagnose_cycle(problem: CycleProblem, res: CycleResult, p: np.ndarray, q: np
                     f"{sg.diagnose_target(tgt, 1.0, p)}")
         msg = sg.min_ballast(tgt, 1.0, p)
         reach = ""
-        if speed_optimizer is not None:
-            r = speed_optimizer.solve(p, q, verify=False)
-            if r.ok:
-                reach = (f"; the fastest cycle reaches a mean of "
-                         f"{mps_to_kn(r.mean_horizontal_speed):.2f} kn")
+        if best is not None and best.ok:
+            reach = (f"; the fastest cycle reaches a mean of "
+                     f"{mps_to_kn(best.mean_horizontal_speed):.2f} kn")
         why = msg.message if not msg.ok else (
             "the inflections cost more time than the straight legs can make up")
         return (f"a mean horizontal speed of {mps_to_kn(tgt):.2f} kn is out of reach: {why}"
@@ -788,12 +814,70 @@ def add_optimize_arguments(parser) -> None:
     parser.add_argument("--intervals", type=int, default=200, help="intervals (even, >= 10)")
 
 
+def shooting_substeps(model: GliderModel, intervals: int, depth: float = 250.0,
+                      max_step: float = RK4_MAX_STEP) -> int:
+    """RK4 substeps per shooting interval that keep the step below ``max_step`` [s].
+
+    The heave / short-period mode of a glider is fast (eigenvalues near -3 1/s for the KIOST
+    glider), and explicit RK4 is stable only for h |lambda| < 2.8. The cycle time is
+    estimated from the steady glide at full ballast and the engine's swing times.
+    """
+    sg = SteadyGlide(model).max_speed(1.0)
+    w = sg.vertical_speed if sg.ok else 0.3
+    v = model.values
+    T = (2 * depth / max(w, 0.05) + v["ballast_capacity"] / v["pump_flow"]
+         + v["ballast_capacity"] / v["valve_flow"])
+    longest = 0.5 * T * float(phase_grid(intervals // 2).max())
+    return max(2, math.ceil(1.5 * longest / max_step))  # 50 % margin on the estimate
+
+
 def make_optimizer(model: GliderModel, objective: str, dof: str = "3dof",
                    method: str = "collocation", intervals: int = 200,
-                   ipopt_options: dict | None = None) -> CycleOptimizer:
-    """A built optimizer for one problem, transcription and solver."""
-    meth = (MultipleShooting(intervals) if method == "shooting" else Collocation(intervals))
+                   ipopt_options: dict | None = None,
+                   depth_hint: float = 250.0) -> CycleOptimizer:
+    """A built optimizer for one problem, transcription and solver.
+
+    ``depth_hint`` [m] only sizes the RK4 substeps of the shooting method.
+    """
+    if method == "shooting":
+        meth = MultipleShooting(intervals, shooting_substeps(model, intervals, depth_hint))
+    else:
+        meth = Collocation(intervals)
     return CycleOptimizer(CycleProblem(model, objective, dof), meth, ipopt_options)
+
+
+def solve_cycle(model: GliderModel, objective: str, q_values: dict, dof: str = "3dof",
+                method: str = "collocation", intervals: int = 200,
+                p: np.ndarray | None = None) -> tuple[CycleResult, CycleOptimizer]:
+    """Solve one cycle problem; other objectives than speed start from the speed optimum.
+
+    The speed-optimal cycle is the robust one to find from straight steady glides; energy,
+    range and sizing cycles are then continued from it (a homotopy in the objective). When
+    that fails the request is diagnosed (:func:`diagnose_cycle`).
+    """
+    p = model.p0 if p is None else p
+    speed = make_optimizer(model, "speed", dof, method, intervals)
+    q = speed.problem_values(**q_values)
+    tgt = PROBLEM_PARAMS.unpack(q)["target_speed"]
+    steady = SteadyGlide(model).max_speed(1.0, p)
+    if objective == "energy" and steady.ok and tgt > steady.horizontal_speed:
+        # no cycle is faster on average than the best steady glide: say so without a solve
+        res = CycleResult("infeasible", objective)
+        res.message = (f"a mean horizontal speed of {mps_to_kn(tgt):.2f} kn is out of reach: "
+                       f"even the steady glide peaks at {mps_to_kn(steady.horizontal_speed):.2f}"
+                       f" kn within the limits ({', '.join(steady.active_limits)}), and the "
+                       "turns cost more")
+        return res, speed
+    first = speed.solve(p, q, verify=objective == "speed")
+    if objective == "speed":
+        if first.status in ("infeasible", "solver_failed"):
+            first.message = diagnose_cycle(speed.problem, first, p, q)
+        return first, speed
+    opt = make_optimizer(model, objective, dof, method, intervals)
+    res = opt.solve(p, q, start=first)
+    if res.status in ("infeasible", "solver_failed"):
+        res.message = diagnose_cycle(opt.problem, res, p, q, best=first)
+    return res, opt
 
 
 def run_optimize(args) -> dict:
@@ -817,18 +901,12 @@ def run_optimize(args) -> dict:
     if args.time_budget_s <= 0:
         raise InputError(f"--time-budget-s {args.time_budget_s:g}: must be > 0")
     model = GliderModel(load_vehicle(args.vehicle))
-    opt = make_optimizer(model, objective, args.model, args.method, args.intervals)
     tgt = None if args.target_speed_kn is None else kn_to_mps(args.target_speed_kn)
-    q = opt.problem_values(args.depth, args.top_depth, tgt, args.energy_budget_j,
-                           args.time_budget_s)
-    res = opt.solve(model.p0, q)
+    qv = {"depth": args.depth, "top_depth": args.top_depth, "target_speed": tgt,
+          "energy_budget": args.energy_budget_j, "time_budget": args.time_budget_s}
+    res, _ = solve_cycle(model, objective, qv, args.model, args.method, args.intervals)
     out = res.to_dict()
     if not res.ok:
-        if res.status in ("infeasible", "solver_failed"):
-            speed = (make_optimizer(model, "speed", args.model, args.method, args.intervals)
-                     if objective == "energy" else None)
-            res.message = diagnose_cycle(opt.problem, res, model.p0, q, speed)
-            out = res.to_dict()
         raise InfeasibleError(res.message, out)
     if prepare_out(args.out):
         write_csv(args.out / "schedule.csv", res.columns())

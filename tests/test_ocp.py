@@ -1,0 +1,144 @@
+"""Cycle optimisation: verified by CVODES, consistent with the steady glide, diagnosed."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from glider_ocp import GliderModel, SteadyGlide, load_vehicle
+from glider_ocp.cli import main
+from glider_ocp.errors import InputError
+from glider_ocp.ocp import make_optimizer, solve_cycle
+from glider_ocp.units import kn_to_mps, mps_to_kn
+
+N = 100
+
+
+@pytest.fixture(scope="module")
+def speed_cycle(kiost):
+    opt = make_optimizer(kiost, "speed", intervals=N)
+    return opt, opt.solve(None, opt.problem_values(depth=250.0))
+
+
+@pytest.fixture(scope="module")
+def fast_vehicle():
+    """KIOST with fast actuators: the cycle should be straight steady glides and quick turns."""
+    v = load_vehicle("kiost_ug400").with_values(
+        pump_flow_cc_per_s=200.0, valve_flow_cc_per_s=200.0, pump_max_power_w=5000.0,
+        moving_mass_speed_m_per_s=0.05)
+    return GliderModel(v)
+
+
+def test_speed_cycle_is_verified(speed_cycle, kiost):
+    _, r = speed_cycle
+    assert r.status == "ok", r.message
+    assert r.resim_final_error < 0.05          # CVODES under the same controls [m]
+    assert r.max_constraint_violation < 1e-3
+    d = r.to_dict()
+    for k in ("status", "objective", "cycle_time_s", "horizontal_distance_m",
+              "mean_horizontal_speed_kn", "energy_j", "energy_per_km_j",
+              "max_constraint_violation", "resim_final_error", "iterations", "solve_time_s"):
+        assert k in d
+    # the turns cost speed: the mean is below the best steady glide within the limits
+    best = SteadyGlide(kiost).max_speed(1.0)
+    assert d["mean_horizontal_speed_kn"] < mps_to_kn(best.horizontal_speed)
+    # actuator limits hold at every node of the schedule
+    v = kiost.values
+    assert np.all(np.abs(r.x("theta")) <= v["pitch_limit"] + 1e-6)
+    assert np.all(r.x("rp1") <= v["moving_mass_travel_max"] + 1e-7)
+    assert np.all(np.abs(r.U[0]) <= v["moving_mass_speed"] * (1 + 1e-6))
+    assert np.all(r.U[1] <= v["pump_flow"] * (1 + 1e-6))
+    assert np.all(np.diff(r.x("energy")) >= -1e-6)
+
+
+def test_periodic_and_reaches_depth(speed_cycle):
+    _, r = speed_cycle
+    for name in ("theta", "u", "w", "rp1", "dV"):
+        assert r.x(name)[-1] == pytest.approx(r.x(name)[0], abs=1e-6)
+    assert np.max(r.x("z")) == pytest.approx(250.0, abs=1e-6)
+    assert r.x("z")[0] == pytest.approx(3.0) and r.x("z")[-1] == pytest.approx(3.0)
+
+
+def test_warm_restart_after_parameter_change(speed_cycle, kiost):
+    opt, r = speed_cycle
+    r2 = opt.solve(kiost.pvec(K_D0=5.4 * 1.01), opt.problem_values(depth=250.0), warm=True)
+    assert r2.ok
+    assert r2.iterations < r.iterations
+    assert r2.mean_horizontal_speed < r.mean_horizontal_speed   # more drag, slower
+
+
+def test_straight_legs_follow_from_steady_glide(fast_vehicle):
+    """Long legs and fast actuators: mid-dive is the steady optimum at full ballast."""
+    opt = make_optimizer(fast_vehicle, "speed", intervals=N)
+    r = opt.solve(None, opt.problem_values(depth=400.0))
+    assert r.ok, r.message
+    best = SteadyGlide(fast_vehicle).max_speed(1.0)
+    c = r.columns()
+    n1 = N // 2
+    mid = int(np.argmin(np.abs(c["depth_m"][:n1] - 200.0)))
+    assert c["horizontal_speed_mps"][mid] == pytest.approx(best.horizontal_speed, rel=2e-3)
+    assert math.radians(c["pitch_deg"][mid]) == pytest.approx(best.x["theta"], abs=2e-3)
+    assert c["ballast_volume_l"][mid] == pytest.approx(-1000 * best.x["m0"] / 1025.0, rel=1e-3)
+    # and the cycle's mean approaches the steady speed (turns are short)
+    assert r.mean_horizontal_speed > 0.95 * best.horizontal_speed
+
+
+def test_energy_cycle_holds_its_speed(speed_cycle, kiost):
+    res, _ = solve_cycle(kiost, "energy", {"depth": 250.0, "target_speed": kn_to_mps(1.5)},
+                         intervals=N)
+    assert res.ok, res.message
+    assert mps_to_kn(res.mean_horizontal_speed) == pytest.approx(1.5, rel=1e-5)
+    _, fastest = speed_cycle
+    assert res.energy / res.distance < fastest.energy / fastest.distance
+
+
+def test_unreachable_mean_speed_is_diagnosed(kiost):
+    res, _ = solve_cycle(kiost, "energy", {"depth": 250.0, "target_speed": kn_to_mps(2.0)},
+                         intervals=N)
+    assert res.status == "infeasible"
+    assert "out of reach" in res.message
+    assert "fastest cycle reaches a mean of 1.7" in res.message
+    assert "cycle_time_s" not in res.to_dict()
+
+
+def test_bad_requests(kiost):
+    opt = make_optimizer(kiost, "speed", intervals=20)
+    with pytest.raises(InputError, match="--depth 500: must be between"):
+        opt.problem_values(depth=500.0)
+    with pytest.raises(InputError, match="--intervals 21"):
+        make_optimizer(kiost, "speed", intervals=21)
+
+
+def test_cli_optimize_exit_codes(capsys, tmp_path):
+    code = main(["optimize", "--intervals", "21", "--json"])
+    assert code == 2
+    capsys.readouterr()
+    code = main(["optimize", "--depth", "-5", "--json"])
+    assert code == 2
+    capsys.readouterr()
+    code = main(["optimize", "--objective", "energy", "--target-speed-kn", "2.5",
+                 "--intervals", "40", "--json"])
+    out, err = capsys.readouterr()
+    assert code == 3
+    assert json.loads(out)["status"] == "infeasible"
+    assert "Traceback" not in err
+
+
+def test_shooting_and_collocation_agree(fast_vehicle):
+    """RK4 multiple shooting and Legendre collocation reach the same optimum (0.5 %).
+
+    The cycle NLP has several local optima (slow and fast turns); collocation is started
+    from the shooting optimum so that both discretisations are compared in one basin.
+    """
+    s = make_optimizer(fast_vehicle, "speed", method="shooting", intervals=60, depth_hint=100.0)
+    q = s.problem_values(depth=100.0)
+    rs = s.solve(None, q)
+    assert rs.ok, rs.message
+    c = make_optimizer(fast_vehicle, "speed", method="collocation", intervals=60)
+    rc = c.solve(None, q, start=rs)
+    assert rc.ok, rc.message
+    assert rc.objective_value == pytest.approx(rs.objective_value, rel=5e-3)
+    assert rc.cycle_time == pytest.approx(rs.cycle_time, rel=5e-3)
