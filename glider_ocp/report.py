@@ -264,6 +264,75 @@ def section_differences(ctx: ReportContext) -> str:
             f"|---|---|---|\n{table}\n")
 
 
+def section_dynamics(ctx: ReportContext) -> str:
+    """The simulated sea trial (on-board controller, 250 m, +-40 deg) beside the paper's."""
+    from .simulation import plot_depth, plot_pitch, plot_speed, simulate
+
+    m = ctx.model
+    depth = min(250.0, 0.9 * m.values["depth_rating"])
+    res = simulate(m, depth=depth, pitch_deg=min(40.0, m.vehicle.values["pitch_limit_deg"]))
+    s = res.summary()
+    ctx.results["dynamics"] = s
+    fig, axes = new_axes(3, 1, size=(8, 2.4))
+    plot_depth(axes[0], res)
+    plot_pitch(axes[1], res)
+    plot_speed(axes[2], res)
+    img = ctx.figure("sea_trial_simulated.png", fig)
+    w_mean = 2 * 255.0 / 1900.0
+    rows = [
+        ("cycle time [s]", "about 1900", f"{s['cycle_time_s']:.0f}"),
+        ("deepest point [m]", "about 260", f"{s['max_depth_m']:.0f}"),
+        ("peak speed [kn]", "2.11 (eq. 15)", f"{s['peak_speed_kn']:.2f} true, "
+                                             f"{s['eq15_peak_speed_kn']:.2f} by eq. (15)"),
+        ("mean speed dive / climb [kn]", "about 1.8 / 1.5",
+         f"{s['mean_speed_kn_dive']:.2f} / {s['mean_speed_kn_climb']:.2f}"),
+        ("pump energy [J]", "not given", f"{s['energy_j']:.0f}"),
+        ("eq. (15) bias [%]", "not given", f"{s['eq15_bias_pct']:+.1f}"),
+    ]
+    table = "\n".join(f"| {a} | {p} | {o} |" for a, p, o in rows)
+    return ("## Dynamics: the sea trial simulated\n\n"
+            f"The on-board controller (pump to dive, inflect at {depth:.0f} m, pump back, hold "
+            "+-40 deg with the moving mass) flies the 3-DOF model with the vehicle's actuator "
+            f"limits.\n\n![sea trial]({img})\n\n| quantity | paper | simulated |\n|---|---|---|"
+            f"\n{table}\n\nConsistency (REFERENCES sec. 1): 2 x 255 m in 1900 s is a mean "
+            f"abs(w) of {w_mean:.2f} m/s, i.e. 0.8-1.0 kn through the water at 30-40 deg; the "
+            "simulated engine needs about "
+            f"{m.values['ballast_capacity'] / m.values['pump_flow']:.0f} s to swing the bladder "
+            "at the surface flow, and its flow falls with depth, so the climb's pitch lags as "
+            "in the paper. 2.11 kn is a peak of the depth-rate estimator, not a cycle mean.\n")
+
+
+def section_cycle(ctx: ReportContext) -> str:
+    """The speed-optimal cycle beside the controller's, and the 2 kn sizing."""
+    from .ocp import plot_schedule, solve_cycle
+
+    m = ctx.model
+    depth = min(250.0, 0.9 * m.values["depth_rating"])
+    res, _ = solve_cycle(m, "speed", {"depth": depth}, intervals=100)
+    out: dict[str, object] = {"speed": res.to_dict()}
+    text = "## Optimal cycle\n\n"
+    if res.ok:
+        fig, axes = new_axes(4, 1, size=(8, 2.2))
+        plot_schedule(axes, res)
+        img = ctx.figure("optimal_cycle.png", fig)
+        d = res.to_dict()
+        sim = ctx.results.get("dynamics", {})
+        text += (f"Fastest periodic cycle between 3 m and {depth:.0f} m (3-DOF, collocation, "
+                 f"100 intervals, verified by CVODES to {d['resim_final_error']:.1e} m): "
+                 f"{d['cycle_time_s']:.0f} s, {d['horizontal_distance_m']:.0f} m, a mean of "
+                 f"{d['mean_horizontal_speed_kn']:.2f} kn horizontal, "
+                 f"{d['energy_j']:.0f} J of pump energy")
+        if sim:
+            text += (f"; the on-board controller's cycle makes "
+                     f"{sim.get('mean_horizontal_speed_kn', math.nan):.2f} kn in "
+                     f"{sim.get('cycle_time_s', math.nan):.0f} s")
+        text += f".\n\n![optimal cycle]({img})\n\n"
+    else:
+        text += f"No optimal cycle: {res.message}\n\n"
+    ctx.results["cycle"] = out
+    return text
+
+
 def _lifted(ctx: ReportContext, readings: dict[str, np.ndarray]) -> np.ndarray:
     """The Cd 0.29 reading with the ballast and moving-mass limits lifted."""
     p = list(readings.values())[-1].copy()
@@ -286,7 +355,8 @@ def _late(module: str, name: str = "report_section") -> Section:
 
 #: The report's sections, in order. Later capabilities append theirs.
 SECTIONS: list[Section] = [section_hull, section_coefficients, section_glide,
-                           section_differences, _late("calibration"), _late("codegen")]
+                           section_differences, section_dynamics, section_cycle,
+                           _late("calibration"), _late("codegen")]
 
 
 def write_report(model: GliderModel, out: Path) -> dict:
