@@ -93,6 +93,7 @@ from .simulation import (
     ControllerConfig,
     _float_depth,
     closed_loop_step,
+    controller_parameters,
     rk4_substeps,
 )
 from .steady import SteadyGlide, steady_residual
@@ -277,27 +278,11 @@ class VehicleExport:
     def controller_design(self) -> tuple[np.ndarray, np.ndarray]:
         """(z0, c): the 3-DOF closed loop's start and controller vector of ``simulate``'s
         sea-trial scenario (250 m, 40 deg, one cycle, default gains)."""
-        from .actuators import ballast_range
-
         gm, pv = self.model, self.model.p0
         pn = gm.numeric(pv)
         ctrl = ControllerConfig()
         depth, theta_t = 250.0, math.radians(40.0)
-        lo_v, hi_v = ballast_range(pn)
-        dv_dive, dv_climb = ctrl.ballast_fraction * lo_v, ctrl.ballast_fraction * hi_v
-        sg = SteadyGlide(gm)
-        ff = {}
-        for side, dv, th in (("dive", dv_dive, -theta_t), ("climb", dv_climb, theta_t)):
-            r = sg.state(-pn.rho * dv, pitch=th, p=pv)
-            ff[side] = float(np.clip(r.x["rp1"], pn.moving_mass_travel_min,
-                                     pn.moving_mass_travel_max)) if r.x else 0.0
-        c = CONTROLLER_PARAMS.pack({
-            "target_depth": depth, "pitch_target": theta_t, "surface_depth": ctrl.surface_depth,
-            "cycles": 1.0, "kp_pitch": ctrl.kp_pitch, "ki_pitch": ctrl.ki_pitch,
-            "kd_pitch": ctrl.kd_pitch, "integral_limit": ctrl.integral_limit,
-            "rp1_ff_dive": ff["dive"], "rp1_ff_climb": ff["climb"], "dV_dive": dv_dive,
-            "dV_climb": dv_climb, "heading": ctrl.heading, "k_heading": ctrl.k_heading,
-            "k_yaw_rate": ctrl.k_yaw_rate})
+        c, _, (_, dv_climb) = controller_parameters(gm, pv, depth, theta_t, ctrl, 1)
         x0 = self.d3.state_vector(z=_float_depth(pn, dv_climb), dV=dv_climb, rp1=0.0)
         return np.concatenate([x0, np.zeros(len(CONTROLLER_STATES))]), c
 

@@ -341,6 +341,37 @@ def _float_depth(p, dV) -> float:
     return float(p.diameter / 4 * math.atanh(min(max(2 * sig - 1, -0.999999), 0.999999)))
 
 
+def controller_parameters(gm: GliderModel, pvec: np.ndarray, depth: float, theta_t: float,
+                          ctrl: ControllerConfig, cycles: int = 1):
+    """The controller's parameter vector (:data:`CONTROLLER_PARAMS`) for a scenario.
+
+    The moving-mass feed-forward on each side is the steady-glide solver's position for the
+    commanded ballast (``ballast_fraction`` of each side of the engine) and pitch +-theta_t
+    [rad], clipped to the travel. Returns (vector, feed-forward dict, (dV_dive, dV_climb)).
+    """
+    pn = gm.numeric(pvec)
+    lo_v, hi_v = ballast_range(pn)
+    dv_dive, dv_climb = ctrl.ballast_fraction * lo_v, ctrl.ballast_fraction * hi_v
+    sg = SteadyGlide(gm)
+    ff = {}
+    for side, dv, th in (("dive", dv_dive, -theta_t), ("climb", dv_climb, theta_t)):
+        r = sg.state(-pn.rho * dv, pitch=th, p=pvec)
+        ff[side] = float(np.clip(r.x["rp1"], pn.moving_mass_travel_min,
+                                 pn.moving_mass_travel_max)) if r.x else 0.0
+        ff[side + "_status"] = r.status
+        if r.x:
+            ff[side + "_speed_mps"] = r.x["V"]
+    cvals = {"target_depth": depth, "pitch_target": theta_t,
+             "surface_depth": ctrl.surface_depth, "cycles": float(cycles),
+             "kp_pitch": ctrl.kp_pitch, "ki_pitch": ctrl.ki_pitch, "kd_pitch": ctrl.kd_pitch,
+             "integral_limit": ctrl.integral_limit, "rp1_ff_dive": ff["dive"],
+             "rp1_ff_climb": ff["climb"], "dV_dive": dv_dive, "dV_climb": dv_climb,
+             "heading": ctrl.heading, "k_heading": ctrl.k_heading,
+             "k_yaw_rate": ctrl.k_yaw_rate}
+    cvec = CONTROLLER_PARAMS.pack(cvals)
+    return cvec, ff, (dv_dive, dv_climb)
+
+
 def simulate(vehicle: Vehicle | GliderModel | str, depth: float = 250.0,
              pitch_deg: float = 40.0, model: str = "3dof", cycles: int = 1, dt: float = 0.1,
              output_dt: float = 1.0, controller: ControllerConfig | None = None,
@@ -386,25 +417,7 @@ def simulate(vehicle: Vehicle | GliderModel | str, depth: float = 250.0,
     dyn = GliderDynamics(gm, model, act)
     theta_t = math.radians(pitch_deg)
 
-    lo_v, hi_v = ballast_range(pn)
-    dv_dive, dv_climb = ctrl.ballast_fraction * lo_v, ctrl.ballast_fraction * hi_v
-    sg = SteadyGlide(gm)
-    ff = {}
-    for side, dv, th in (("dive", dv_dive, -theta_t), ("climb", dv_climb, theta_t)):
-        r = sg.state(-pn.rho * dv, pitch=th, p=pvec)
-        ff[side] = float(np.clip(r.x["rp1"], pn.moving_mass_travel_min,
-                                 pn.moving_mass_travel_max)) if r.x else 0.0
-        ff[side + "_status"] = r.status
-        if r.x:
-            ff[side + "_speed_mps"] = r.x["V"]
-    cvals = {"target_depth": depth, "pitch_target": theta_t,
-             "surface_depth": ctrl.surface_depth, "cycles": float(cycles),
-             "kp_pitch": ctrl.kp_pitch, "ki_pitch": ctrl.ki_pitch, "kd_pitch": ctrl.kd_pitch,
-             "integral_limit": ctrl.integral_limit, "rp1_ff_dive": ff["dive"],
-             "rp1_ff_climb": ff["climb"], "dV_dive": dv_dive, "dV_climb": dv_climb,
-             "heading": ctrl.heading, "k_heading": ctrl.k_heading,
-             "k_yaw_rate": ctrl.k_yaw_rate}
-    cvec = CONTROLLER_PARAMS.pack(cvals)
+    cvec, ff, (_, dv_climb) = controller_parameters(gm, pvec, depth, theta_t, ctrl, cycles)
 
     # start floating at rest at the surface, light, level, mass centred
     x0 = dyn.state_vector(z=_float_depth(pn, dv_climb), dV=dv_climb, rp1=0.0,
