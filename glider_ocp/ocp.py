@@ -78,13 +78,17 @@ PATH_LIMITS = ("pitch_limit", "pitch_limit", "aoa_limit", "aoa_limit", "moving_m
                "valve_flow", "depth_band", "depth_band")
 
 
-def phase_grid(n: int, ratio: float = 4.0) -> np.ndarray:
+def phase_grid(n: int, ratio: float | None = None) -> np.ndarray:
     """Fractions of a phase's duration for its n intervals, finer at both ends.
 
     The turns (inflections) sit at the ends of each phase, where the pitch swings within
     seconds; the straight leg in the middle needs less resolution. Interval k gets a weight
     1 + (ratio - 1) sin(pi (k + 1/2) / n): the middle ones are ``ratio`` times the end ones.
+    The default ratio, max(1, 200 / n), keeps the shortest interval near a fiftieth of a
+    phase whatever n (finer grids need no clustering, and tiny end intervals slow IPOPT).
     """
+    if ratio is None:
+        ratio = max(1.0, 200.0 / n)
     w = 1 + (ratio - 1) * np.sin(np.pi * (np.arange(n) + 0.5) / n)
     return w / w.sum()
 
@@ -811,7 +815,8 @@ def add_optimize_arguments(parser) -> None:
                         help="longest cycle time [s]")
     parser.add_argument("--model", choices=("3dof", "6dof"), default="3dof")
     parser.add_argument("--method", choices=("shooting", "collocation"), default="collocation")
-    parser.add_argument("--intervals", type=int, default=200, help="intervals (even, >= 10)")
+    parser.add_argument("--intervals", type=int, default=100,
+                        help="intervals, even, >= 10 (default 100)")
 
 
 def shooting_substeps(model: GliderModel, intervals: int, depth: float = 250.0,
