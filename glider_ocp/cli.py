@@ -207,6 +207,8 @@ def _extra_commands() -> list[tuple[str, str, Callable, Callable]]:
                                  "add_optimize_arguments", "run_optimize")]),
                        ("codegen", [("export-c", "generate C code for the vehicle",
                                      "add_export_arguments", "run_export")]),
+                       ("sensitivity", [("sensitivity", "exact sensitivities of optima",
+                                         "add_sensitivity_arguments", "run_sensitivity")]),
                        ("calibration", [("fit", "calibrate the flight model on data",
                                          "add_fit_arguments", "run_fit"),
                                         ("speed", "reconstruct speed through water from data",
@@ -314,10 +316,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         return exc.exit_code
     except KeyboardInterrupt:  # pragma: no cover
         return 130
-    if want_json:
-        print(dumps(out))
-    else:
-        print(_human(out))
+    try:
+        print(dumps(out) if want_json else _human(out))
+        sys.stdout.flush()
+    except BrokenPipeError:  # e.g. piped into head: not an error of ours
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
     return 0
 
 

@@ -356,7 +356,7 @@ def _late(module: str, name: str = "report_section") -> Section:
 #: The report's sections, in order. Later capabilities append theirs.
 SECTIONS: list[Section] = [section_hull, section_coefficients, section_glide,
                            section_differences, section_dynamics, section_cycle,
-                           _late("calibration"), _late("codegen")]
+                           _late("sensitivity"), _late("calibration"), _late("codegen")]
 
 
 def write_report(model: GliderModel, out: Path) -> dict:

@@ -1,0 +1,221 @@
+"""Sensitivities of optima against finite differences of re-solves, refusals, propagation."""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from glider_ocp import GliderModel, load_vehicle
+from glider_ocp.errors import InfeasibleError, InputError
+from glider_ocp.sensitivity import (
+    CycleProblem,
+    GlideProblem,
+    KKTSensitivity,
+    SensitivityRefused,
+    add_sensitivity_arguments,
+    finite_differences,
+    monte_carlo,
+    parse_std,
+    relative_error,
+    resolve_parameters,
+    run_sensitivity,
+    sensitivity,
+    trajectory_sensitivity,
+)
+from glider_ocp.units import KNOT
+
+
+def _rel(res, J_fd):
+    return relative_error(res.jacobian, J_fd, np.array(list(res.outputs.values())),
+                          res.parameters)
+
+
+def test_glide_min_ballast_matches_finite_differences(kiost):
+    prob = GlideProblem(kiost, "min_ballast")
+    names = ["K_D0", "K_D", "K_L", "mass_kg", "rho_kgm3", "pitch_limit_deg", "target_speed_kn"]
+    sol = prob.solve(prob.p_nominal)
+    res = sensitivity(prob, names, sol)
+    a = res.assumptions
+    # the target speed is active, the pitch, AoA, travel and ballast limits are not
+    assert a["active_inequalities"] == 1 and a["licq"] and a["strict_complementarity"]
+    assert a["second_order_sufficient"]
+    assert abs(res.outputs["horizontal_speed_kn"] - 2.0) < 1e-9
+    rel = _rel(res, finite_differences(prob, res, warm_from=sol))
+    assert rel.max() <= 1e-4, rel.max()
+    # envelope theorem against the chain rule
+    i = res.output_names.index("objective")
+    assert np.allclose(res.objective_envelope, res.jacobian[i], rtol=1e-6, atol=1e-12)
+    # an inactive limit has no influence: the pitch limit
+    j = names.index("pitch_limit_deg")
+    assert np.all(np.abs(res.jacobian[:, j]) < 1e-12)
+
+
+def test_glide_best_angle_with_a_bound_parameter(kiost):
+    prob = GlideProblem(kiost, "best_angle", ballast_kg=1.0)
+    names = ["ballast_kg", "K_D0", "K_L"]
+    sol = prob.solve(prob.p_nominal)
+    res = sensitivity(prob, names, sol)
+    assert res.assumptions["active_bounds"] >= 1  # m0 fixed by its bounds
+    rel = _rel(res, finite_differences(prob, res, warm_from=sol))
+    assert rel.max() <= 1e-4, rel.max()
+    j = names.index("ballast_kg")
+    i = res.output_names.index("ballast_kg")
+    assert res.jacobian[i, j] == pytest.approx(1.0, rel=1e-9)
+
+
+def test_derived_names_move_the_family_parameter():
+    model = GliderModel(load_vehicle("slocum_g2"))
+    fam = model.vehicle.family
+    names = ["K_D0", "ballast_capacity_kg", "displaced_volume_m3"]
+    pars = resolve_parameters(model, names, {"__size__": (0,)})
+    if fam != "quadratic":
+        d = pars[0].direction[: len(model.params)]
+        h = 1e-3
+        K1 = model.quadratic_coefficients(p=model.p0 + h * d)["K_D0"]
+        K0 = model.quadratic_coefficients()["K_D0"]
+        assert (K1 - K0) / h == pytest.approx(1.0, rel=1e-8)
+    cap = model.params.index("ballast_capacity")
+    assert pars[1].direction[cap] == pytest.approx(2 / model.values["rho"])
+    with pytest.raises(InputError, match="allowed:"):
+        resolve_parameters(model, ["K_XYZ"], {"__size__": (0,)})
+
+
+def test_std_syntax():
+    assert parse_std("K_D0=0.5, mass_kg=0.1", ["K_D0", "mass_kg"]) == {"K_D0": 0.5,
+                                                                        "mass_kg": 0.1}
+    for bad in ("K_D0", "K_D0=x", "K_D0=-1", "other=1"):
+        with pytest.raises(InputError):
+            parse_std(bad, ["K_D0"])
+
+
+def _tiny(g, lbg, ubg, f):
+    x, p = ca.SX.sym("x", 2), ca.SX.sym("p")
+    nlp = {"x": x, "p": p, "f": f(x, p), "g": g(x, p)}
+    kkt = KKTSensitivity(nlp, lbg, ubg)
+    sol = kkt.solver(x0=[0.3, 0.3], p=1.0, lbg=lbg, ubg=ubg, lbx=-np.inf, ubx=np.inf)
+    pt = kkt.analyse(np.array(sol["x"]).ravel(), [1.0], np.array(sol["lam_g"]).ravel(),
+                     np.array(sol["lam_x"]).ravel(), [-np.inf] * 2, [np.inf] * 2)
+    return kkt, pt
+
+
+def test_weakly_active_constraint_is_refused():
+    # min (x0 - p)^2 + x1^2  s.t. x0 <= 1, at p = 1: active with a zero multiplier, and it
+    # moves with p: the derivative is one-sided
+    kkt, pt = _tiny(lambda x, p: x[0], [-np.inf], [1.0],
+                    lambda x, p: (x[0] - p) ** 2 + x[1] ** 2)
+    assert not pt.assumptions["strict_complementarity"]
+    assert pt.assumptions["weakly_active"]["g"] == [0]
+    with pytest.raises(SensitivityRefused, match="strict complementarity"):
+        kkt.sensitivities(pt, np.ones((1, 1)), names=["p"])
+
+
+def test_dependent_constraints_that_move_apart_are_refused():
+    # x0 >= 1 and x0 >= p stated both, at p = 1: dependent gradients, inconsistent motion
+    kkt, pt = _tiny(lambda x, p: ca.vertcat(x[0], x[0] - p), [1.0, 0.0], [np.inf, np.inf],
+                    lambda x, p: x[0] ** 2 + x[1] ** 2)
+    assert not pt.assumptions["licq"]
+    with pytest.raises(SensitivityRefused, match="linearly dependent"):
+        kkt.sensitivities(pt, np.ones((1, 1)), names=["p"])
+
+
+def test_propagation_agrees_with_monte_carlo(kiost):
+    prob = GlideProblem(kiost, "min_ballast")
+    names = ["K_D0", "K_L", "mass_kg"]
+    sol = prob.solve(prob.p_nominal)
+    res = sensitivity(prob, names, sol)
+    std = {"K_D0": 0.02 * res.parameters[0].nominal, "K_L": 0.02 * res.parameters[1].nominal,
+           "mass_kg": 0.2}
+    lin = res.propagate(std)
+    n = 300
+    mc = monte_carlo(prob, res, std, n, seed=1, progress=False, warm_from=sol)
+    # sample std of n normals: relative standard error 1 / sqrt(2 (n - 1)) ~ 4 %
+    tol = 4 / np.sqrt(2 * (n - 1))
+    for key in ("ballast_kg", "glide_angle_deg", "pitch_deg"):
+        assert mc["std"][key] == pytest.approx(lin[key], rel=tol), key
+    assert mc["failed"] == 0
+
+
+def test_cycle_free_final_time_matches_finite_differences(kiost):
+    from glider_ocp.ocp import make_optimizer
+
+    opt = make_optimizer(kiost, "speed", intervals=60,
+                         ipopt_options={"ipopt.tol": 1e-12, "ipopt.acceptable_tol": 1e-10})
+    prob = CycleProblem(kiost, opt)
+    names = ["K_D0", "pitch_limit_deg", "depth_m"]
+    sol = prob.solve(prob.p_nominal)
+    res = sensitivity(prob, names, sol)
+    a = res.assumptions
+    assert a["active_bounds"] > 0 and a["active_inequalities"] > 0  # some limits active
+    assert a["kkt_residual"] < 1e-8
+    rel = _rel(res, finite_differences(prob, res, warm_from=sol))
+    assert rel.max() <= 1e-4, rel.max()
+    i = res.output_names.index("objective")
+    assert np.allclose(res.objective_envelope, res.jacobian[i], rtol=1e-6)
+    # the phase durations are decision variables: the cycle time moves with the depth
+    assert res.table()["cycle_time_s"]["depth_m"] > 0
+
+
+def test_trajectory_sensitivity_matches_finite_differences(kiost, kiost_glide):
+    from glider_ocp.dynamics import GliderDynamics
+
+    g = kiost_glide.min_ballast(2 * KNOT)
+    x0, u = GliderDynamics(kiost).from_steady(g, depth=50.0)
+    u = u.copy()
+    u[0] += 0.0005  # a small pitch manoeuvre (inside the servo's unsaturated range)
+    out = trajectory_sensitivity(kiost, x0, u, 0.5, 40)
+    F = out["final_state"]
+    p0 = kiost.p0
+    J0 = np.zeros_like(out["dxf_dx0"])
+    for j in range(len(x0)):
+        h = 1e-6 * max(1e-3, abs(x0[j]))
+        e = np.zeros(len(x0))
+        e[j] = h
+        J0[:, j] = (np.array(F(x0 + e, p0)) - np.array(F(x0 - e, p0))).ravel() / (2 * h)
+    scale = np.abs(out["dxf_dx0"]).max(axis=0)
+    assert np.all(np.abs(J0 - out["dxf_dx0"]) <= 1e-4 * scale + 1e-8)
+    k = kiost.params.index("K_D0")
+    h = 1e-5 * p0[k]
+    e = np.zeros(len(p0))
+    e[k] = h
+    fd = (np.array(F(x0, p0 + e)) - np.array(F(x0, p0 - e))).ravel() / (2 * h)
+    col = out["dxf_dp"][:, k]
+    assert np.all(np.abs(fd - col) <= 1e-5 * np.abs(col).max() + 1e-12)
+
+
+def _args(argv):
+    from glider_ocp.cli import _common
+
+    parser = argparse.ArgumentParser()
+    _common(parser)
+    add_sensitivity_arguments(parser)
+    return parser.parse_args(argv)
+
+
+def test_run_sensitivity_json_and_files(tmp_path):
+    args = _args(["--problem", "glide", "--params", "K_D0,mass_kg,target_speed_kn",
+                  "--std", "K_D0=0.2", "--monte-carlo", "20", "--fd-check",
+                  "--out", str(tmp_path)])
+    out = run_sensitivity(args)
+    text = json.dumps(out)
+    assert "NaN" not in text
+    for key in ("status", "parameters", "outputs", "jacobian", "elasticity", "assumptions",
+                "fd_check", "propagated_std", "monte_carlo_std"):
+        assert key in out
+    for key in ("ballast_kg", "glide_angle_deg", "pitch_deg", "horizontal_speed_mps"):
+        assert key in out["outputs"] and "K_D0" in out["jacobian"][key]
+    assert out["fd_check"] <= 1e-4
+    assert (tmp_path / "sensitivity_elasticity.csv").exists()
+    assert (tmp_path / "sensitivity_tornado.png").exists()
+    with pytest.raises(InputError, match="allowed"):
+        run_sensitivity(_args(["--params", "K_D0,nonsense"]))
+    with pytest.raises(InputError):
+        run_sensitivity(_args(["--params", "K_D0", "--std", "K_D0:1"]))
+
+
+def test_unreachable_target_is_infeasible():
+    with pytest.raises(InfeasibleError):
+        run_sensitivity(_args(["--target-speed-kn", "9", "--params", "K_D0"]))
