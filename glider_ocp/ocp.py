@@ -47,6 +47,8 @@ IPOPT_OPTIONS = {"print_time": False, "error_on_fail": False, "show_eval_warning
                  "ipopt.print_level": 0, "ipopt.sb": "yes", "ipopt.tol": 1e-7,
                  "ipopt.acceptable_tol": 1e-5, "ipopt.acceptable_iter": 8,
                  "ipopt.max_iter": 600, "ipopt.linear_solver": "mumps"}
+#: Default cycle-time budget of the range objective [s].
+RANGE_TIME_BUDGET = 3600.0
 #: Longest RK4 substep [s] of the shooting method (the KIOST heave mode is near -3 1/s).
 RK4_MAX_STEP = 0.7
 
@@ -109,10 +111,12 @@ class CycleProblem:
     model : GliderModel
     objective : {"speed", "energy", "range", "sizing"}
         ``speed``: maximise x(T)/T. ``energy``: minimise E(T)/x(T) with x(T)/T >= target.
-        ``range``: maximise x(T) with E(T) <= energy budget. ``sizing``: minimise the
-        bladder capacity C, with the vehicle's pump (the flow the schedule uses at most is
-        reported as the pump flow it needs), with the horizontal speed
-        >= target on average over the straight parts (the middle half of the depth band).
+        ``range``: maximise x(T) with E(T) <= energy budget and T <= time budget (the
+        distance grows without bound in time, so the CLI defaults the budget to 1 h).
+        ``sizing``: minimise the bladder capacity C, with the vehicle's pump (the flow the
+        schedule uses at most is reported as the pump flow it needs), with the horizontal
+        speed >= target on average over the straight parts (the middle half of the depth
+        band).
     dof : {"3dof", "6dof"}
     """
 
@@ -811,8 +815,8 @@ def add_optimize_arguments(parser) -> None:
                              "(default: the vehicle's design speed)")
     parser.add_argument("--energy-budget-j", type=float, default=2e4,
                         help="pump energy per cycle for --objective range [J]")
-    parser.add_argument("--time-budget-s", type=float, default=1e5,
-                        help="longest cycle time [s]")
+    parser.add_argument("--time-budget-s", type=float, default=None,
+                        help="longest cycle time [s] (default 3600 for range, else none)")
     parser.add_argument("--model", choices=("3dof", "6dof"), default="3dof")
     parser.add_argument("--method", choices=("shooting", "collocation"), default="collocation")
     parser.add_argument("--intervals", type=int, default=100,
@@ -894,6 +898,10 @@ def run_optimize(args) -> dict:
     from .vehicle import load_vehicle
 
     objective = "sizing" if args.problem == "sizing" else args.objective
+    if args.time_budget_s is None:
+        # distance per cycle grows without bound in time (ever shallower glides): range needs
+        # a finite cycle time; the others do not
+        args.time_budget_s = RANGE_TIME_BUDGET if objective == "range" else 1e5
     for name, val in (("--depth", args.depth), ("--energy-budget-j", args.energy_budget_j),
                       ("--time-budget-s", args.time_budget_s), ("--top-depth", args.top_depth)):
         if not math.isfinite(val):

@@ -142,3 +142,14 @@ def test_shooting_and_collocation_agree(fast_vehicle):
     assert rc.ok, rc.message
     assert rc.objective_value == pytest.approx(rs.objective_value, rel=5e-3)
     assert rc.cycle_time == pytest.approx(rs.cycle_time, rel=5e-3)
+
+
+def test_range_cycle_goes_farther_on_its_budget(speed_cycle, kiost):
+    """With 10 kJ and an hour per cycle, the range cycle beats the fastest one's distance."""
+    res, _ = solve_cycle(kiost, "range", {"depth": 250.0, "energy_budget": 1e4,
+                                          "time_budget": 3600.0}, intervals=N)
+    assert res.ok, res.message
+    assert res.energy == pytest.approx(1e4, rel=1e-5)       # the budget binds
+    assert res.cycle_time <= 3600.0 * (1 + 1e-6)
+    _, fastest = speed_cycle
+    assert res.distance > 2 * fastest.distance
