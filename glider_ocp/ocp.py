@@ -49,6 +49,8 @@ IPOPT_OPTIONS = {"print_time": False, "error_on_fail": False, "show_eval_warning
                  "ipopt.max_iter": 600, "ipopt.linear_solver": "mumps"}
 #: Default cycle-time budget of the range objective [s].
 RANGE_TIME_BUDGET = 3600.0
+#: Sizing keeps the cycle within this factor of the fastest cycle's time.
+SIZING_TIME_FACTOR = 1.5
 #: Longest RK4 substep [s] of the shooting method (the KIOST heave mode is near -3 1/s).
 RK4_MAX_STEP = 0.7
 
@@ -866,7 +868,7 @@ def solve_cycle(model: GliderModel, objective: str, q_values: dict, dof: str = "
     """
     p = model.p0 if p is None else p
     speed = make_optimizer(model, "speed", dof, method, intervals)
-    q = speed.problem_values(**q_values)
+    q = speed.problem_values(**{k: v for k, v in q_values.items() if v is not None})
     tgt = PROBLEM_PARAMS.unpack(q)["target_speed"]
     steady = SteadyGlide(model).max_speed(1.0, p)
     if objective == "energy" and steady.ok and tgt > steady.horizontal_speed:
@@ -883,6 +885,11 @@ def solve_cycle(model: GliderModel, objective: str, q_values: dict, dof: str = "
             first.message = diagnose_cycle(speed.problem, first, p, q)
         return first, speed
     opt = make_optimizer(model, objective, dof, method, intervals)
+    if objective == "sizing" and q_values.get("time_budget") is None and first.ok:
+        # the least capacity is reached by ever longer turns at the bottom: keep the cycle
+        # within SIZING_TIME_FACTOR times the fastest one's
+        q = speed.problem_values(**{**q_values,
+                                    "time_budget": SIZING_TIME_FACTOR * first.cycle_time})
     res = opt.solve(p, q, start=first)
     if res.status in ("infeasible", "solver_failed"):
         res.message = diagnose_cycle(opt.problem, res, p, q, best=first)
@@ -901,17 +908,17 @@ def run_optimize(args) -> dict:
     if args.time_budget_s is None:
         # distance per cycle grows without bound in time (ever shallower glides): range needs
         # a finite cycle time; the others do not
-        args.time_budget_s = RANGE_TIME_BUDGET if objective == "range" else 1e5
+        args.time_budget_s = {"range": RANGE_TIME_BUDGET, "sizing": None}.get(objective, 1e5)
     for name, val in (("--depth", args.depth), ("--energy-budget-j", args.energy_budget_j),
                       ("--time-budget-s", args.time_budget_s), ("--top-depth", args.top_depth)):
-        if not math.isfinite(val):
+        if val is not None and not math.isfinite(val):
             raise InputError(f"{name} {val}: must be a finite number")
     if args.top_depth < 1.5:
         raise InputError(f"--top-depth {args.top_depth:g}: must be >= 1.5 m (below the surface "
                          "layer)")
     if args.target_speed_kn is not None and not args.target_speed_kn > 0:
         raise InputError(f"--target-speed-kn {args.target_speed_kn:g}: must be > 0")
-    if args.time_budget_s <= 0:
+    if args.time_budget_s is not None and args.time_budget_s <= 0:
         raise InputError(f"--time-budget-s {args.time_budget_s:g}: must be > 0")
     model = GliderModel(load_vehicle(args.vehicle))
     tgt = None if args.target_speed_kn is None else kn_to_mps(args.target_speed_kn)

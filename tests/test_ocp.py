@@ -153,3 +153,17 @@ def test_range_cycle_goes_farther_on_its_budget(speed_cycle, kiost):
     assert res.cycle_time <= 3600.0 * (1 + 1e-6)
     _, fastest = speed_cycle
     assert res.distance > 2 * fastest.distance
+
+
+def test_sizing_matches_the_steady_requirement(kiost):
+    """The least bladder for 1.5 kn on the straight legs, verified by CVODES, is close to
+    twice the steady glide's ballast for that speed (the legs are nearly steady)."""
+    res, _ = solve_cycle(kiost, "sizing", {"depth": 250.0, "target_speed": kn_to_mps(1.5)},
+                         intervals=N)
+    assert res.ok, res.message
+    steady = SteadyGlide(kiost).min_ballast(kn_to_mps(1.5))
+    need = 2 * steady.x["m0"] / kiost.values["rho"]
+    assert res.capacity == pytest.approx(need, rel=0.1)
+    d = res.to_dict()
+    assert d["pump_flow_ccs"] <= kiost.values["pump_flow"] * 1e6 * (1 + 1e-6)
+    assert d["bladder_capacity_l"] == pytest.approx(1000 * res.capacity)
