@@ -373,7 +373,11 @@ def write_report(model: GliderModel, out: Path) -> dict:
     write_json(ctx.out / "results.json", ctx.results)
     return {"status": "ok", "report": str(ctx.out / "report.md"),
             "results": str(ctx.out / "results.json"), "figures": ctx.files,
-            "ballast_for_target_kg": ctx.results["differences"]["ballast_for_target_kg"]}
+            "ballast_for_target_kg": {
+                name: (r["ballast_kg"] if r.get("status") == "ok" else r.get("message"))
+                for name, r in ((k.split(": ", 1)[1], v)
+                                for k, v in ctx.results["glide"].items()
+                                if k.startswith("ballast_for_target:"))}}
 
 
 def polar_files(model: GliderModel, out: Path, n: int = 200) -> dict:
