@@ -23,7 +23,7 @@ the lift and drag laws of :class:`glider_ocp.hydro.HydroModel` (any family)::
     D(V, alpha) - F sin(theta - alpha) = 0
     L(V, alpha) + F cos(theta - alpha) = 0,          w = -V sin(theta - alpha)
 
-(the same balance as :func:`glider_ocp.steady.steady_residual` with m0 = -F/g). All samples
+(written through :func:`glider_ocp.steady.force_balance` with m0 = -F/g). All samples
 are solved at once by a vectorised Newton iteration on CasADi functions (exact Jacobians).
 
 ``dynamic``: the earth-frame velocity (u forward, w_up) obeys M(theta) dv/dt = f with
@@ -76,6 +76,7 @@ from .errors import InfeasibleError, InputError
 from .flightdata import COMET_DVL, FlightRecord, load_comet_dvl, load_flight_record
 from .hydro import HydroModel, family_from_quadratic, wing_lift_slope
 from .model import GliderModel
+from .steady import force_balance
 from .units import cc_to_m3, deg_to_rad, m3_to_cc, rad_to_deg
 from .variables import Var, VarSet
 from .vehicle import FAMILIES, load_vehicle
@@ -329,8 +330,7 @@ class FlightModel:
         F = self.net_buoyancy(p, rho, P, dV)
         L, D = self.hydro.lift_drag(p, V, alpha)
         xi = theta - alpha
-        r1 = (D - F * ca.sin(xi)) / p.g
-        r2 = (L + F * ca.cos(xi)) / p.g
+        r1, r2 = force_balance(L, D, xi, -F / p.g, p.g)  # the steady glide's own balance
         return r1, r2, -V * ca.sin(xi), F
 
     def vector_function(self, names: Sequence[str], n: int) -> ca.Function:

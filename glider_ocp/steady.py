@@ -53,6 +53,17 @@ PROBLEM_PARAMS = VarSet([
 LIMITS = ("target_speed", "pitch_limit", "aoa_limit", "moving_mass_travel", "ballast_capacity")
 
 
+def force_balance(L, D, xi, m0, g):
+    """Steady force balance [kg]: x and z residuals of lift L, drag D [N] on a path at xi.
+
+    x: (-D cos xi - L sin xi) / g = 0 and z: (D sin xi - L cos xi + m0 g) / g = 0, with m0
+    the net buoyancy mass (positive heavy). The one statement of it: the steady glide and the
+    flight-data calibration both use it.
+    """
+    return ((-D * ca.cos(xi) - L * ca.sin(xi)) / g,
+            (D * ca.sin(xi) - L * ca.cos(xi) + m0 * g) / g)
+
+
 def steady_residual(model: GliderModel, x: SimpleNamespace, p: SimpleNamespace):
     """The four steady-glide equations (kinematics, x and z force, pitch moment)."""
     L, D, M_h = model.hydro.forces(p, x.V, x.alpha, 0.0)
@@ -63,12 +74,8 @@ def steady_residual(model: GliderModel, x: SimpleNamespace, p: SimpleNamespace):
     ct, st = ca.cos(x.theta), ca.sin(x.theta)
     moment = (M_h + munk - p.moving_mass * g * (x.rp1 * ct + p.moving_mass_z * st)
               - m_fixed * g * (p.fixed_cg_x * ct + p.fixed_cg_z * st) - x.m0 * g * p.bladder_x * ct)
-    return ca.vertcat(
-        x.theta - x.xi - x.alpha,
-        (-D * ca.cos(x.xi) - L * ca.sin(x.xi)) / g,
-        (D * ca.sin(x.xi) - L * ca.cos(x.xi) + x.m0 * g) / g,
-        moment / (p.moving_mass * g * 0.01),
-    )
+    rx, rz = force_balance(L, D, x.xi, x.m0, g)
+    return ca.vertcat(x.theta - x.xi - x.alpha, rx, rz, moment / (p.moving_mass * g * 0.01))
 
 
 @dataclass
