@@ -42,6 +42,8 @@ from .units import KNOT, m3_to_cc, m3_to_l, mps_to_kn
 from .variables import Var, VarSet
 
 OBJECTIVES = ("speed", "energy", "range", "sizing")
+#: Initial guesses of a cold solve.
+GUESSES = ("steady", "simulation")
 #: IPOPT settings shared by the cold and the warm solver.
 IPOPT_OPTIONS = {"print_time": False, "error_on_fail": False, "show_eval_warnings": False,
                  "ipopt.print_level": 0, "ipopt.sb": "yes", "ipopt.tol": 1e-7,
@@ -428,7 +430,10 @@ class CycleOptimizer:
         bnd = [(X[st.index("z"), 0] - top) / 100, (X[st.index("z"), n1] - bottom) / 100,
                (X[st.index("z"), N] - top) / 100, X[st.index("x"), 0] / 100,
                X[st.index("energy"), 0] / 1e4]
-        periodic = [n for n in st.names if n not in ("x", "z", "energy", "y")]
+        # every state but position and energy is periodic; not the heading: with the rudder
+        # at zero and the sway, roll and yaw rates periodic, psi(T) = psi(0) follows, and
+        # stating it again makes the equality Jacobian rank deficient (IPOPT then fails)
+        periodic = [n for n in st.names if n not in ("x", "z", "energy", "y", "psi")]
         if pr.dof == "6dof":
             bnd += [X[st.index("y"), 0] / 100, X[st.index("psi"), 0]]
         for n in periodic:
@@ -625,15 +630,70 @@ class CycleOptimizer:
             K = np.array([2 * abs(dive.x["m0"]) / rho, 0.0])
         return X, U, np.array([T1, T2]), K
 
+    def simulation_guess(self, p: np.ndarray, q: np.ndarray, pitch_deg: float | None = None):
+        """Initial guess: one cycle of the sea-trial controller, simulated (3-DOF).
+
+        The closed-loop simulation (:func:`~glider_ocp.simulation.simulate`) dives to the
+        bottom of the band at ``pitch_deg`` (default: the pitch of the fastest steady glide,
+        within 10 deg and the pitch limit); its deepest point splits the dive from the climb,
+        the time series is interpolated onto the OCP grid, the depth is clipped to the band,
+        and the controls are the simulated moving-mass rate and pump/valve flows.
+        """
+        from .simulation import simulate
+
+        pr = self.problem
+        model = pr.model
+        qv = PROBLEM_PARAMS.unpack(q)
+        pn = model.numeric(p)
+        lim = math.degrees(pn.pitch_limit)
+        if pitch_deg is None:
+            best = SteadyGlide(model).max_speed(1.0, p)
+            pitch_deg = abs(math.degrees(best.x["theta"])) if best.ok else 35.0
+        pitch_deg = min(max(pitch_deg, 10.0), lim)
+        sim = simulate(model, depth=qv["depth"], pitch_deg=pitch_deg, cycles=1, dt=0.1,
+                       output_dt=1.0, p=p)
+        if sim.status != "ok":
+            raise InputError(f"the simulation for the initial guess failed: {sim.message}")
+        c = sim.columns
+        t, z = c["time_s"], c["depth_m"]
+        below = np.nonzero(z >= qv["top_depth"])[0]
+        i0, i2 = int(below[0]), int(below[-1])
+        i1 = i0 + int(np.argmax(z[i0:i2 + 1]))
+        T = np.array([t[i1] - t[i0], t[i2] - t[i1]])
+        N, n1 = self._layout["N"], self._layout["n1"]
+        tg = t[i0] + time_grid(T, N, n1)
+        st = pr.states
+        X = np.zeros((len(st), N + 1))
+        src = {"x": c["x_m"] - c["x_m"][i0], "z": np.clip(z, qv["top_depth"], qv["depth"]),
+               "theta": np.radians(c["pitch_deg"]), "u": c["u_mps"], "w": c["w_mps"],
+               "q": np.radians(c["pitch_rate_deg_per_s"]), "rp1": c["moving_mass_m"],
+               "dV": c["ballast_volume_l"] * 1e-3, "energy": c["energy_j"] - c["energy_j"][i0]}
+        for name, col in src.items():
+            X[st.index(name)] = np.interp(tg, t, col)
+        dt = np.diff(tg)
+        U = np.zeros((len(pr.controls), N))
+        U[OCP_CONTROLS.index("rp1_rate")] = np.diff(X[st.index("rp1")]) / dt
+        ddv = np.diff(X[st.index("dV")]) / dt
+        U[OCP_CONTROLS.index("q_pump")] = np.maximum(ddv, 0.0)
+        U[OCP_CONTROLS.index("q_valve")] = np.maximum(-ddv, 0.0)
+        K = None
+        if self._layout["sizing"]:
+            K = np.array([2 * float(np.max(np.abs(X[st.index("dV")]))), 0.0])
+        return X, U, T, K
+
     # -- solve -------------------------------------------------------------------------------
     def solve(self, p: np.ndarray | None = None, q: np.ndarray | None = None,
               warm: bool = False, verify: bool = True,
-              start: CycleResult | None = None) -> CycleResult:
+              start: CycleResult | None = None, guess: str = "steady") -> CycleResult:
         """Solve for vehicle parameters ``p`` and problem parameters ``q`` (SI).
 
         The initial guess is the last solution (``warm``), a given cycle (``start``, e.g.
-        the speed-optimal one on the same grid), or straight steady glides.
+        the speed-optimal one on the same grid), or ``guess``: ``"steady"`` (straight steady
+        glides, :meth:`steady_guess`) or ``"simulation"`` (a simulated cycle of the sea-trial
+        controller, :meth:`simulation_guess`).
         """
+        if guess not in GUESSES:
+            raise InputError(f"--guess {guess}: must be one of {', '.join(GUESSES)}")
         pr = self.problem
         p = pr.model.p0 if p is None else np.asarray(p, float)
         q = self.problem_values() if q is None else np.asarray(q, float)
@@ -651,8 +711,8 @@ class CycleOptimizer:
             args["x0"] = self._pack_guess(start.X, start.U, T, K)
             solver = self.nlp
         else:
-            X, U, T, K = self.steady_guess(p, q)
-            args["x0"] = self._pack_guess(X, U, T, K)
+            make = self.simulation_guess if guess == "simulation" else self.steady_guess
+            args["x0"] = self._pack_guess(*make(p, q))
             solver = self.nlp
         t0 = time.perf_counter()
         sol = solver(**args)
@@ -823,6 +883,9 @@ def add_optimize_arguments(parser) -> None:
     parser.add_argument("--method", choices=("shooting", "collocation"), default="collocation")
     parser.add_argument("--intervals", type=int, default=100,
                         help="intervals, even, >= 10 (default 100)")
+    parser.add_argument("--guess", choices=GUESSES, default="steady",
+                        help="initial guess: straight steady glides, or a simulated cycle of "
+                             "the sea-trial controller (default steady)")
 
 
 def shooting_substeps(model: GliderModel, intervals: int, depth: float = 250.0,
@@ -859,12 +922,14 @@ def make_optimizer(model: GliderModel, objective: str, dof: str = "3dof",
 
 def solve_cycle(model: GliderModel, objective: str, q_values: dict, dof: str = "3dof",
                 method: str = "collocation", intervals: int = 200,
-                p: np.ndarray | None = None) -> tuple[CycleResult, CycleOptimizer]:
+                p: np.ndarray | None = None,
+                guess: str = "steady") -> tuple[CycleResult, CycleOptimizer]:
     """Solve one cycle problem; other objectives than speed start from the speed optimum.
 
     The speed-optimal cycle is the robust one to find from straight steady glides; energy,
     range and sizing cycles are then continued from it (a homotopy in the objective). When
-    that fails the request is diagnosed (:func:`diagnose_cycle`).
+    that fails the request is diagnosed (:func:`diagnose_cycle`). ``guess`` is the initial
+    guess of the speed solve (see :meth:`CycleOptimizer.solve`).
     """
     p = model.p0 if p is None else p
     speed = make_optimizer(model, "speed", dof, method, intervals)
@@ -879,7 +944,7 @@ def solve_cycle(model: GliderModel, objective: str, q_values: dict, dof: str = "
                        f" kn within the limits ({', '.join(steady.active_limits)}), and the "
                        "turns cost more")
         return res, speed
-    first = speed.solve(p, q, verify=objective == "speed")
+    first = speed.solve(p, q, verify=objective == "speed", guess=guess)
     if objective == "speed":
         if first.status in ("infeasible", "solver_failed"):
             first.message = diagnose_cycle(speed.problem, first, p, q)
@@ -924,7 +989,8 @@ def run_optimize(args) -> dict:
     tgt = None if args.target_speed_kn is None else kn_to_mps(args.target_speed_kn)
     qv = {"depth": args.depth, "top_depth": args.top_depth, "target_speed": tgt,
           "energy_budget": args.energy_budget_j, "time_budget": args.time_budget_s}
-    res, _ = solve_cycle(model, objective, qv, args.model, args.method, args.intervals)
+    res, _ = solve_cycle(model, objective, qv, args.model, args.method, args.intervals,
+                         guess=getattr(args, "guess", "steady"))
     out = res.to_dict()
     if not res.ok:
         raise InfeasibleError(res.message, out)

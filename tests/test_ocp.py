@@ -70,6 +70,21 @@ def test_warm_restart_after_parameter_change(speed_cycle, kiost):
     assert r2.mean_horizontal_speed < r.mean_horizontal_speed   # more drag, slower
 
 
+def test_simulation_guess_reaches_the_same_optimum(speed_cycle, kiost):
+    """A simulated sea-trial cycle as the initial guess: the same verified optimum."""
+    opt, r = speed_cycle
+    q = opt.problem_values(depth=250.0)
+    X, U, T, _ = opt.simulation_guess(kiost.p0, q)
+    z = X[opt.problem.states.index("z")]
+    assert np.all(T > 100.0) and z.min() >= 3.0 and z.max() <= 250.0
+    assert np.all(U[opt.problem.controls.index("q_pump")] >= 0)
+    r2 = opt.solve(None, q, guess="simulation")
+    assert r2.ok, r2.message
+    assert r2.mean_horizontal_speed == pytest.approx(r.mean_horizontal_speed, rel=5e-3)
+    with pytest.raises(InputError, match="--guess"):
+        opt.solve(None, q, guess="random")
+
+
 def test_straight_legs_follow_from_steady_glide(fast_vehicle):
     """Long legs and fast actuators: mid-dive is the steady optimum at full ballast."""
     opt = make_optimizer(fast_vehicle, "speed", intervals=N)
