@@ -497,16 +497,40 @@ class CycleOptimizer:
         self.ubg = np.concatenate([np.zeros(n_eq - n_bnd), np.full(n_path, np.inf),
                                     np.zeros(n_bnd), np.asarray(extra_hi, float)])
         self._layout = {"N": N, "n1": n1, "nx": nx, "nu": nu, "nz": nz, "sizing": sizing}
-        opts = {**IPOPT_OPTIONS, "ipopt.mu_strategy": "monotone"}
-        # collocation stages are small: expanding to SX pays; RK4 shooting stages hold many
-        # substeps, whose SX Hessian over the whole NLP is slow to build: keep MX there
-        opts["expand"] = isinstance(meth, Collocation)
-        opts.update(self._ipopt_options)
+        nlp = {"x": w, "p": ca.vertcat(P, Q), "f": J, "g": g}
+        if isinstance(meth, Collocation):
+            # collocation stages are small: the NLP expanded to SX evaluates several times
+            # faster. RK4 shooting stages hold many substeps, whose SX Hessian over the whole
+            # NLP is slow to build: MX there.
+            F = ca.Function("cycle_nlp", [w, nlp["p"]], [J, g]).expand()
+            ws, ps = ca.SX.sym("w", w.numel()), ca.SX.sym("p", nlp["p"].numel())
+            Js, gs = F(ws, ps)
+            nlp = {"x": ws, "p": ps, "f": Js, "g": gs}
         #: The NLP as expressions: x (scaled decision variables), p = [vehicle; problem], f, g.
-        self.nlp_dict = {"x": w, "p": ca.vertcat(P, Q), "f": J, "g": g}
-        self.nlp = ca.nlpsol("cycle", "ipopt", self.nlp_dict, opts)
+        self.nlp_dict = nlp
+        self._derivatives: dict[str, ca.Function] = {}
+        self.nlp = self.nlpsol("cycle", {"ipopt.mu_strategy": "monotone",
+                                         **self._ipopt_options})
         self._w_sym = w
         self._fun_outputs = ca.Function("outs", [w, P, Q], [dist, energy, Ttot, J])
+
+    def nlpsol(self, name: str, options: dict | None = None,
+               plugin: str = "ipopt") -> ca.Function:
+        """An ``nlpsol`` on :attr:`nlp_dict` with :data:`IPOPT_OPTIONS` updated by ``options``.
+
+        The derivative functions (gradient, constraint Jacobian, Lagrangian Hessian) are
+        generated once, by the first solver, and reused by every later one (a warm-start, a
+        tight-tolerance or a code-generation solver), so that those cost milliseconds to
+        build and take the same numbers as the first.
+        """
+        opts = {**IPOPT_OPTIONS, **(options or {})} if plugin == "ipopt" else dict(options or {})
+        opts.update(self._derivatives)
+        solver = ca.nlpsol(name, plugin, self.nlp_dict, opts)
+        if not self._derivatives:
+            self._derivatives = {key: solver.get_function(fname) for key, fname in
+                                 (("grad_f", "nlp_grad_f"), ("jac_g", "nlp_jac_g"),
+                                  ("hess_lag", "nlp_hess_l"))}
+        return solver
 
     # -- helpers -----------------------------------------------------------------------------
     def _unpack(self, wopt: np.ndarray):
@@ -751,13 +775,12 @@ class CycleOptimizer:
 
     @cached_property
     def _warm_solver(self) -> ca.Function:
-        opts = {**IPOPT_OPTIONS, "expand": isinstance(self.method, Collocation),
-                "ipopt.warm_start_init_point": "yes", "ipopt.mu_init": 1e-6,
+        opts = {"ipopt.warm_start_init_point": "yes", "ipopt.mu_init": 1e-6,
                 "ipopt.warm_start_bound_push": 1e-9, "ipopt.warm_start_mult_bound_push": 1e-9,
                 "ipopt.warm_start_slack_bound_push": 1e-9,
                 "ipopt.linear_solver": "mumps"}
         opts.update(self._ipopt_options)
-        return ca.nlpsol("cycle_warm", "ipopt", self.nlp_dict, opts)
+        return self.nlpsol("cycle_warm", opts)
 
     # -- verification ------------------------------------------------------------------------
     @cached_property
