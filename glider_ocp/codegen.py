@@ -1,25 +1,26 @@
 """Generated C99 code for a vehicle: dynamics, integrator and simulator, steady glide, cycle OCP.
 
 ``glider-ocp export-c --out DIR`` turns the package's own CasADi Functions (never re-written
-physics) into self-contained C99 that needs nothing beyond ``libm``:
+physics) into self-contained C99 that needs nothing beyond ``libm`` (the opt-in cycle OCP
+also IPOPT):
 
 ========================  ===================================================================
 target ``dynamics``       ``glider_dynamics_6dof``, ``glider_dynamics_3dof``: x_dot = f(x, u, p)
                           of :class:`~glider_ocp.dynamics.GliderDynamics`
 target ``simulator``      ``glider_rk4_step`` (6-DOF RK4 over 0.1 s with the substeps
-                          :func:`~glider_ocp.simulation.rk4_substeps` chooses) and
-                          ``glider_simulate`` (the 3-DOF closed loop of
-                          :func:`~glider_ocp.simulation.closed_loop_step` over 1900 s at 0.1 s,
-                          a ``mapaccum``, sampled every second)
+                          :func:`~glider_ocp.simulation.rk4_substeps` chooses),
+                          ``glider_closed_loop_step`` (one 0.1 s step of the 3-DOF closed loop of
+                          :func:`~glider_ocp.simulation.closed_loop_step`) and ``glider_simulate``
+                          (that step over 1900 s, sampled every second)
 target ``steady``         ``glider_steady_angle`` (glide angle and ballast -> pitch, moving-mass
                           position, speed, angle of attack) and ``glider_steady_speed`` (glide
                           angle and horizontal speed -> pitch, moving-mass position, ballast):
                           CasADi's ``fast_newton`` root-finder (code-generatable) on
                           :func:`~glider_ocp.steady.steady_residual`, started from the
                           quadratic-equivalent guess the package's own Newton solve uses
-target ``ocp``            ``glider_cycle_ocp``: ``sqpmethod`` with the ``qrqp`` QP solver on
-                          :attr:`CycleOptimizer.nlp_dict <glider_ocp.ocp.CycleOptimizer>`
-                          (Legendre collocation, few intervals); opt-in, see below
+target ``ocp``            ``glider_cycle_ocp``: the speed-optimal cycle of
+                          :func:`~glider_ocp.ocp.make_optimizer` (Legendre collocation, 10
+                          intervals by default) by IPOPT; opt-in, see below
 ========================  ===================================================================
 
 Every entry point takes the vehicle's parameter vector ``p`` (the names and SI units of
@@ -33,45 +34,77 @@ double* w, int mem)``; the sizes of ``arg``, ``res``, ``iw`` and ``w`` come from
 ``NAME_incref / NAME_checkout / NAME_release / NAME_decref`` manage the memory of the
 solvers. ``casadi_int`` is ``long long``.
 
-Solvers and the libraries they need:
+``glider_simulate`` is the one entry point not written by CasADi: a plain C loop (appended to
+``glider_simulator.c`` by :func:`simulate_driver`) that calls the generated
+``glider_closed_loop_step`` 19000 times and stores the state every 10 steps. It has the same
+calling convention and memory API, its work sizes are the step's (read from the generated
+``glider_closed_loop_step_work``) plus two state buffers, and the verification compares it
+with the in-process CasADi ``mapaccum`` of the same step. It replaced a generated nested
+``mapaccum``, which copied the parameters into 1900-column work arrays and called the step
+through two levels of wrappers: the loop is about 15 % faster (4.6 ms against 5.5 ms best of
+15 at ``-O2`` on the development machine) and gives the same numbers bit for bit.
 
-* ``fast_newton`` (steady glide) and ``sqpmethod`` + ``qrqp`` (cycle OCP): plain C, ``-lm``;
-* ``fatrop`` (``--ocp-solver fatrop``): CasADi generates a call to the fatrop library; link
-  ``-lfatrop -lblasfeo`` (both ship inside the casadi wheel, ``casadi/libfatrop.so``) and
-  CasADi's fatrop interface headers; not built by the default verification;
-* ``ipopt`` (``--ocp-solver ipopt``): the generated code calls IPOPT's C interface
-  (``IpStdCInterface.h``); it needs the IPOPT headers and ``-lipopt`` (e.g. Debian's
-  ``coinor-libipopt-dev``); generation only, never compiled by the default verification.
+Solvers of the cycle OCP (``--ocp-solver``) and the libraries they need:
 
-The cycle OCP is opt-in (``--targets ...,ocp``) and **not verified**: its NLP (speed
-objective, Legendre collocation) is nonconvex; IPOPT solves the 10-interval problem from the
-steady-glide guess in 286 iterations (3.5 s), while ``sqpmethod`` + ``qrqp`` with the exact
-Hessian did not finish within 10 minutes in-process, nor did it at 40 intervals (where the
-package's multiple shooting fails in IPOPT too). The generated C (3 MB at 10 intervals, about
-100 s to compile) is compiled and loaded by ``--verify`` but not evaluated; the manifest says
-so (``ocp.verified: false``). ``--ocp-solver ipopt`` generates the IPOPT-linked variant for
-an embedded target that has IPOPT.
+* ``ipopt`` (the default, and the one that converges): the generated code calls IPOPT's C
+  interface (``#include <coin-or/IpStdCInterface.h>``, ``-lipopt``). The casadi wheel ships
+  both (``casadi/include/coin-or``, ``casadi/libipopt.so``, with MUMPS and OpenBLAS beside
+  it), and the generated ``Makefile``/``CMakeLists.txt`` point at that folder by default
+  (``make IPOPT_CFLAGS=... IPOPT_LIBS=...``, ``cmake -DSOLVER_INCLUDE_DIR=...
+  -DSOLVER_LIBRARY_DIR=...``, and the same environment variables for ``--verify``, to use
+  another IPOPT, e.g. Debian's ``coinor-libipopt-dev``: ``IPOPT_CFLAGS=-I/usr/include
+  IPOPT_LIBS=-lipopt``). The options are the package's (:data:`~glider_ocp.ocp.IPOPT_OPTIONS`,
+  monotone barrier), the NLP is expanded to SX as in Python, so C and Python take the same
+  iterations (43 at 10 intervals; the verification finds the solutions equal bit for bit).
+  The C is about 2 MB at 10 intervals (some 40 s to compile at ``-O2``) and grows with the
+  intervals; IPOPT's own linear algebra (MUMPS), not the function evaluations, takes most of
+  a solve, so the C solve is about as fast as the Python one (0.13 s against 0.15 s). The
+  entry point returns 0 when IPOPT converged, 1 when it failed, 2 at the iteration limit.
+  ``w0`` may be the last plan: re-planning from it is the on-vehicle use.
+* ``sqpmethod`` (``qrqp`` QP solver; plain C, ``-lm``): generated and compiled but **not
+  evaluated** by ``--verify``, because it does not converge on the cycle NLP. At 10 intervals
+  from the steady-glide guess or even from the IPOPT optimum of a neighbouring problem
+  (depth 250 -> 240 m): with the exact Hessian the QPs are indefinite and ``qrqp`` fails on
+  them (its initial active set from the multipliers is rank-deficient by 177 and it drops one
+  constraint per QR factorisation, 17 s for one SQP iteration); with
+  ``convexify_strategy="regularize"`` the steps shrink to 2e-4 and 300 SQP iterations (23 s)
+  end 3.5 % from the optimum; ``eigen-clip`` raises inside CasADi; ``ipqp`` as the QP solver
+  fails at once (singular LDL, "Non_Regular_Sensitivities"), also with ``regularize``.
+* ``fatrop``: CasADi can generate a fatrop call (``-lfatrop -lblasfeo``, both in the wheel,
+  with ``casadi/include/fatrop``; checked on a small stage-wise OCP), but fatrop's structure
+  detection rejects the cycle NLP: its phase durations are decision variables shared by all
+  stages, its periodic boundary conditions couple the first and the last state, its
+  control-smoothing term couples neighbouring controls and the variables are ordered by kind,
+  not by stage. ``--ocp-solver fatrop`` says so (exit 2); it needs a stage-wise
+  transcription in :mod:`glider_ocp.ocp`.
 
 ``--verify`` compiles the sources with the system C compiler (``$CC``, else ``cc``, ``gcc``,
-``clang``) with ``-std=c99 -O2 -Wall -Wextra -Werror``, loads the library with ctypes,
-compares every entry point with the in-process CasADi Function on random valid inputs
-(relative error <= 1e-12 for plain functions, <= 1e-6 for solvers), builds and runs the
-example program and times each entry point in C (``glider_example --bench N``).
+``clang``) with ``-std=c99 -O2 -Wall -Wextra -Werror`` (``--cflags`` adds flags, e.g. ``-O3
+-march=native``; the exported Makefile keeps the portable default), loads the library with
+ctypes, compares every entry point with the in-process CasADi Function on random valid
+inputs (relative error <= 1e-12 for plain functions, <= 1e-6 for solvers; the cycle OCP also
+with :meth:`CycleOptimizer.solve <glider_ocp.ocp.CycleOptimizer.solve>`), builds and runs
+the example program and times each entry point in C (``glider_example --bench N``: the fastest
+of many chunks of about 0.5 ms of calls, so that a busy shared machine does not inflate the
+figure; the in-process CasADi figures are timed alike).
 
-The generated code is post-processed in one way only: a ``(void)name;`` line for each
-parameter of each generated function, because CasADi's uniform calling convention leaves
-some unused and ``-Wextra -Werror`` refuses them.
+Besides the appended ``glider_simulate`` loop, the generated code is changed in one way
+only: a ``(void)name;`` line for each parameter of each generated function, because CasADi's
+uniform calling convention (and IPOPT's callback signatures) leave some unused and
+``-Wextra -Werror`` refuses them.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import ctypes
 import hashlib
 import json
 import math
 import os
 import re
+import shlex
 import shutil
 import subprocess
 import time
@@ -101,7 +134,10 @@ from .vehicle import load_vehicle
 
 TARGETS = ("dynamics", "simulator", "steady", "ocp")
 DEFAULT_TARGETS = ("dynamics", "simulator", "steady")
-OCP_SOLVERS = ("sqpmethod", "fatrop", "ipopt")
+OCP_SOLVERS = ("ipopt", "sqpmethod", "fatrop")
+DEFAULT_OCP_SOLVER = "ipopt"
+#: Collocation intervals of the generated cycle OCP (IPOPT: 43 iterations at 10; 302 at 40).
+DEFAULT_OCP_INTERVALS = 10
 #: Compiler flags of the verification build (and the Makefile's default CFLAGS).
 CFLAGS = ("-std=c99", "-O2", "-Wall", "-Wextra", "-Werror")
 #: Tolerances of the verification: plain functions, solvers (relative, infinity norm).
@@ -112,11 +148,22 @@ SIM_DT, SIM_T, SIM_SAMPLE = 0.1, 1900.0, 1.0
 _HASHED_MODULES = ("model.py", "hydro.py", "dynamics.py", "actuators.py", "steady.py",
                    "simulation.py", "integrators.py", "ocp.py", "variables.py", "codegen.py")
 LIBNAME = "libglider.so"
-#: Why the verification compiles and loads the cycle OCP but does not evaluate it.
+#: Why the verification compiles and loads the sqpmethod cycle OCP but does not evaluate it.
 OCP_NOT_EVALUATED = (
-    "compiled and loaded (work sizes checked) but not evaluated: sqpmethod+qrqp on the cycle "
-    "NLP did not finish within 10 min in-process at 10 collocation intervals (IPOPT: 286 "
-    "iterations, 3.5 s); run ./glider_example --ocp to call it")
+    "compiled and loaded (work sizes checked) but not evaluated: sqpmethod+qrqp does not "
+    "converge on the cycle NLP (indefinite QPs that qrqp fails on; regularised, 300 "
+    "iterations end 3.5 % from the optimum); use --ocp-solver ipopt")
+#: Why fatrop cannot take the cycle NLP (see the module doc).
+FATROP_UNSUPPORTED = (
+    "--ocp-solver fatrop: fatrop's structure detection rejects the cycle NLP (phase "
+    "durations shared by all stages, periodic boundary conditions, control smoothing across "
+    "stages, variables ordered by kind); use --ocp-solver ipopt")
+#: Timing (``glider_example --bench N`` and the in-process figures): calls are timed in
+#: chunks of about BENCH_CHUNK_S seconds (one call when a call is longer) for BENCH_TOTAL_S
+#: seconds (at least BENCH_MIN_CHUNKS chunks, at most N calls); the figure is the fastest
+#: chunk's time per call. Short chunks fit between the scheduler's time slices, so a
+#: machine shared with other work does not inflate the figure.
+BENCH_CHUNK_S, BENCH_TOTAL_S, BENCH_MIN_CHUNKS = 5e-4, 0.25, 3
 EXAMPLE = "glider_example"
 
 
@@ -149,6 +196,8 @@ class EntryPoint:
 
     ``kind`` is ``"plain"`` (compared to 1e-12) or ``"solver"`` (1e-6); ``design`` holds the
     design-point inputs; ``sample`` draws random valid inputs (numpy Generator -> list).
+    ``function`` is what the C computes: the generated code itself, or for a ``driver`` entry
+    point the in-process reference it is compared with.
     """
 
     target: str
@@ -160,6 +209,11 @@ class EntryPoint:
     design: list[np.ndarray]
     sample: object = None
     c_work: dict[str, int] | None = None
+    #: Set for an entry point written as a C loop over a generated step (not by CasADi):
+    #: ``{"step": name, "steps": n, "every": k}`` (see :func:`simulate_driver`).
+    driver: dict | None = None
+    #: The package's own solver of the same problem (the cycle OCP: its CycleOptimizer).
+    reference: object = None
 
     def work(self) -> dict[str, int]:
         """Work-array sizes read from the generated ``NAME_work`` function (after export)."""
@@ -201,11 +255,11 @@ class VehicleExport:
     model : GliderModel
     ocp_intervals : int
         Intervals of the cycle OCP's collocation (even, >= 10).
-    ocp_solver : {"sqpmethod", "fatrop", "ipopt"}
+    ocp_solver : {"ipopt", "sqpmethod", "fatrop"}
     """
 
-    def __init__(self, model: GliderModel, ocp_intervals: int = 40,
-                 ocp_solver: str = "sqpmethod"):
+    def __init__(self, model: GliderModel, ocp_intervals: int = DEFAULT_OCP_INTERVALS,
+                 ocp_solver: str = DEFAULT_OCP_SOLVER):
         if ocp_solver not in OCP_SOLVERS:
             raise InputError(f"--ocp-solver {ocp_solver}: must be one of {', '.join(OCP_SOLVERS)}")
         if ocp_intervals < 10 or ocp_intervals % 2:
@@ -295,10 +349,11 @@ class VehicleExport:
             x, u = self._state_sample(self.d6, rng)
             return [x, u, self._p_sample(rng)]
 
-        cl = closed_loop_step(self.d3, SIM_DT)
+        cl = _rename(closed_loop_step(self.d3, SIM_DT), "glider_closed_loop_step")
         every = round(SIM_SAMPLE / SIM_DT)
         n_out = round(SIM_T / SIM_SAMPLE)
         nz = cl.size1_in(0)
+        # the in-process reference of the C loop (simulate_driver): the same step, mapaccum
         zm, pm, cm = ca.MX.sym("z", nz), ca.MX.sym("p", self.np), ca.MX.sym("c", cl.size1_in(2))
         inner = cl.mapaccum("glider_sim_sample", every)
         Zi = inner(zm, ca.repmat(pm, 1, every), ca.repmat(cm, 1, every))
@@ -316,6 +371,18 @@ class VehicleExport:
             c[CONTROLLER_PARAMS.index("target_depth")] = rng.uniform(100.0, 250.0)
             return [z0, self.model.p0 * (1 + 1e-3 * rng.uniform(-1, 1, self.np)), c]
 
+        zscale = np.concatenate([self.d3.states.scale, np.ones(len(CONTROLLER_STATES))])
+
+        def sample_cl(rng):
+            z = z0 + 0.05 * zscale * rng.uniform(-1, 1, nz)
+            z[self.d3.states.index("z")] = rng.uniform(5.0, 250.0)
+            z[len(self.d3.states)] = rng.choice([0.0, 1.0])  # phase: dive or climb
+            c = c0.copy()
+            c[CONTROLLER_PARAMS.index("target_depth")] = rng.uniform(100.0, 250.0)
+            return [z, self._p_sample(rng), c]
+
+        zport = Port("z", (nz, 1), zunits, "vehicle state then controller state",
+                     [v.name for v in zvars])
         return [
             EntryPoint("simulator", step,
                        f"6-DOF RK4 step over {SIM_DT:g} s ({nsub} substeps), controls held",
@@ -324,9 +391,18 @@ class VehicleExport:
                         _port("p", self.model.params, "vehicle parameters")],
                        [_port("xf", self.d6.states, f"state at t + {SIM_DT:g} s")],
                        "plain", [x0, u0, self.model.p0], sample_step),
+            EntryPoint("simulator", cl,
+                       f"one {SIM_DT:g} s step of the 3-DOF closed loop (on-board controller "
+                       "commands from z, held over an RK4 step, then the controller update)",
+                       [zport, _port("p", self.model.params, "vehicle parameters"),
+                        _port("c", CONTROLLER_PARAMS, "controller gains and targets")],
+                       [Port("zf", (nz, 1), zunits, f"z at t + {SIM_DT:g} s",
+                             [v.name for v in zvars])],
+                       "plain", [z0, self.model.p0, c0], sample_cl),
             EntryPoint("simulator", sim,
                        f"3-DOF closed loop (on-board controller) over {SIM_T:g} s at "
-                       f"{SIM_DT:g} s, sampled every {SIM_SAMPLE:g} s",
+                       f"{SIM_DT:g} s, sampled every {SIM_SAMPLE:g} s (a C loop over "
+                       "glider_closed_loop_step)",
                        [Port("z0", (nz, 1), zunits, "vehicle state then controller state",
                              [v.name for v in zvars]),
                         _port("p", self.model.params, "vehicle parameters"),
@@ -334,7 +410,8 @@ class VehicleExport:
                        [Port("Z", (nz, n_out), zunits,
                              f"z at t = {SIM_SAMPLE:g}, {2 * SIM_SAMPLE:g}, ..., {SIM_T:g} s",
                              [v.name for v in zvars])],
-                       "plain", [z0, self.model.p0, c0], sample_sim),
+                       "plain", [z0, self.model.p0, c0], sample_sim,
+                       driver={"step": cl.name(), "steps": n_out * every, "every": every}),
         ]
 
     def _steady_function(self, mode: str) -> ca.Function:
@@ -433,27 +510,44 @@ class VehicleExport:
 
     @cached_property
     def cycle_optimizer(self):
-        from .ocp import Collocation, CycleOptimizer, CycleProblem
+        """The package's speed-optimal cycle problem on the export's collocation grid."""
+        from .ocp import make_optimizer
 
-        return CycleOptimizer(CycleProblem(self.model, "speed"),
-                              Collocation(self.ocp_intervals, 3))
+        return make_optimizer(self.model, "speed", "3dof", "collocation", self.ocp_intervals)
 
-    def _ep_ocp(self) -> list[EntryPoint]:
-        opt = self.cycle_optimizer
+    def _ocp_solver(self, opt) -> ca.Function:
+        """The nlpsol of ``--ocp-solver`` on the cycle NLP (see the module doc)."""
         nd = opt.nlp_dict
-        if self.ocp_solver == "sqpmethod":
+        if self.ocp_solver == "ipopt":
+            # the package's IPOPT settings, SX-expanded as in Python; error_on_fail makes the
+            # generated entry point return IPOPT's status (0 solved, 1 failed, 2 max_iter)
+            opts = {**ocp_ipopt_options(), "expand": True, "calc_lam_p": False,
+                    "error_on_fail": True}
+        elif self.ocp_solver == "sqpmethod":
             opts = {"qpsol": "qrqp", "max_iter": 150, "print_header": False,
                     "print_iteration": False, "print_status": False, "print_time": False,
                     "error_on_fail": False, "tol_pr": 1e-8, "tol_du": 1e-8,
                     "qpsol_options": {"print_iter": False, "print_header": False,
                                       "error_on_fail": False}}
-        elif self.ocp_solver == "fatrop":
-            opts = {"structure_detection": "auto", "print_time": False, "error_on_fail": False,
-                    "fatrop.print_level": 0}
         else:
-            opts = {"print_time": False, "error_on_fail": False, "ipopt.print_level": 0,
-                    "ipopt.sb": "yes"}
-        solver = ca.nlpsol("glider_cycle_nlp", self.ocp_solver, nd, opts)
+            opts = {"structure_detection": "auto", "print_time": False, "error_on_fail": False,
+                    "fatrop.print_level": 0, "expand": True,
+                    "equality": [bool(lo == hi) for lo, hi in zip(opt.lbg, opt.ubg,
+                                                                   strict=True)]}
+        if self.ocp_solver != "fatrop":
+            return ca.nlpsol("glider_cycle_nlp", self.ocp_solver, nd, opts)
+        try:
+            with _quiet_stderr():  # fatrop warns once per constraint row it cannot place
+                return ca.nlpsol("glider_cycle_nlp", self.ocp_solver, nd, opts)
+        except RuntimeError as exc:
+            raise InputError(FATROP_UNSUPPORTED) from exc
+
+    def _ep_ocp(self) -> list[EntryPoint]:
+        from .ocp import PROBLEM_PARAMS as OCP_PARAMS
+
+        opt = self.cycle_optimizer
+        nd = opt.nlp_dict
+        solver = self._ocp_solver(opt)
         nw, npq = nd["x"].shape[0], nd["p"].shape[0]
         ng = nd["g"].shape[0]
         lbx, ubx = opt.bounds()
@@ -462,8 +556,6 @@ class VehicleExport:
                      ubg=ca.DM(opt.ubg))
         f = ca.Function("glider_cycle_ocp", [x0s, ps], [sol["x"], sol["f"]],
                         ["w0", "pq"], ["w", "f"])
-        from .ocp import PROBLEM_PARAMS as OCP_PARAMS
-
         q = opt.problem_values()
         pq = np.concatenate([self.model.p0, q])
         w0 = opt.initial_guess(self.model.p0, q)
@@ -472,16 +564,55 @@ class VehicleExport:
                                                  "intervals, degree 3",
                                 "objective": "speed (maximise x(T)/T)"}
         units = [v.unit for v in self.model.params] + [v.unit for v in OCP_PARAMS]
+
+        def sample(rng):
+            """Another depth band and slightly other vehicle parameters, the steady guess."""
+            p = self.model.p0 * (1 + 1e-3 * rng.uniform(-1, 1, self.np))
+            qs = opt.problem_values(depth=float(rng.uniform(200.0, 250.0)))
+            return [opt.initial_guess(p, qs), np.concatenate([p, qs])]
+
+        flag = ("; returns 0 when IPOPT converged, 1 when it failed, 2 at its iteration limit"
+                if self.ocp_solver == "ipopt" else "")
         return [EntryPoint(
-            "ocp", f, f"fastest dive-climb cycle by {self.ocp_solver} (bounds built in)",
-            [Port("w0", (nw, 1), ["-"] * nw, "scaled initial guess (CycleOptimizer layout)"),
+            "ocp", f, f"fastest dive-climb cycle by {self.ocp_solver} (bounds built in){flag}",
+            [Port("w0", (nw, 1), ["-"] * nw, "scaled initial guess (CycleOptimizer layout): "
+                  "the steady-glide guess, or the last plan"),
              Port("pq", (npq, 1), units, "vehicle parameters then problem parameters "
                   "(depth, top_depth, target_speed, energy_budget, time_budget)",
                   [*self.model.params.names, *OCP_PARAMS.names])],
             [Port("w", (nw, 1), ["-"] * nw, "scaled optimal decision variables"),
              Port("f", (1, 1), ["m/s"], "objective: minus the mean horizontal speed plus "
                   "regularisation")],
-            "solver", [w0, pq], None)]
+            "solver", [w0, pq], sample, reference=opt)]
+
+
+@contextlib.contextmanager
+def _quiet_stderr():
+    """Send the process's C-level stderr (CasADi's warnings) to /dev/null for a while."""
+    import sys
+
+    sys.stderr.flush()
+    saved = os.dup(2)
+    try:
+        with open(os.devnull, "w") as null:
+            os.dup2(null.fileno(), 2)
+            yield
+    finally:
+        os.dup2(saved, 2)
+        os.close(saved)
+
+
+def ocp_ipopt_options() -> dict:
+    """IPOPT options of the generated cycle OCP: those of :class:`~glider_ocp.ocp.
+    CycleOptimizer` (its cold solver), so that C and Python iterate alike."""
+    from . import ocp
+
+    base = getattr(ocp, "IPOPT_OPTIONS", {})
+    opts = {"print_time": False, "ipopt.print_level": 0, "ipopt.sb": "yes",
+            "ipopt.tol": 1e-7, "ipopt.acceptable_tol": 1e-5, "ipopt.acceptable_iter": 8,
+            "ipopt.max_iter": 600, "ipopt.linear_solver": "mumps", **base,
+            "ipopt.mu_strategy": "monotone"}
+    return {k: v for k, v in opts.items() if k != "error_on_fail"}
 
 
 # -- C source generation ---------------------------------------------------------------------
@@ -501,6 +632,148 @@ def _silence_unused(text: str) -> str:
         return m.group(0) + "\n  " + " ".join(f"(void){n};" for n in names)
 
     return _DEF.sub(add, text)
+
+
+_EXTERN_C_END = '#ifdef __cplusplus\n} /* extern "C" */\n#endif'
+_WORK_ARGS = "casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w"
+_CALL_ARGS = "const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem"
+
+
+def simulate_driver(ep: EntryPoint, step_work: dict[str, int]) -> tuple[str, str]:
+    """C source and header declarations of a ``driver`` entry point (``glider_simulate``).
+
+    A loop over the generated step ``z+ = step(z, p, c)``: ``steps`` calls from ``z0``, the
+    state stored every ``every`` steps as a column of ``res[0]``. CasADi's calling convention
+    and memory API; ``arg``/``res`` beyond the three inputs and the output, ``iw`` and ``w``
+    past two state buffers are the step's (``step_work``, read from the generated code).
+    """
+    n, d = ep.name, ep.driver
+    nz = ep.inputs[0].shape[0]
+    n_out = d["steps"] // d["every"]
+    nin, nout = len(ep.inputs), len(ep.outputs)
+    sz = {"sz_arg": nin + step_work["sz_arg"], "sz_res": nout + step_work["sz_res"],
+          "sz_iw": step_work["sz_iw"], "sz_w": 2 * nz + step_work["sz_w"]}
+    sp = [f"static const casadi_int {n}_sp{k}[3] = {{{port.shape[0]}, {port.shape[1]}, 1}};"
+          for k, port in enumerate([*ep.inputs, *ep.outputs])]
+
+    def cases(items):
+        return "\n".join(f"    case {k}: return {v};" for k, v in enumerate(items))
+
+    src = f"""
+/* {n}: written by glider_ocp.codegen, not by CasADi: {d['steps']} calls of the generated
+ * {d['step']} from z0, z stored every {d['every']} calls (columns of Z). Same calling
+ * convention and memory API as the generated functions; work sizes: the step's plus two
+ * state buffers. */
+{chr(10).join(sp)}
+
+CASADI_SYMBOL_EXPORT int {n}(const casadi_real** arg, casadi_real** res, casadi_int* iw,
+    casadi_real* w, int mem) {{
+  const casadi_real **sarg = arg + {nin};
+  casadi_real **sres = res + {nout};
+  casadi_real *za = w, *zb = w + {nz}, *zt, *sw = w + {2 * nz};
+  casadi_int k, j, i;
+  (void)mem;
+  if (!res[0]) return 0;
+  for (i = 0; i < {nz}; ++i) za[i] = arg[0] ? arg[0][i] : 0;
+  for (k = 0; k < {n_out}; ++k) {{
+    for (j = 0; j < {d['every']}; ++j) {{
+      sarg[0] = za; sarg[1] = arg[1]; sarg[2] = arg[2];
+      sres[0] = zb;
+      if ({d['step']}(sarg, sres, iw, sw, 0)) return 1;
+      zt = za; za = zb; zb = zt;
+    }}
+    for (i = 0; i < {nz}; ++i) res[0][{nz} * k + i] = za[i];
+  }}
+  return 0;
+}}
+
+CASADI_SYMBOL_EXPORT int {n}_alloc_mem(void) {{ return 0; }}
+CASADI_SYMBOL_EXPORT int {n}_init_mem(int mem) {{ (void)mem; return 0; }}
+CASADI_SYMBOL_EXPORT void {n}_free_mem(int mem) {{ (void)mem; }}
+CASADI_SYMBOL_EXPORT int {n}_checkout(void) {{ return 0; }}
+CASADI_SYMBOL_EXPORT void {n}_release(int mem) {{ (void)mem; }}
+CASADI_SYMBOL_EXPORT void {n}_incref(void) {{ }}
+CASADI_SYMBOL_EXPORT void {n}_decref(void) {{ }}
+CASADI_SYMBOL_EXPORT casadi_int {n}_n_in(void) {{ return {nin}; }}
+CASADI_SYMBOL_EXPORT casadi_int {n}_n_out(void) {{ return {nout}; }}
+CASADI_SYMBOL_EXPORT casadi_real {n}_default_in(casadi_int i) {{ (void)i; return 0; }}
+
+CASADI_SYMBOL_EXPORT const char* {n}_name_in(casadi_int i) {{
+  switch (i) {{
+{cases(f'"{port.name}"' for port in ep.inputs)}
+    default: return 0;
+  }}
+}}
+
+CASADI_SYMBOL_EXPORT const char* {n}_name_out(casadi_int i) {{
+  switch (i) {{
+{cases(f'"{port.name}"' for port in ep.outputs)}
+    default: return 0;
+  }}
+}}
+
+CASADI_SYMBOL_EXPORT const casadi_int* {n}_sparsity_in(casadi_int i) {{
+  switch (i) {{
+{cases(f'{n}_sp{k}' for k in range(nin))}
+    default: return 0;
+  }}
+}}
+
+CASADI_SYMBOL_EXPORT const casadi_int* {n}_sparsity_out(casadi_int i) {{
+  switch (i) {{
+{cases(f'{n}_sp{nin + k}' for k in range(nout))}
+    default: return 0;
+  }}
+}}
+
+CASADI_SYMBOL_EXPORT int {n}_work({_WORK_ARGS}) {{
+  if (sz_arg) *sz_arg = {sz['sz_arg']};
+  if (sz_res) *sz_res = {sz['sz_res']};
+  if (sz_iw) *sz_iw = {sz['sz_iw']};
+  if (sz_w) *sz_w = {sz['sz_w']};
+  return 0;
+}}
+
+CASADI_SYMBOL_EXPORT int {n}_work_bytes({_WORK_ARGS}) {{
+  if (sz_arg) *sz_arg = {sz['sz_arg']}*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = {sz['sz_res']}*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = {sz['sz_iw']}*sizeof(casadi_int);
+  if (sz_w) *sz_w = {sz['sz_w']}*sizeof(casadi_real);
+  return 0;
+}}
+
+"""
+    hdr = f"""int {n}({_CALL_ARGS});
+int {n}_alloc_mem(void);
+int {n}_init_mem(int mem);
+void {n}_free_mem(int mem);
+int {n}_checkout(void);
+void {n}_release(int mem);
+void {n}_incref(void);
+void {n}_decref(void);
+casadi_int {n}_n_in(void);
+casadi_int {n}_n_out(void);
+casadi_real {n}_default_in(casadi_int i);
+const char* {n}_name_in(casadi_int i);
+const char* {n}_name_out(casadi_int i);
+const casadi_int* {n}_sparsity_in(casadi_int i);
+const casadi_int* {n}_sparsity_out(casadi_int i);
+int {n}_work({_WORK_ARGS});
+int {n}_work_bytes({_WORK_ARGS});
+#define {n}_SZ_ARG {sz['sz_arg']}
+#define {n}_SZ_RES {sz['sz_res']}
+#define {n}_SZ_IW {sz['sz_iw']}
+#define {n}_SZ_W {sz['sz_w']}
+"""
+    return src, hdr
+
+
+def _append_before_extern_end(text: str, block: str) -> str:
+    """Insert ``block`` before the closing ``extern "C"`` guard of a generated file."""
+    i = text.rfind(_EXTERN_C_END)
+    if i < 0:
+        raise InfeasibleError("generated file without its closing extern \"C\" guard")
+    return text[:i] + block + text[i:]
 
 
 def parse_work(c_text: str, name: str) -> dict[str, int]:
@@ -587,12 +860,48 @@ def _umbrella_header(eps: list[EntryPoint], targets) -> str:
 
 def _example_source(eps: list[EntryPoint]) -> str:
     L = ["/* glider_example.c: calls each entry point at the vehicle's design point and prints",
-         " * the results; `glider_example --bench N` times N calls of each (JSON on stdout). */",
+         " * the results; `glider_example --bench N` times each (JSON on stdout, seconds per",
+         f" * call): the fastest of chunks of about {BENCH_CHUNK_S * 1e3:g} ms of calls (one "
+         "call if longer)",
+         f" * over {BENCH_TOTAL_S:g} s, at most N calls (--cpu: the thread's mean CPU time "
+         "per call). The cycle OCP runs only with --ocp. */",
          "#define _POSIX_C_SOURCE 199309L", "#include <stdio.h>", "#include <stdlib.h>",
          "#include <string.h>", "#include <time.h>", '#include "glider.h"', "",
+         f"#define GLIDER_BENCH_CHUNK_S {BENCH_CHUNK_S!r}",
+         f"#define GLIDER_BENCH_TOTAL_S {BENCH_TOTAL_S!r}",
+         f"#define GLIDER_BENCH_MIN_CHUNKS {BENCH_MIN_CHUNKS}", "",
+         "typedef int (*glider_fn)(const casadi_real**, casadi_real**, casadi_int*, "
+         "casadi_real*, int);", "",
+         "/* --cpu: the thread's CPU time instead of wall time (leaves out the time other",
+         " * processes hold the core) */",
+         "static clockid_t bench_clock = CLOCK_MONOTONIC;", "",
          "static double now(void) {", "  struct timespec ts;",
-         "  clock_gettime(CLOCK_MONOTONIC, &ts);",
-         "  return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;", "}", ""]
+         "  clock_gettime(bench_clock, &ts);",
+         "  return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;", "}", "",
+         "/* seconds per call: the fastest chunk (wall clock), or the mean over all chunks",
+         " * (--cpu: a minimum of CPU-time readings would pick their under-counts); a warm-up",
+         " * call sizes the chunks */",
+         "static double best_time(glider_fn f, const casadi_real **arg, casadi_real **res,",
+         "                        casadi_int *iw, casadi_real *w, int mem, long reps,"
+         " int *flag) {",
+         "  double best = -1.0, total = 0.0, start, t0, t;",
+         "  long n, k, calls = 0, chunks = 0;",
+         "  t0 = now();", "  *flag |= f(arg, res, iw, w, mem);", "  t = now() - t0;",
+         "  n = t > GLIDER_BENCH_CHUNK_S ? 1 : (t > 0.0 ? (long)(GLIDER_BENCH_CHUNK_S / t) "
+         ": 1000);",
+         "  if (n > reps) n = reps;", "  if (n < 1) n = 1;", "  start = now();", "  do {",
+         "    t0 = now();", "    for (k = 0; k < n; ++k) *flag |= f(arg, res, iw, w, mem);",
+         "    t = now() - t0;", "    total += t;",
+         "    if (best < 0 || t / (double)n < best) best = t / (double)n;",
+         "    calls += n;", "    ++chunks;",
+         "  } while (calls < reps && (now() - start < GLIDER_BENCH_TOTAL_S"
+         " || chunks < GLIDER_BENCH_MIN_CHUNKS));",
+         "  return bench_clock == CLOCK_MONOTONIC ? best : total / (double)calls;", "}", "",
+         "static void print_values(const char *name, const casadi_real *v, long n) {",
+         "  long i, shown = n < 6 ? n : 6;", '  printf("  %s =", name);',
+         '  for (i = 0; i < shown; ++i) printf(" %.9g", v[i]);',
+         '  if (n > shown) printf(" ... (%ld values, last %.9g)", n, v[n - 1]);',
+         '  printf("\\n");', "}", ""]
     for ep in eps:
         n = ep.name
         for k, (port, val) in enumerate(zip(ep.inputs, ep.design, strict=True)):
@@ -602,8 +911,8 @@ def _example_source(eps: list[EntryPoint]) -> str:
             else:
                 L.append(f"static const double {n}_in{k}[{arr.size}] = {{{_c_array(arr)}}};")
         L += [f"static int run_{n}(long reps, int mode) {{",
-              "  casadi_int sz_arg, sz_res, sz_iw, sz_w, i;", "  long r;",
-              "  int flag = 0, mem;", "  double t0, t1;",
+              "  casadi_int sz_arg, sz_res, sz_iw, sz_w;", "  int flag = 0, mem;",
+              "  double t = 0.0;",
               f"  {n}_work(&sz_arg, &sz_res, &sz_iw, &sz_w);",
               "  const casadi_real **arg = calloc((size_t)sz_arg, sizeof(*arg));",
               "  casadi_real **res = calloc((size_t)sz_res, sizeof(*res));",
@@ -617,20 +926,23 @@ def _example_source(eps: list[EntryPoint]) -> str:
             L.append(f"  arg[{k}] = {n}_in{k};")
         for k in range(len(ep.outputs)):
             L.append(f"  res[{k}] = out{k};")
-        L += [f"  {n}_incref();", f"  mem = {n}_checkout();", "  t0 = now();", "  r = 0;",
-              f"  do {{ flag |= {n}(arg, res, iw, w, mem); ++r; }}",
-              "  while (r < reps && ((r & 15) != 0 || now() - t0 < 0.2));",
-              "  t1 = now();", f"  {n}_release(mem);", f"  {n}_decref();",
-              "  if (mode == 0) {",
+        L += [f"  {n}_incref();", f"  mem = {n}_checkout();", "  if (mode == 0) {",
+              f"    flag = {n}(arg, res, iw, w, mem);",
               f'    printf("{n}: flag %d\\n", flag);']
+        for k, port in enumerate(ep.outputs):
+            L.append(f'    print_values("{port.name}", out{k}, {port.shape[0] * port.shape[1]});')
         L += ["  } else {",
-              f'    printf("%s\\"{n}\\": %.6g", mode == 2 ? ", " : "", (t1 - t0) / (double)r);',
-              "  }", "  (void)i;"]
+              f"    t = best_time({n}, arg, res, iw, w, mem, reps, &flag);",
+              f'    printf("%s\\"{n}\\": %.6g", mode == 2 ? ", " : "", t);',
+              "  }", f"  {n}_release(mem);", f"  {n}_decref();"]
         for k in range(len(ep.outputs)):
             L.append(f"  free(out{k});")
         L += ["  free(arg); free(res); free(iw); free(w);", "  return flag;", "}", ""]
     L += ["int main(int argc, char **argv) {", "  int flag = 0, want_ocp = 0, a;",
-          "  for (a = 1; a < argc; ++a) if (strcmp(argv[a], \"--ocp\") == 0) want_ocp = 1;",
+          "  for (a = 1; a < argc; ++a) {",
+          "    if (strcmp(argv[a], \"--ocp\") == 0) want_ocp = 1;",
+          "    if (strcmp(argv[a], \"--cpu\") == 0) bench_clock = CLOCK_THREAD_CPUTIME_ID;",
+          "  }",
           "  (void)want_ocp;",
           "  if (argc > 2 && strcmp(argv[1], \"--bench\") == 0) {",
           "    long reps = atol(argv[2]);", "    if (reps < 1) reps = 1;", '    printf("{");']
@@ -645,30 +957,67 @@ def _example_source(eps: list[EntryPoint]) -> str:
     return "\n".join(L)
 
 
-def _solver_libs(targets, ocp_solver: str) -> list[str]:
-    """Libraries to link besides libm: those of the OCP solver (see the module doc)."""
-    if "ocp" not in targets:
-        return []
-    return {"sqpmethod": [], "fatrop": ["fatrop", "blasfeo"], "ipopt": ["ipopt"]}[ocp_solver]
+def casadi_dir() -> Path:
+    """The casadi package folder: IPOPT, fatrop and blasfeo libraries and their headers."""
+    return Path(ca.__file__).resolve().parent
 
 
-def _makefile(targets, libs=()) -> str:
+def solver_flags(targets, ocp_solver: str) -> dict[str, object]:
+    """Compiler and linker flags of the OCP solver's library (none but libm without it).
+
+    ``{"cflags": [...], "libs": [...], "include_dir": str | None, "library_dir": str | None,
+    "libraries": [names]}``. IPOPT defaults to the copy in the casadi wheel; the environment
+    variables ``IPOPT_CFLAGS`` and ``IPOPT_LIBS`` replace the flags (as they do in the
+    generated Makefile).
+    """
+    none = {"cflags": [], "libs": [], "include_dir": None, "library_dir": None,
+            "libraries": []}
+    if "ocp" not in targets or ocp_solver == "sqpmethod":
+        return none
+    d = casadi_dir()
+    names = ["ipopt"] if ocp_solver == "ipopt" else ["fatrop", "blasfeo"]
+    cflags = [f"-I{d / 'include'}"]
+    libs = [f"-L{d}", f"-Wl,-rpath,{d}", *(f"-l{n}" for n in names)]
+    if ocp_solver == "ipopt":
+        if os.environ.get("IPOPT_CFLAGS") is not None:
+            cflags = shlex.split(os.environ["IPOPT_CFLAGS"])
+        if os.environ.get("IPOPT_LIBS") is not None:
+            libs = shlex.split(os.environ["IPOPT_LIBS"])
+    return {"cflags": cflags, "libs": libs, "include_dir": str(d / "include"),
+            "library_dir": str(d), "libraries": names}
+
+
+def ipopt_available() -> bool:
+    """Whether IPOPT's C header and library are where :func:`solver_flags` looks."""
+    d = casadi_dir()
+    return ((d / "include" / "coin-or" / "IpStdCInterface.h").is_file()
+            and any(d.glob("libipopt.so*")))
+
+
+def _makefile(targets, flags: dict) -> str:
     srcs = " ".join(f"glider_{t}.c" for t in targets)
-    ldlibs = " ".join([*(f"-l{x}" for x in libs), "-lm"])
+    var = "IPOPT" if "ipopt" in flags["libraries"] else "SOLVER"
+    solver = ""
+    if flags["libraries"]:
+        solver = (f"# the cycle OCP's solver library (default: the copy in the casadi wheel)\n"
+                  f"{var}_CFLAGS ?= {' '.join(flags['cflags'])}\n"
+                  f"{var}_LIBS ?= {' '.join(flags['libs'])}\n")
+    extra_c = f" $({var}_CFLAGS)" if solver else ""
+    ldlibs = f"$({var}_LIBS) -lm" if solver else "-lm"
     return f"""# Generated by glider_ocp: `make` builds {LIBNAME} and {EXAMPLE}; honours CC, CFLAGS.
 CC ?= cc
 CFLAGS ?= {' '.join(CFLAGS)}
-LDLIBS ?= {ldlibs}
+{solver}LDLIBS ?= {ldlibs}
 SRC = {srcs}
 HDR = glider.h glider_params.h $(SRC:.c=.h)
 
 all: {LIBNAME} {EXAMPLE}
 
 {LIBNAME}: $(SRC) $(HDR)
-\t$(CC) $(CFLAGS) -fPIC -shared -o $@ $(SRC) $(LDLIBS)
+\t$(CC) $(CFLAGS){extra_c} -fPIC -shared -o $@ $(SRC) $(LDLIBS)
 
 {EXAMPLE}: {EXAMPLE}.c $(SRC) $(HDR)
-\t$(CC) $(CFLAGS) -o $@ {EXAMPLE}.c $(SRC) $(LDLIBS)
+\t$(CC) $(CFLAGS){extra_c} -o $@ {EXAMPLE}.c $(SRC) $(LDLIBS)
 
 clean:
 \trm -f {LIBNAME} {EXAMPLE}
@@ -677,27 +1026,41 @@ clean:
 """
 
 
-def _cmakelists(targets, libs=()) -> str:
+def _cmakelists(targets, flags: dict) -> str:
     srcs = " ".join(f"glider_{t}.c" for t in targets)
-    link = " ".join([*libs, "m"])
-    return f"""# Generated by glider_ocp.
+    head = """# Generated by glider_ocp.
 cmake_minimum_required(VERSION 3.10)
 project(glider C)
 set(CMAKE_C_STANDARD 99)
 set(CMAKE_C_STANDARD_REQUIRED ON)
-add_library(glider SHARED {srcs})
+"""
+    link, inc = "m", ""
+    if flags["libraries"]:
+        head += (f'set(SOLVER_INCLUDE_DIR "{flags["include_dir"]}" CACHE PATH '
+                 '"headers of the cycle OCP solver (default: the casadi wheel)")\n'
+                 f'set(SOLVER_LIBRARY_DIR "{flags["library_dir"]}" CACHE PATH '
+                 '"libraries of the cycle OCP solver")\n')
+        for n in flags["libraries"]:
+            head += f"find_library({n.upper()}_LIB NAMES {n} HINTS ${{SOLVER_LIBRARY_DIR}})\n"
+        link = " ".join([*(f"${{{n.upper()}_LIB}}" for n in flags["libraries"]), "m"])
+        inc = ("target_include_directories(glider PRIVATE ${SOLVER_INCLUDE_DIR})\n"
+               f"target_include_directories({EXAMPLE} PRIVATE ${{SOLVER_INCLUDE_DIR}})\n")
+    return head + f"""add_library(glider SHARED {srcs})
 target_link_libraries(glider {link})
 add_executable({EXAMPLE} {EXAMPLE}.c {srcs})
 target_link_libraries({EXAMPLE} {link})
-"""
+{inc}"""
 
 
 def _readme(model: GliderModel, eps: list[EntryPoint], exp: VehicleExport) -> str:
     L = [f"# Generated C code for {model.vehicle.name}", "",
-         "C99, `libm` only (the `ocp` target with `fatrop` or `ipopt` needs those libraries: "
-         "see glider_ocp.codegen). Build: `make` (honours `CC`, `CFLAGS`) or CMake; "
-         f"`./{EXAMPLE}` prints every entry point at the design point, "
-         f"`./{EXAMPLE} --bench 1000` times them.", "",
+         "C99, `libm` only, except the `ocp` target with IPOPT: it includes "
+         "`<coin-or/IpStdCInterface.h>` and links `-lipopt` (the Makefile's `IPOPT_CFLAGS`/"
+         "`IPOPT_LIBS`, CMake's `SOLVER_INCLUDE_DIR`/`SOLVER_LIBRARY_DIR`; default: the copy "
+         "in the casadi wheel). Build: `make` (honours `CC`, `CFLAGS`; e.g. "
+         "`make CFLAGS='-std=c99 -O3 -march=native'` for this machine only) or CMake; "
+         f"`./{EXAMPLE}` prints every entry point at the design point (`--ocp` adds the "
+         f"cycle OCP), `./{EXAMPLE} --bench 1000` times them (`--cpu`: CPU time).", "",
          "Calling convention: `int NAME(const double** arg, double** res, long long* iw, "
          "double* w, int mem)`, returns 0 on success; allocate the work arrays with the sizes "
          "from `NAME_work` and bracket calls with `NAME_incref/NAME_checkout` and "
@@ -755,23 +1118,27 @@ def find_compiler() -> str:
 
 
 def build(cc: str, out: Path, targets, jobs: int = 2, flags=(), suffix: str = "",
-          library: bool = True) -> float:
+          library: bool = True, solver: str | None = None) -> float:
     """Compile the sources to objects in parallel, link the library and the example.
 
-    ``flags`` are added to :data:`CFLAGS` (and to the link); the example is written as
-    ``glider_example{suffix}``. Returns the wall time [s]; raises InfeasibleError with the
-    first compiler error line.
+    ``flags`` are added to :data:`CFLAGS` (and to the link); ``solver`` (the cycle OCP's,
+    when ``ocp`` is a target) adds its headers and libraries (:func:`solver_flags`). The
+    example is written as ``glider_example{suffix}``. Returns the wall time [s]; raises
+    InfeasibleError with the first compiler error line.
     """
     srcs = [f"glider_{t}.c" for t in targets] + [f"{EXAMPLE}.c"]
+    sf = solver_flags(targets, solver or DEFAULT_OCP_SOLVER)
     flags = list(flags)
     t0 = time.perf_counter()
-    pending = list(srcs)
+    # the largest first: with two jobs the OCP (megabytes) compiles beside all the others
+    pending = sorted(srcs, key=lambda s: -(out / s).stat().st_size)
     running: list[tuple[str, subprocess.Popen]] = []
     failed = None
     while pending or running:
         while pending and len(running) < max(1, jobs):
             s = pending.pop(0)
-            cmd = [*cc.split(), *CFLAGS, *flags, "-fPIC", "-c", "-o", s[:-2] + suffix + ".o", s]
+            cmd = [*cc.split(), *CFLAGS, *flags, *sf["cflags"], "-fPIC", "-c", "-o",
+                   s[:-2] + suffix + ".o", s]
             running.append((s, subprocess.Popen(cmd, cwd=out, stdout=subprocess.PIPE,
                                                 stderr=subprocess.PIPE, text=True)))
         s, proc = running.pop(0)
@@ -782,9 +1149,10 @@ def build(cc: str, out: Path, targets, jobs: int = 2, flags=(), suffix: str = ""
     if failed:
         raise InfeasibleError(f"C compilation failed: {failed}")
     objs = [s[:-2] + suffix + ".o" for s in srcs]
-    links = [[*cc.split(), *flags, "-o", EXAMPLE + suffix, objs[-1], *objs[:-1], "-lm"]]
+    libs = [*sf["libs"], "-lm"]
+    links = [[*cc.split(), *flags, "-o", EXAMPLE + suffix, objs[-1], *objs[:-1], *libs]]
     if library:
-        links.insert(0, [*cc.split(), "-shared", "-o", LIBNAME, *objs[:-1], "-lm"])
+        links.insert(0, [*cc.split(), *flags, "-shared", "-o", LIBNAME, *objs[:-1], *libs])
     for cmd in links:
         r = subprocess.run(cmd, cwd=out, capture_output=True, text=True)
         if r.returncode:
@@ -848,13 +1216,24 @@ def _casadi_call(f: ca.Function, inputs) -> list[np.ndarray]:
     return [np.array(o.full()) for o in out]
 
 
-def _time(fn, inputs, budget: float = 0.2, max_reps: int = 10000) -> float:
+def _time(fn, inputs, budget: float = BENCH_TOTAL_S, max_reps: int = 100000) -> float:
+    """Seconds per call of ``fn(*inputs)`` timed as ``glider_example --bench`` times the C:
+    the fastest chunk of about :data:`BENCH_CHUNK_S` of calls within ``budget`` seconds (at
+    least :data:`BENCH_MIN_CHUNKS` chunks, at most ``max_reps`` calls), after a warm-up."""
+    t0 = time.perf_counter()
     fn(*inputs)
-    reps, t0 = 0, time.perf_counter()
-    while reps < max_reps and time.perf_counter() - t0 < budget:
-        fn(*inputs)
-        reps += 1
-    return (time.perf_counter() - t0) / max(reps, 1)
+    first = time.perf_counter() - t0
+    n = max(1, min(max_reps, int(BENCH_CHUNK_S / first) if first > 0 else 1000))
+    best, calls, chunks, start = math.inf, 0, 0, time.perf_counter()
+    while calls < max_reps and (time.perf_counter() - start < budget
+                                or chunks < BENCH_MIN_CHUNKS):
+        t0 = time.perf_counter()
+        for _ in range(n):
+            fn(*inputs)
+        best = min(best, (time.perf_counter() - t0) / n)
+        calls += n
+        chunks += 1
+    return best
 
 
 # -- export ----------------------------------------------------------------------------------
@@ -899,8 +1278,8 @@ def _check_targets(targets) -> list[str]:
 
 
 def export_c(model: GliderModel, out: Path, targets=DEFAULT_TARGETS, *,
-             ocp_intervals: int = 40, ocp_solver: str = "sqpmethod", force: bool = False,
-             vehicle_text: str | None = None) -> ExportResult:
+             ocp_intervals: int = DEFAULT_OCP_INTERVALS, ocp_solver: str = DEFAULT_OCP_SOLVER,
+             force: bool = False, vehicle_text: str | None = None) -> ExportResult:
     """Generate the C code of ``targets`` for ``model`` into folder ``out``.
 
     Parameters
@@ -912,7 +1291,8 @@ def export_c(model: GliderModel, out: Path, targets=DEFAULT_TARGETS, *,
         Subset of :data:`TARGETS` (comma-separated string accepted).
     ocp_intervals : int
         Collocation intervals of the cycle OCP.
-    ocp_solver : {"sqpmethod", "fatrop", "ipopt"}
+    ocp_solver : {"ipopt", "sqpmethod", "fatrop"}
+        Only ``ipopt`` converges on the cycle NLP (see the module doc).
     force : bool
         Regenerate even when the manifest's model hash is unchanged.
 
@@ -950,23 +1330,30 @@ def export_c(model: GliderModel, out: Path, targets=DEFAULT_TARGETS, *,
         name = f"glider_{t}"
         cg = ca.CodeGenerator(f"{name}.c", opts)
         for ep in eps:
-            if ep.target == t:
+            if ep.target == t and ep.driver is None:
                 cg.add(ep.function)
         cg.generate(str(out) + os.sep)
-        src = out / f"{name}.c"
+        src, hdr = out / f"{name}.c", out / f"{name}.h"
         text = _silence_unused(src.read_text())
+        for ep in eps:
+            if ep.target == t and ep.driver is not None:
+                step_work = parse_work(text, ep.driver["step"])
+                c_src, c_hdr = simulate_driver(ep, step_work)
+                text = _append_before_extern_end(text, c_src)
+                hdr.write_text(_append_before_extern_end(hdr.read_text(), c_hdr))
         src.write_text(text)
         for ep in eps:
             if ep.target == t:
                 ep.c_work = parse_work(text, ep.name)
         files += [f"{name}.c", f"{name}.h"]
     ctrl = exp.controller_design[1] if "simulator" in targets else None
+    flags = solver_flags(targets, ocp_solver)
     text_files = {
         "glider_params.h": _params_header(model, ctrl),
         "glider.h": _umbrella_header(eps, targets),
         f"{EXAMPLE}.c": _example_source(eps),
-        "Makefile": _makefile(targets, _solver_libs(targets, ocp_solver)),
-        "CMakeLists.txt": _cmakelists(targets, _solver_libs(targets, ocp_solver)),
+        "Makefile": _makefile(targets, flags),
+        "CMakeLists.txt": _cmakelists(targets, flags),
         "README.md": _readme(model, eps, exp),
     }
     for fname, text in text_files.items():
@@ -980,72 +1367,79 @@ def export_c(model: GliderModel, out: Path, targets=DEFAULT_TARGETS, *,
         "model_hash": mhash, "options": exp.options, "targets": targets,
         "cflags": list(CFLAGS),
         "libraries": {"dynamics": ["m"], "simulator": ["m"], "steady": ["m"],
-                      "ocp": {"sqpmethod": ["m"], "fatrop": ["fatrop", "blasfeo", "m"],
-                              "ipopt": ["ipopt", "m"]}[ocp_solver]},
+                      "ocp": [*solver_flags(["ocp"], ocp_solver)["libraries"], "m"]},
         "parameters": [{"name": v.name, "unit": v.unit, "default": float(val)}
                        for v, val in zip(model.params, model.p0, strict=True)],
         "functions": [ep.as_dict() for ep in eps],
         "files": [*files, "manifest.json"],
     }
     if "ocp" in targets:
-        manifest["ocp"] = {"solver": ocp_solver, **exp.info.get("ocp_nlp", {}),
-                           "verified": False, "note": OCP_NOT_EVALUATED,
-                           "libraries": "see glider_ocp.codegen: sqpmethod needs libm only, "
-                                        "fatrop -lfatrop -lblasfeo, ipopt -lipopt and its "
-                                        "headers"}
+        evaluated = ocp_solver == "ipopt"
+        manifest["ocp"] = {
+            "solver": ocp_solver, **exp.info.get("ocp_nlp", {}),
+            "evaluated_by_verify": evaluated,
+            "note": ("--verify compares it with the in-process IPOPT solve and "
+                     "CycleOptimizer.solve (<= 1e-6)") if evaluated else OCP_NOT_EVALUATED,
+            "libraries": flags["libraries"] + ["m"], "cflags": flags["cflags"],
+            "libs": flags["libs"]}
     man_path.write_text(json.dumps(manifest, indent=2))
     return ExportResult(out, True, manifest, eps)
 
 
 def verify_export(res: ExportResult, n_samples: int = 3, seed: int = 0,
-                  bench_reps: int = 200, sanitize: bool = False) -> dict:
+                  bench_reps: int = 200, sanitize: bool = False, cflags=()) -> dict:
     """Compile, load with ctypes, compare with CasADi, run and time the example.
 
     Parameters
     ----------
     res : ExportResult
     n_samples : int
-        Random valid inputs per entry point (plus the design point).
+        Random valid inputs per entry point (plus the design point; one for the cycle OCP).
     bench_reps : int
-        Calls per entry point in the C timing (``glider_example --bench``).
+        At most this many calls per entry point in the C timing (``glider_example --bench``,
+        the fastest chunk: see :data:`BENCH_CHUNK_S`).
     sanitize : bool
         Also build and run the example with ``-fsanitize=address,undefined``.
+    cflags : sequence of str
+        Compiler flags added to :data:`CFLAGS` (e.g. ``-O3 -march=native``).
 
     Returns
     -------
     dict
         ``status``, ``compile_time_s``, ``max_rel_error``, ``errors`` (per entry point),
-        ``timings`` (per entry point: ``c_s`` from the example, ``ctypes_s``, ``casadi_s``),
-        ``example_output``.
+        ``timings`` (per entry point: ``c_s`` from the example, ``ctypes_s``, ``casadi_s``,
+        each the fastest chunk of calls), ``example_output``; with the IPOPT cycle OCP also
+        ``ocp_vs_python`` (the comparison with :meth:`CycleOptimizer.solve`).
     """
     out = res.out
     cc = find_compiler()
     targets = res.manifest["targets"]
-    if "ocp" in targets and res.manifest.get("ocp", {}).get("solver") in ("fatrop", "ipopt"):
-        raise InputError(f"--verify with --ocp-solver {res.manifest['ocp']['solver']}: the "
-                         "verification builds plain C only; use --ocp-solver sqpmethod")
-    t_build = build(cc, out, targets)
+    solver = res.manifest.get("ocp", {}).get("solver")
+    ocp_evaluated = "ocp" in targets and solver == "ipopt"
+    t_build = build(cc, out, targets, flags=cflags, solver=solver)
     lib = ctypes.CDLL(str((out / LIBNAME).resolve()))
     rng = np.random.default_rng(seed)
     errors: dict[str, float] = {}
     skipped: dict[str, str] = {}
     timings: dict[str, dict[str, float]] = {}
+    ocp: dict[str, object] = {}
     worst_ratio = 0.0
     for ep in res.entry_points:
         cf = CFunction(lib, ep)
         if cf.work != ep.work():
             raise InfeasibleError(f"{ep.name}: work sizes of the loaded library {cf.work} "
                                   f"differ from the documented {ep.work()}")
-        if ep.target == "ocp":
+        if ep.target == "ocp" and not ocp_evaluated:
             skipped[ep.name] = OCP_NOT_EVALUATED
             continue
-        cases = [ep.design] + ([ep.sample(rng) for _ in range(n_samples)] if ep.sample else [])
+        n = n_samples if ep.target != "ocp" else min(n_samples, 1)
+        cases = [ep.design] + ([ep.sample(rng) for _ in range(n)] if ep.sample else [])
         err = 0.0
         for inputs in cases:
-            ref = _casadi_call(ep.function, inputs)
-            got = cf(*inputs)
-            for a, b in zip(got, ref, strict=True):
-                err = max(err, rel_error(a, b))
+            err = max(err, _compare(cf, ep.function, inputs))
+        if ep.target == "ocp":
+            ocp = _compare_ocp_solve(cf, ep)
+            err = max(err, ocp["rel_error_vs_solve"])
         errors[ep.name] = err
         tol = TOL_PLAIN if ep.kind == "plain" else TOL_SOLVER
         worst_ratio = max(worst_ratio, err / tol)
@@ -1053,24 +1447,30 @@ def verify_export(res: ExportResult, n_samples: int = 3, seed: int = 0,
         timings[ep.name] = {"ctypes_s": _time(cf, ep.design, budget, 2000),
                             "casadi_s": _time(lambda *a, f=ep.function: f(*a), ep.design,
                                               budget, 2000)}
-    run = subprocess.run([str((out / EXAMPLE).resolve())], capture_output=True, text=True,
-                         cwd=out, timeout=600)
+    exe = str((out / EXAMPLE).resolve())
+    extra = ["--ocp"] if ocp_evaluated else []
+    run = subprocess.run([exe, *extra], capture_output=True, text=True, cwd=out, timeout=600)
     if run.returncode != 0:
         raise InfeasibleError(f"{EXAMPLE} failed (exit {run.returncode}): "
                               f"{(run.stderr or run.stdout).strip()[:200]}")
-    bench = subprocess.run([str((out / EXAMPLE).resolve()), "--bench", str(bench_reps)],
-                           capture_output=True, text=True, cwd=out, timeout=600)
+    bench = subprocess.run([exe, "--bench", str(bench_reps), *extra], capture_output=True,
+                           text=True, cwd=out, timeout=600)
     try:
         c_times = json.loads(bench.stdout)
     except ValueError:
         c_times = {}
     for name, t in c_times.items():
         timings.setdefault(name, {})["c_s"] = float(t)
+    if ocp:
+        ocp["c_solve_s"] = timings.get("glider_cycle_ocp", {}).get("c_s")
     status = "ok" if worst_ratio <= 1.0 else "verification_failed"
-    result = {"status": status, "compiler": cc, "compile_time_s": t_build,
+    result = {"status": status, "compiler": cc, "cflags": [*CFLAGS, *cflags],
+              "compile_time_s": t_build,
               "max_rel_error": max(errors.values()) if errors else 0.0,
               "errors": errors, "timings": timings, "not_evaluated": skipped,
               "example": EXAMPLE, "example_output": run.stdout}
+    if ocp:
+        result["ocp_vs_python"] = ocp
     if sanitize:
         result["sanitizers"] = run_sanitized(res, cc)
     if status != "ok":
@@ -1079,6 +1479,38 @@ def verify_export(res: ExportResult, n_samples: int = 3, seed: int = 0,
                        == "plain" else TOL_SOLVER)]
         result["message"] = f"C and CasADi differ beyond tolerance in {', '.join(bad)}"
     return result
+
+
+def _compare(cf: CFunction, f: ca.Function, inputs) -> float:
+    """Relative error of the C against the in-process Function; a solver that fails in both
+    agrees (0), in one only disagrees (inf)."""
+    try:
+        ref = _casadi_call(f, inputs)
+    except RuntimeError:
+        ref = None
+    try:
+        got = cf(*inputs)
+    except InfeasibleError:
+        got = None
+    if ref is None or got is None:
+        return 0.0 if ref is None and got is None else math.inf
+    return max(rel_error(a, b) for a, b in zip(got, ref, strict=True))
+
+
+def _compare_ocp_solve(cf: CFunction, ep: EntryPoint) -> dict[str, object]:
+    """The C cycle OCP at the design point against the package's own Python solve."""
+    opt = ep.reference
+    w0, pq = ep.design
+    npar = pq.size - len(opt.problem_values())
+    r = opt.solve(pq[:npar], pq[npar:], verify=False)
+    w, f = cf(w0, pq)
+    if not r.ok:
+        return {"rel_error_vs_solve": math.inf, "python_status": r.status}
+    return {"rel_error_vs_solve": max(rel_error(w, r.w_opt),
+                                      rel_error(f, [r.objective_value])),
+            "python_status": r.status, "python_iterations": r.iterations,
+            "python_solve_s": r.solve_time,
+            "mean_horizontal_speed_mps": r.mean_horizontal_speed}
 
 
 def sanitizer_supported(cc: str) -> bool:
@@ -1104,7 +1536,7 @@ def run_sanitized(res: ExportResult, cc: str) -> dict:
     build(cc, out, res.manifest["targets"], flags=("-O1", "-g", "-fsanitize=address,undefined",
                                                    "-fno-omit-frame-pointer",
                                                    "-fno-sanitize-recover=all"),
-          suffix="_asan", library=False)
+          suffix="_asan", library=False, solver=res.manifest.get("ocp", {}).get("solver"))
     r = subprocess.run([str(exe.resolve())], capture_output=True, text=True, cwd=out,
                        timeout=600)
     return {"status": "ok" if r.returncode == 0 else "failed", "returncode": r.returncode,
@@ -1131,11 +1563,16 @@ def add_export_arguments(parser: argparse.ArgumentParser) -> None:
                              f"(default {','.join(DEFAULT_TARGETS)}; ocp is opt-in)")
     parser.add_argument("--verify", action="store_true",
                         help="compile, compare every entry point with CasADi, run the example")
-    parser.add_argument("--ocp-solver", default="sqpmethod", choices=OCP_SOLVERS,
-                        help="solver of the cycle OCP (sqpmethod+qrqp: libm only; fatrop, "
-                             "ipopt: need their libraries)")
-    parser.add_argument("--ocp-intervals", type=int, default=40,
-                        help="collocation intervals of the cycle OCP (default 40)")
+    parser.add_argument("--ocp-solver", default=DEFAULT_OCP_SOLVER, choices=OCP_SOLVERS,
+                        help="solver of the cycle OCP (default ipopt: -lipopt, from the casadi "
+                             "wheel; sqpmethod+qrqp: libm only, does not converge, not "
+                             "evaluated by --verify; fatrop: rejects the cycle NLP)")
+    parser.add_argument("--ocp-intervals", type=int, default=DEFAULT_OCP_INTERVALS,
+                        help="collocation intervals of the cycle OCP (default "
+                             f"{DEFAULT_OCP_INTERVALS}; the C grows with them)")
+    parser.add_argument("--cflags", default="",
+                        help="extra compiler flags of the --verify build, e.g. '-O3 "
+                             "-march=native' (the exported Makefile keeps its portable default)")
     parser.add_argument("--force", action="store_true",
                         help="regenerate even if the model is unchanged")
 
@@ -1149,11 +1586,13 @@ def run_export(args: argparse.Namespace) -> dict:
     if getattr(args, "verify", False):
         find_compiler()  # fail before writing anything
     model = GliderModel(load_vehicle(args.vehicle))
-    res = export_c(model, Path(out), targets, ocp_intervals=getattr(args, "ocp_intervals", 40),
-                   ocp_solver=getattr(args, "ocp_solver", "sqpmethod"),
+    res = export_c(model, Path(out), targets,
+                   ocp_intervals=getattr(args, "ocp_intervals", DEFAULT_OCP_INTERVALS),
+                   ocp_solver=getattr(args, "ocp_solver", DEFAULT_OCP_SOLVER),
                    force=getattr(args, "force", False))
     if getattr(args, "verify", False):
-        res.verification = verify_export(res)
+        res.verification = verify_export(res, cflags=shlex.split(getattr(args, "cflags", "")
+                                                                 or ""))
         res.verification.pop("example_output", None)
     d = res.to_dict()
     if d["status"] != "ok":

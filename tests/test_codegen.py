@@ -65,7 +65,8 @@ def test_files_and_manifest(export, kiost):
     assert len(man["vehicle_sha256"]) == 64 and len(man["model_hash"]) == 64
     names = [f["name"] for f in man["functions"]]
     assert names == ["glider_dynamics_6dof", "glider_dynamics_3dof", "glider_rk4_step",
-                     "glider_simulate", "glider_steady_angle", "glider_steady_speed"]
+                     "glider_closed_loop_step", "glider_simulate", "glider_steady_angle",
+                     "glider_steady_speed"]
     steady = man["functions"][names.index("glider_steady_speed")]
     assert [i["name"] for i in steady["inputs"]] == ["xi", "u", "p"]
     assert steady["inputs"][0]["unit"] == "rad" and steady["outputs"][2]["unit"] == "kg"
@@ -127,6 +128,50 @@ def test_c_matches_casadi_random(export, lib):
 
 
 @needs_cc
+def test_simulate_loop_is_the_step_iterated(export, lib):
+    """glider_simulate (a C loop, not CasADi's) is 19000 calls of glider_closed_loop_step:
+    same numbers as calling the step from Python, work sizes the step's plus two buffers,
+    CasADi's API (names, sparsity, a NULL output is a no-op)."""
+    eps = {e.name: e for e in export.entry_points}
+    sim, step = eps["glider_simulate"], eps["glider_closed_loop_step"]
+    ws, wp = sim.work(), step.work()
+    nz = sim.inputs[0].shape[0]
+    assert ws == {"sz_arg": 3 + wp["sz_arg"], "sz_res": 1 + wp["sz_res"],
+                  "sz_iw": wp["sz_iw"], "sz_w": 2 * nz + wp["sz_w"]}
+    z0, p, c = sim.design
+    Z = CFunction(lib, sim)(z0, p, c)[0]
+    cs = CFunction(lib, step)
+    z = np.asarray(z0, float)
+    for k in range(30):  # the first 30 samples, 10 steps each
+        for _ in range(10):
+            z = cs(z, p, c)[0].ravel()
+        assert np.array_equal(Z[:, k], z), k
+    lib.glider_simulate_name_in.restype = ctypes.c_char_p
+    lib.glider_simulate_sparsity_out.restype = ctypes.POINTER(ctypes.c_longlong)
+    assert [lib.glider_simulate_name_in(ctypes.c_longlong(i)) for i in range(4)] == \
+        [b"z0", b"p", b"c", None]
+    sp = lib.glider_simulate_sparsity_out(ctypes.c_longlong(0))
+    assert (sp[0], sp[1], sp[2]) == (nz, 1900, 1)
+    assert lib.glider_simulate_n_in() == 3 and lib.glider_simulate_n_out() == 1
+    res = (ctypes.POINTER(ctypes.c_double) * ws["sz_res"])()
+    arg = (ctypes.POINTER(ctypes.c_double) * ws["sz_arg"])()
+    w = (ctypes.c_double * ws["sz_w"])()
+    assert lib.glider_simulate(arg, res, None, w, 0) == 0  # no output asked: nothing done
+
+
+@needs_cc
+def test_bench_reports_best_chunk(export):
+    """``--bench`` prints seconds per call for every entry point, wall and CPU clocks."""
+    for extra in ([], ["--cpu"]):
+        r = subprocess.run([str(export.out / EXAMPLE), "--bench", "50", *extra],
+                           capture_output=True, text=True, timeout=60)
+        assert r.returncode == 0, r.stderr
+        times = json.loads(r.stdout)
+        assert set(times) == {e.name for e in export.entry_points}
+        assert all(0 < v < 1 for v in times.values())
+
+
+@needs_cc
 def test_steady_c_matches_package_newton(export, lib, kiost_glide):
     ep = next(e for e in export.entry_points if e.name == "glider_steady_angle")
     cf = CFunction(lib, ep)
@@ -162,6 +207,8 @@ def test_example_runs(export):
     assert r.returncode == 0, r.stderr
     for ep in export.entry_points:
         assert f"{ep.name}: flag 0" in r.stdout
+        for port in ep.outputs:
+            assert f"  {port.name} =" in r.stdout
     assert "nan" not in r.stdout.lower()
 
 
@@ -199,7 +246,7 @@ def test_run_export_json(export):
     """The CLI hook: the JSON keys of ``export-c --verify --json`` (the cached export)."""
     args = argparse.Namespace(vehicle="kiost_ug400", out=export.out, json=True,
                               targets="dynamics,simulator,steady", verify=True,
-                              ocp_solver="sqpmethod", ocp_intervals=40, force=False)
+                              ocp_solver="ipopt", ocp_intervals=10, force=False, cflags="")
     d = run_export(args)
     assert d["status"] == "ok" and d["regenerated"] is False
     assert d["files"]["manifest.json"] > 0 and d["files"][LIBNAME] > 0
