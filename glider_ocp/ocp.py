@@ -224,11 +224,11 @@ class Collocation:
 
     name = "collocation"
 
-    def __init__(self, intervals: int = 200, degree: int = 3):
+    def __init__(self, intervals: int = 200, degree: int = 3, scheme: str = "legendre"):
         if intervals < 10 or intervals % 2:
             raise InputError(f"--intervals {intervals}: must be an even number >= 10")
-        self.intervals, self.degree = int(intervals), int(degree)
-        tau = [0.0, *ca.collocation_points(self.degree, "legendre")]
+        self.intervals, self.degree, self.scheme = int(intervals), int(degree), scheme
+        tau = [0.0, *ca.collocation_points(self.degree, scheme)]
         n = len(tau)
         self.C = np.zeros((n, n))
         self.D = np.zeros(n)

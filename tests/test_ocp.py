@@ -11,7 +11,7 @@ import pytest
 from glider_ocp import GliderModel, SteadyGlide, load_vehicle
 from glider_ocp.cli import main
 from glider_ocp.errors import InputError
-from glider_ocp.ocp import make_optimizer, solve_cycle
+from glider_ocp.ocp import Collocation, make_optimizer, solve_cycle
 from glider_ocp.units import kn_to_mps, mps_to_kn
 
 N = 100
@@ -140,6 +140,24 @@ def test_cli_optimize_exit_codes(capsys, tmp_path):
     assert code == 3
     assert json.loads(out)["status"] == "infeasible"
     assert "Traceback" not in err
+
+
+@pytest.mark.parametrize("scheme", ["legendre", "radau"])
+def test_collocation_step_against_the_exponential(scheme):
+    """One collocation step of x' = lam x against exp(lam h): order 2d (Gauss) or 2d - 1
+    (Radau IIA); and Radau damps a stiff mode (R(-inf) = 0) where Gauss keeps |R| -> 1."""
+    c = Collocation(10, 3, scheme)
+    order = 6 if scheme == "legendre" else 5
+
+    def step(z):  # [C^T - z I] on the interior points, x0 = 1, then the end value
+        A = c.C[1:, 1:].T - z * np.eye(3)
+        xi = np.linalg.solve(A, -c.C[0, 1:])
+        return c.D[0] + c.D[1:] @ xi
+
+    errs = [abs(step(-h) - math.exp(-h)) for h in (0.2, 0.1)]
+    assert math.log2(errs[0] / errs[1]) == pytest.approx(order + 1, abs=0.3)
+    stiff = abs(step(-1e4))
+    assert (stiff < 1e-3) if scheme == "radau" else (stiff > 0.99)
 
 
 def test_shooting_and_collocation_agree(fast_vehicle):
