@@ -220,7 +220,12 @@ class MultipleShooting:
 
 
 class Collocation:
-    """Direct collocation on Legendre points of a given degree, the stages mapped."""
+    """Direct collocation of a given degree, the stages mapped.
+
+    ``scheme`` "legendre" (Gauss points, order 2d, the default) or "radau" (Radau IIA,
+    order 2d - 1, L-stable: it damps modes far faster than an interval, such as the 6-DOF
+    roll mode, which Gauss points carry undamped with |R(-inf)| = 1).
+    """
 
     name = "collocation"
 
