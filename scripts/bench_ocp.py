@@ -22,6 +22,9 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--intervals", type=int, default=200)
     ap.add_argument("--method", default="collocation")
+    ap.add_argument("--intervals-6dof", type=int, default=100,
+                    help="intervals of the 6-DOF cycle (default 100, the CLI's; at 200 Gauss "
+                         "collocation fails on the 6-DOF cycle, see the issue note)")
     ap.add_argument("--skip-6dof", action="store_true")
     a = ap.parse_args()
     model = GliderModel(load_vehicle("kiost_ug400"))
@@ -46,10 +49,12 @@ def main() -> None:
           f"{cold.max_constraint_violation:.1e}")
     if not a.skip_6dof:
         t = time.perf_counter()
-        opt6 = make_optimizer(model, "speed", dof="6dof", method=a.method, intervals=a.intervals)
+        opt6 = make_optimizer(model, "speed", dof="6dof", method=a.method,
+                              intervals=a.intervals_6dof)
         b6 = time.perf_counter() - t
         r6 = opt6.solve(model.p0, q)
-        print(f"6-DOF: build {b6:.2f} s, cold solve {r6.solve_time:.2f} s ({r6.iterations} "
+        print(f"6-DOF, {a.intervals_6dof} intervals: build {b6:.2f} s, cold solve "
+              f"{r6.solve_time:.2f} s ({r6.iterations} "
               f"iterations, {r6.status}; target <= 10 s), "
               f"{mps_to_kn(r6.mean_horizontal_speed) if r6.ok else float('nan'):.4f} kn")
 
