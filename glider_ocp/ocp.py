@@ -869,8 +869,13 @@ def diagnose_cycle(problem: CycleProblem, res: CycleResult, p: np.ndarray, q: np
             "the inflections cost more time than the straight legs can make up")
         return (f"a mean horizontal speed of {mps_to_kn(tgt):.2f} kn is out of reach: {why}"
                 f"{reach} (steady glide at best: {steady_best:.2f} kn)")
+    hint = ""
+    if problem.dof == "6dof" and res.status == "solver_failed":
+        # the uncontrolled lateral modes make the 6-DOF KKT system ill-conditioned on fine
+        # Gauss grids (measured: 100 and 120 intervals solve, 160 and 200 do not)
+        hint = "; the 6-DOF cycle solves reliably with --intervals 100 (the default)"
     return (f"{problem.objective} cycle not found ({res.message}); the steady glide reaches "
-            f"{steady_best:.2f} kn within the limits")
+            f"{steady_best:.2f} kn within the limits{hint}")
 
 
 # -- plots and CLI ------------------------------------------------------------------------------
