@@ -870,7 +870,7 @@ def diagnose_cycle(problem: CycleProblem, res: CycleResult, p: np.ndarray, q: np
         return (f"a mean horizontal speed of {mps_to_kn(tgt):.2f} kn is out of reach: {why}"
                 f"{reach} (steady glide at best: {steady_best:.2f} kn)")
     hint = ""
-    if problem.dof == "6dof" and res.status == "solver_failed":
+    if problem.dof == "6dof" and res.status in ("solver_failed", "infeasible"):
         # the uncontrolled lateral modes make the 6-DOF KKT system ill-conditioned on fine
         # Gauss grids (measured: 100 and 120 intervals solve, 160 and 200 do not)
         hint = "; the 6-DOF cycle solves reliably with --intervals 100 (the default)"
