@@ -16,14 +16,17 @@ and the envelope theorem gives the objective's gradient from the multipliers alo
 df*/dp = dL/dp = df/dp + lam_g' dg/dp, a cross-check of the first.
 
 :class:`KKTSensitivity` does this for any CasADi NLP: it identifies the active set with a
-tolerance, merges a bound stated twice (a bound and an equality on the same variable, e.g.
-the initial state), polishes the IPOPT point by Newton's method on the active-set KKT system
-(IPOPT stops at a barrier parameter of ~1e-9, whose interior offsets would otherwise blur
-the derivatives), checks LICQ, strict complementarity and the inertia of the KKT matrix, and
-refuses (:class:`SensitivityRefused`) rather than return numbers that may be wrong. Dense
-numpy linear algebra serves small systems (SVD for LICQ, eigenvalues of the reduced Hessian);
-CasADi's sparse LU (``csparse``) and its LDL' inertia (``ldl``) serve OCP-sized ones, every
-solve checked by its residual.
+tolerance and settles it on the linearised KKT system, merges a bound stated twice (a bound
+and an equality on the same variable, e.g. the initial state) and keeps constraints that
+others structurally imply out of the KKT matrix, polishes the IPOPT point by Newton's method
+on the active-set KKT system (IPOPT stops at a barrier parameter of ~1e-9, whose interior
+offsets would otherwise blur the derivatives), checks LICQ, strict complementarity and the
+inertia of the KKT matrix, gives the one-sided derivatives where a weakly active constraint
+moves, and refuses (:class:`SensitivityRefused`) rather than return numbers that may be
+wrong. Dense numpy linear algebra serves small systems (SVD for LICQ, eigenvalues of the
+reduced Hessian); OCP-sized ones get one sparse LDL' factorisation (``casadi.ldl``) of an
+equilibrated quasi-definite form of the KKT matrix, bordered as the active set grows, every
+solve refined against the exact KKT matrix and checked by its residual.
 
 On top: :func:`glide_sensitivity` (the steady glide, :class:`~glider_ocp.steady.SteadyGlide`)
 and :func:`cycle_sensitivity` (the dive-climb cycle OCP with free phase durations,
@@ -60,6 +63,16 @@ from .units import KNOT, to_si
 
 #: Largest KKT system solved with dense numpy linear algebra.
 DENSE_MAX = 600
+#: Largest relative residual of an accepted KKT solve.
+SOLVE_TOL = 1e-8
+#: Relative residual the refinement of a sensitivity solve aims at (the sensitivities are then
+#: accurate to about 1e-9 relative).
+SOLVE_TOL_REFINE = 1e-10
+#: Most updates of the active set from the linearised KKT system per round.
+MAX_PREDICT = 6
+#: Largest relative difference of one-sided derivatives treated as none (see
+#: :meth:`KKTSensitivity.sensitivities`).
+KINK_TOL = 1e-6
 _DEBUG = False
 
 
@@ -89,6 +102,13 @@ class KKTPoint:
     assumptions : dict
         Active-set size, LICQ, strict complementarity, weakly active and duplicate
         constraints, second-order sufficiency (inertia), the polish's KKT residual.
+    duplicates : list of int
+        Bounds merged into an equality on the same variable (kept out of the set).
+    weak_side : dict
+        +1 (at the lower bound) or -1 (upper) for each weakly active ``"g"``, and for each
+        weakly active or duplicate ``"x"`` (in that order).
+    layout : list
+        The order of the active constraints in ``factor`` and ``C``: [("g" | "x", indices)].
     """
 
     x: np.ndarray
@@ -101,6 +121,255 @@ class KKTPoint:
     assumptions: dict = field(default_factory=dict)
     factor: object = None
     C: object = None
+    duplicates: list = field(default_factory=list)
+    weak_side: dict = field(default_factory=dict)
+    layout: list = field(default_factory=list)
+
+
+class _KKTFactor:
+    """Solves with the KKT matrix K = [[H, C'], [C, 0]] (n primal rows, m active constraints).
+
+    Dense (n + m <= :data:`DENSE_MAX`): numpy least squares on K (minimum-norm multipliers
+    when C has dependent rows), SVD of C for LICQ, eigenvalues of the reduced Hessian.
+
+    Sparse: one LDL' factorisation (``casadi.ldl``: AMD ordering, no pivoting) of the
+    quasi-definite M = [[H_s + rho C_s'C_s, C_s'], [C_s, -eps I]] of the equilibrated K_s =
+    S K S (Ruiz scaling), which factorises stably in any order once H_s + rho C_s'C_s > 0
+    (Vanderbei 1995; rho makes it so wherever the reduced Hessian is positive definite).
+    K_s z = b is equivalent to [[H_s + rho C_s'C_s, C_s'], [C_s, 0]] z = [b1 + rho C_s'b2; b2],
+    which M matches up to eps: refinement against K gains about two digits per step, also
+    when C has dependent rows (for a consistent b; the primal part is then unique).
+    Constraints that join the set later (rows B below C0) are bordered on by their Schur
+    complement S = B~ M^-1 B~' (B~ = [B, 0]), and the factorisation of a nearby point serves
+    as well: every solve is refined against the exact current K and returns its residual.
+    (CasADi 3.8's MUMPS returns wrong solutions on indefinite KKT matrices without a warning,
+    unless they are quasi-definite; its sparse LU and QR fill in to seconds or minutes.)
+
+    By Sylvester's law M has exactly m negative eigenvalues iff H + (rho + 1/eps) C'C > 0, i.e.
+    iff the reduced Hessian is positive definite (to O(eps)): second-order sufficiency from
+    the pivots of M and the eigenvalues of S. LICQ: K z = [0; v] with a random v is
+    consistent iff C has full row rank.
+    """
+
+    RHO = 1.0
+    EPS = 1e-8
+    SCALING_PASSES = 3
+
+    def __init__(self, H: ca.DM, C: ca.DM):
+        self.n, self.m0 = H.size1(), C.size1()
+        self.m = self.m0
+        self.dense = self.n + self.m0 <= DENSE_MAX
+        self.nb, self.B = 0, None
+        self.K = None
+        if self.dense:
+            self.kind = "dense (numpy)"
+            self.set_matrix(H, C)
+            return
+        self._factorise(H, C)
+
+    def _factorise(self, H: ca.DM, C: ca.DM) -> None:
+        n, m = self.n, self.m0
+        # symmetric equilibration (Ruiz, row 2-norms): K_s = S K S
+        (hr, hc, hv), (cr, cc, cv) = _triplets(H), _triplets(C)
+        s1, s2 = np.ones(n), np.ones(m)
+        for _ in range(self.SCALING_PASSES):
+            ah, ac = (hv * s1[hr] * s1[hc]) ** 2, (cv * s2[cr] * s1[cc]) ** 2
+            rx = np.bincount(hr, ah, n) + np.bincount(cc, ac, n)
+            ry = np.bincount(cr, ac, m)
+            s1 = s1 / np.sqrt(np.sqrt(np.where(rx > 0, rx, 1.0)))
+            s2 = s2 / np.sqrt(np.sqrt(np.where(ry > 0, ry, 1.0)))
+        Hs = ca.DM(H.sparsity(), hv * s1[hr] * s1[hc])
+        Cs = ca.DM(C.sparsity(), cv * s2[cr] * s1[cc])
+        S1 = ca.DM(ca.Sparsity.diag(n), s1)
+        S2 = ca.DM(ca.Sparsity.diag(m), s2)
+        if m:
+            CtC = ca.mtimes(Cs.T, Cs)
+            hmax = float(np.max(np.abs(hv) * s1[hr] * s1[hc])) if len(hv) else 0.0
+            cmax = float(np.max(np.bincount(cc, (cv * s2[cr] * s1[cc]) ** 2, n)))
+            rho = self.RHO * max(hmax, 1e-12) / max(cmax, 1e-300)
+        else:
+            CtC, rho = ca.DM(n, n), 0.0
+        for _ in range(3):
+            M = (ca.blockcat([[Hs + rho * CtC, Cs.T], [Cs, -self.EPS * ca.DM.eye(m)]]) if m
+                 else Hs)
+            D, LT, perm = ca.ldl(M, True)
+            d = np.array(D).ravel()
+            if np.all(np.isfinite(d)) and np.all(d != 0):
+                break
+            rho = 100 * rho if rho else 1.0
+        else:
+            raise SensitivityRefused("the KKT matrix has zero pivots whatever the "
+                                     "regularisation")
+        self.rho, self.D, self.LT, self.perm = rho, D, LT, perm
+        self.negative0 = int(np.sum(d < 0))
+        # K z = b  <=>  K_s (S^-1 z) = S b  <=>  [[H_s + rho C_s'C_s, C_s'], [C_s, 0]] S^-1 z
+        # = T S b,  T = [[I, rho C_s'], [0, I]]; M differs from that matrix by -eps I
+        self.pre = (ca.blockcat([[S1, rho * ca.mtimes(Cs.T, S2)], [ca.DM(m, n), S2]]) if m
+                    else S1)
+        self.post = ca.diagcat(S1, S2) if m else S1
+        self.ops = (self.pre, self.post, None, None, None)
+        self.kind = (f"sparse LDL' (casadi.ldl) of the equilibrated quasi-definite KKT matrix, "
+                     f"rho {rho:.3g}, eps {self.EPS:g}, refined")
+
+    def _base(self, R: ca.DM) -> ca.DM:
+        """One pass of the factorisation: ~K0^-1 R (R: n + m0 rows)."""
+        z = ca.ldl_solve(ca.mtimes(self.pre, R), self.D, self.LT, self.perm)
+        return ca.mtimes(self.post, z)
+
+    def border(self, B: ca.DM) -> None:
+        """Rows B (nb x n) of constraints that joined the set after the factorisation.
+
+        The bordered solve [z; w] = [z1 - W w; w], z1 = K0^-1 r, w = S^-1 (B z1 - s),
+        W = K0^-1 [B'; 0], S = B W, runs as a few products on the whole right-hand side
+        [r; s] (no slicing).
+        """
+        self.nb, self.B = B.size1(), B
+        if self.dense:
+            return
+        n, m0, nb = self.n, self.m0, self.nb
+        N0 = n + m0
+        if not nb:
+            self.ops = (self.pre, self.post, None, None, None)
+            return
+        W = self._base(ca.vertcat(B.T, ca.DM(m0, nb)))
+        S = np.array(ca.mtimes(B, W[:n, :]))
+        self.S = 0.5 * (S + S.T)
+        Sp = ca.DM(np.linalg.pinv(self.S, rcond=1e-12, hermitian=True))
+        eye = ca.DM(ca.Sparsity.diag(nb), 1.0)
+        Gy = ca.mtimes(Sp, ca.horzcat(ca.mtimes(B, self.post[:n, :n]), ca.DM(nb, m0)))
+        Gs = -ca.horzcat(ca.DM(nb, N0), Sp)
+        # [z; w] = post Y - [W; -I] w,  w = Gy Y + Gs [r; s]
+        self.ops = (ca.horzcat(self.pre, ca.DM(N0, nb)), ca.vertcat(self.post, ca.DM(nb, N0)),
+                    Gy, Gs, ca.vertcat(W, -eye))
+
+    def set_matrix(self, H: ca.DM, C: ca.DM) -> None:
+        """Solve with K = [[H, C'], [C, 0]]: C holds the factorisation's rows, then the
+        bordered ones (the factorisation may be of a nearby point)."""
+        m = C.size1()
+        self.m = m
+        self.K = ca.blockcat([[H, C.T], [C, ca.DM(m, m)]])
+        self.Kc = C
+        if self.dense:
+            self.Kd = np.array(self.K)
+            self.Hd = np.array(H)
+            self._pinv = None
+
+    def _apply(self, R: ca.DM) -> ca.DM:
+        if self.dense:  # the minimum-norm solution (dependent rows of C allowed)
+            if self._pinv is None:
+                self._pinv = np.linalg.pinv(self.Kd, rcond=1e-13)
+            return ca.DM(self._pinv @ np.array(R))
+        pre, post, Gy, Gs, V = self.ops
+        Y = ca.ldl_solve(ca.mtimes(pre, R), self.D, self.LT, self.perm)
+        if Gy is None:
+            return ca.mtimes(post, Y)
+        return ca.mtimes(post, Y) - ca.mtimes(V, ca.mtimes(Gy, Y) + ca.mtimes(Gs, R))
+
+    def apply(self, r: np.ndarray) -> np.ndarray:
+        """An approximate K^-1 r: one pass of the factorisation (and of the border)."""
+        return np.array(self._apply(ca.DM(r))).reshape(np.shape(r))
+
+    def solve(self, b: np.ndarray, tol: float = 1e-12,
+              maxit: int = 20) -> tuple[np.ndarray, np.ndarray]:
+        """x with K x = b, and each column's relative residual sum|K x - b| / sum|b|.
+
+        Refinement stops when every column has converged to ``tol`` or stopped improving.
+        """
+        b = np.asarray(b, float)
+        Bn = b.reshape(b.shape[0], -1)
+        k = Bn.shape[1]
+        if not Bn.size:
+            return b.copy(), np.zeros(k)
+        scale = np.maximum(np.abs(Bn).sum(axis=0), 1e-300)
+        B, K = ca.DM(Bn), self.K
+        X, R = ca.DM.zeros(*Bn.shape), B
+        res = np.full(k, np.inf)
+        prev_X, prev_res = X, res
+        with np.errstate(all="ignore"):
+            for _ in range(maxit):
+                X = X + self._apply(R)
+                R = B - ca.mtimes(K, X)
+                res = np.array(ca.sum1(ca.fabs(R))).ravel() / scale
+                res = np.where(np.isfinite(res), res, np.inf)
+                if _DEBUG:
+                    print("  refine", np.array2string(res, precision=1), file=sys.stderr)
+                worse = res > prev_res
+                if worse.any() or not np.any((res > tol) & (res < 0.25 * prev_res)):
+                    break
+                prev_X, prev_res = X, res
+        if worse.any():  # the last step made some columns worse: keep their previous values
+            X = ca.horzcat(*[prev_X[:, j] if worse[j] else X[:, j] for j in range(k)])
+            res = np.where(worse, prev_res, res)
+        return np.array(X).reshape(b.shape), res
+
+    def second_order(self) -> bool | None:
+        """Is the reduced Hessian Z' H Z positive definite (Z spanning null(C))?"""
+        if not self.dense:
+            extra = int(np.sum(np.linalg.eigvalsh(self.S) < -self.EPS)) if self.nb else 0
+            return bool(self.negative0 + self.nb - extra == self.m0 + self.nb)
+        C = np.array(self.Kc)
+        if C.shape[0]:
+            _, s, vt = np.linalg.svd(C)
+            rank = int(np.sum(s > 1e-10 * max(s[0], 1.0)))
+            Z = vt[rank:].T
+        else:
+            Z = np.eye(self.n)
+        if Z.shape[1] == 0:
+            return True
+        red = Z.T @ self.Hd @ Z
+        return bool(np.all(np.linalg.eigvalsh(0.5 * (red + red.T)) > 1e-12))
+
+    def check(self) -> tuple[bool, dict]:
+        """(LICQ, details); raises :class:`_StaleFactorError` when the solves are inaccurate.
+
+        Dense: singular values of C. Sparse: a consistent system K z = K z0 (z0 random) must
+        solve to 1e-10 (else the factorisation is stale or inaccurate), and K z = [0; v]
+        (v random) solves iff the active constraint gradients are independent.
+        """
+        n, m = self.n, self.m
+        if m == 0:
+            return True, {"method": "no active constraints"}
+        if self.dense:
+            s = np.linalg.svd(np.array(self.Kc), compute_uv=False)
+            smin, smax = (float(s[-1]) if len(s) == m else 0.0), float(s[0])
+            return bool(smin > 1e-9 * max(smax, 1.0)), {
+                "method": "singular values of the active Jacobian",
+                "active_jacobian_singular_values": {"min": smin, "max": smax}}
+        # two fixed, generic vectors (no random module: its import alone costs milliseconds)
+        z0 = np.sin(1e3 * np.sqrt(np.arange(1.0, n + m + 1)))
+        consistent = np.array(ca.mtimes(self.K, ca.DM(z0))).ravel()
+        probe = np.concatenate([np.zeros(n), np.cos(1e3 * np.sqrt(np.arange(2.0, m + 2)))])
+        _, res = self.solve(np.column_stack([consistent, probe]), tol=1e-10)
+        if not res[0] < 1e-10:
+            raise _StaleFactorError(res[0])
+        return bool(res[1] < 1e-9), {
+            "method": "a random multiplier probe K z = [0; v] solves iff C has full row rank",
+            "probe_residual": float(res[1])}
+
+
+class _StaleFactorError(Exception):
+    """The factorisation does not solve the current KKT matrix accurately."""
+
+
+def _lcp(q: np.ndarray, S: np.ndarray) -> np.ndarray | None:
+    """w >= 0 with q + S w >= 0 and w'(q + S w) = 0 (S small, positive semidefinite).
+
+    Principal pivoting with the least-index rule (Murty 1974); None if it does not settle.
+    """
+    k = len(q)
+    tol = 1e-12 * max(float(np.max(np.abs(q))) if k else 0.0, 1e-300)
+    basis = q < -tol
+    for _ in range(20 * k + 20):
+        w = np.zeros(k)
+        idx = np.where(basis)[0]
+        if len(idx):
+            w[idx] = np.linalg.lstsq(S[np.ix_(idx, idx)], -q[idx], rcond=1e-12)[0]
+        z = q + S @ w
+        bad = np.where((basis & (w < -tol)) | (~basis & (z < -tol)))[0]
+        if not len(bad):
+            return np.maximum(w, 0.0)
+        basis[bad[0]] = ~basis[bad[0]]
+    return None
 
 
 class KKTSensitivity:
@@ -110,8 +379,8 @@ class KKTSensitivity:
     ----------
     nlp : dict or None
         ``{"x", "p", "f", "g"}`` CasADi expressions (SX or MX). With ``solver`` it serves
-        only the mixed derivatives d(grad_x L, g, f)/dp along parameter directions (forward
-        over reverse, no expansion, so that an OCP's ``map`` stays a map).
+        only the mixed derivatives d(grad_x L, g, f)/dp along one parameter direction
+        (forward over reverse), built once (:meth:`prepare`) and mapped over directions.
     lbg, ubg : array_like
         Constraint bounds (constants; ``lbg == ubg`` marks an equality).
     solver : casadi.Function, optional
@@ -125,7 +394,9 @@ class KKTSensitivity:
         Refuse whenever the active constraint gradients are dependent. Otherwise a dependent
         set is accepted when the KKT system stays consistent (the dependency is structural:
         e.g. an energy state held at zero by its bound and by an idle pump whose flow is at
-        its own bound); the primal sensitivities are then unique, the multipliers not.
+        its own bound; the implied constraints must then not move, or move only inward
+        where their multiplier is zero); the primal sensitivities are then unique, the
+        multipliers not.
     """
 
     def __init__(self, nlp: dict | None, lbg, ubg, solver: ca.Function | None = None,
@@ -134,6 +405,7 @@ class KKTSensitivity:
         self.ubg = np.asarray(ubg, float).ravel()
         self.tol_active, self.tol_mult, self.strict_licq = tol_active, tol_mult, strict_licq
         self._nlp = nlp
+        self._dir1: ca.Function | None = None
         self._dir_cache: dict[int, ca.Function] = {}
         if solver is None:
             if nlp is None:
@@ -150,8 +422,8 @@ class KKTSensitivity:
 
     # -- evaluation helpers ------------------------------------------------------------------
     def _H(self, x, p, lam_g) -> ca.DM:
-        Ht = self._hess(x, p, 1.0, lam_g)
-        return Ht + Ht.T - ca.diag(ca.diag(Ht))
+        Ht = self._hess(x, p, 1.0, lam_g)  # the upper triangle
+        return ca.triu2symm(Ht) if Ht.sparsity().is_triu() else Ht
 
     def _eval(self, x, p, lam_g):
         """f, g, grad_x (f + lam_g' g), grad_p (f + lam_g' g), dg/dx."""
@@ -159,26 +431,32 @@ class KKTSensitivity:
         _, A = self._jac(x, p)
         return float(fv), np.array(gv).ravel(), np.array(gx).ravel(), np.array(gp).ravel(), A
 
+    def prepare(self) -> float:
+        """Build the mixed-derivative function once (seconds for an OCP); returns the time."""
+        t0 = time.perf_counter()
+        if self._dir1 is None:
+            if self._nlp is not None:
+                x, p, f, g = (self._nlp[n] for n in ("x", "p", "f", "g"))
+                kind = ca.MX if isinstance(x, ca.MX) else ca.SX
+                lam = kind.sym("lam_g", self.ng)
+                d = kind.sym("d", self.np_)
+                gx = ca.gradient(f + ca.dot(lam, g), x)
+                self._dir1 = ca.Function("kkt_dir", [x, p, lam, d],
+                                         [ca.jtimes(ca.vertcat(gx, g, f), p, d)])
+            else:
+                xs, ps = ca.SX.sym("x", self.nx), ca.SX.sym("p", self.np_)
+                lam, d = ca.SX.sym("lam_g", self.ng), ca.SX.sym("d", self.np_)
+                fv, gv, gx, _ = self._grad(xs, ps, 1.0, lam)
+                self._dir1 = ca.Function("kkt_dir", [xs, ps, lam, d],
+                                         [ca.jtimes(ca.vertcat(gx, gv, fv), ps, d)])
+        return time.perf_counter() - t0
+
     def directional(self, k: int) -> ca.Function:
         """(x, p, lam_g, D) -> d/dp [grad_x L; g; f] D for k directions D (np x k)."""
-        if k in self._dir_cache:
-            return self._dir_cache[k]
-        if self._nlp is not None:
-            x, p, f, g = (self._nlp[n] for n in ("x", "p", "f", "g"))
-            kind = ca.MX if isinstance(x, ca.MX) else ca.SX
-            lam = kind.sym("lam_g", self.ng)
-            D = kind.sym("D", self.np_, k)
-            gx = ca.gradient(f + ca.dot(lam, g), x)
-            F = ca.Function("kkt_dir", [x, p, lam, D],
-                            [ca.jtimes(ca.vertcat(gx, g, f), p, D)])
-        else:
-            xs, ps = ca.SX.sym("x", self.nx), ca.SX.sym("p", self.np_)
-            lam, D = ca.SX.sym("lam_g", self.ng), ca.SX.sym("D", self.np_, k)
-            fv, gv, gx, _ = self._grad(xs, ps, 1.0, lam)
-            F = ca.Function("kkt_dir", [xs, ps, lam, D],
-                            [ca.jtimes(ca.vertcat(gx, gv, fv), ps, D)])
-        self._dir_cache[k] = F
-        return F
+        if k not in self._dir_cache:
+            self.prepare()
+            self._dir_cache[k] = self._dir1.map(k)
+        return self._dir_cache[k]
 
     # -- active set --------------------------------------------------------------------------
     def _classify(self, vals, lo, hi, lam) -> np.ndarray:
@@ -211,144 +489,246 @@ class KKTSensitivity:
                     break
         return single
 
-    def _kkt(self, H: ca.DM, A: ca.DM, act_g, act_x) -> tuple[ca.DM, ca.DM]:
-        n = self.nx
-        E = ca.DM(ca.Sparsity.triplet(len(act_x), n, list(range(len(act_x))),
-                                      [int(j) for j in act_x]), 1.0)
-        C = ca.vertcat(A[[int(i) for i in act_g], :], E)
-        m = C.size1()
-        return ca.blockcat([[H, C.T], [C, ca.DM(m, m)]]), C
+    def _layout_C(self, A: ca.DM, layout) -> ca.DM:
+        """The active Jacobian in the order of ``layout`` ([("g" | "x", indices), ...])."""
+        parts = []
+        for kind, idx in layout:
+            if not len(idx):
+                continue
+            if kind == "g":
+                parts.append(A[[int(i) for i in idx], :])
+            else:
+                parts.append(ca.DM(ca.Sparsity.triplet(len(idx), self.nx, list(range(len(idx))),
+                                                       [int(j) for j in idx]), 1.0))
+        return ca.vertcat(*parts) if parts else ca.DM(0, self.nx)
 
-    def factor(self, K: ca.DM, n: int) -> _KKTFactor:
-        """A factorisation of the KKT matrix K (n primal rows) with verified solves."""
-        # the class is defined below; Python resolves the name at call time
-        return _KKTFactor(K, n)
+    def _C(self, A: ca.DM, act_g, act_x) -> ca.DM:
+        """The active Jacobian: rows act_g of dg/dx over unit rows of the bounds act_x."""
+        return self._layout_C(A, [("g", act_g), ("x", act_x)])
+
+    def factor(self, H: ca.DM, C: ca.DM) -> _KKTFactor:
+        """A factorisation of K = [[H, C'], [C, 0]] with residual-checked solves."""
+        return _KKTFactor(H, C)
 
     # -- analysis ----------------------------------------------------------------------------
-    def analyse(self, x, p, lam_g, lam_x, lbx, ubx, max_rounds: int = 6) -> KKTPoint:
+    def analyse(self, x, p, lam_g, lam_x, lbx, ubx, max_rounds: int = 8) -> KKTPoint:
         """Active set, polish and checks at an IPOPT solution; raises :class:`SensitivityRefused`.
 
-        Newton's method on the active-set KKT system F(x, nu) = [grad_x L + lam_x; c_A - b_A]
-        = 0; a constraint whose multiplier takes the wrong sign leaves the set, one violated
-        after the polish enters it, and the polish repeats. Constraints at their bound with a
-        zero multiplier are *weakly active*: kept out of the set and checked in
-        :meth:`sensitivities` (they must not move to first order).
+        Each round first settles the active set on the linearised KKT system (the step from
+        the current set; constraints it would violate join, inequalities whose multiplier it
+        would turn to the wrong sign leave: a few bordered solves on one factorisation), then
+        polishes by Newton's method on F(x, nu) = [grad_x L + lam_x; c_A - b_A] = 0 (chord
+        steps; refactorised only when they slow down), then re-checks the set at the polished
+        point. Active constraints that are structurally implied by others (sparse systems:
+        the unmatched rows of a Dulmage-Mendelsohn decomposition of the active Jacobian, with
+        the active bounds held exactly: e.g. an idle pump's flow bound behind the energy bound
+        it implies) are kept out of the KKT matrix with their multipliers fixed. The checks
+        (LICQ of the rest, inertia) run at the polished point. Constraints at their bound with
+        a zero multiplier are *weakly active*: kept out of the set and treated in
+        :meth:`sensitivities`. Refuses when the set does not settle or the polish fails.
         """
+        n = self.nx
+        lo_g, hi_g = self.lbg, self.ubg
         x = np.asarray(x, float).copy()
         p = np.asarray(p, float)
         lbx, ubx = np.asarray(lbx, float), np.asarray(ubx, float)
         lam_g = np.asarray(lam_g, float).copy()
         lam_x = np.asarray(lam_x, float).copy()
         f, gv, gx, _, A = self._eval(x, p, lam_g)
-        act_g = self._classify(gv, self.lbg, self.ubg, lam_g)
+        act_g = self._classify(gv, lo_g, hi_g, lam_g)
         act_x = self._classify(x, lbx, ubx, lam_x)
         log: list[str] = []
-        dup: dict[int, int] = {}
+        dup_all: dict[int, int] = {}
         kkt_res = math.nan
+        state = {"fac": None, "base": None, "n_fact": 0, "moved": False, "set": None,
+                 "implied": (np.zeros(0, int), np.zeros(0, int))}
+        free_x = np.isfinite(lbx) | np.isfinite(ubx)
+        ineq_g_all = lo_g < hi_g
+
+        def prepare(act_g, act_x):
+            """Zero the inactive multipliers, project the bounds, find the implied rows.
+
+            An implied row keeps its multiplier (a valid split of a non-unique one) fixed.
+            """
+            lam_g[~_mask(act_g, self.ng)] = 0.0
+            lam_x[~_mask(act_x, n)] = 0.0
+            bnd_g = _side(gv, lo_g, hi_g, lam_g)
+            bnd_x = _side(x, lbx, ubx, lam_x)
+            x[act_x] = bnd_x[act_x]  # exactly on the bound
+            A = self._jac(x, p)[1]
+            eff_g, eff_x = self._effective(state, act_g, act_x, A)
+            return eff_g, eff_x, bnd_g, bnd_x, A
+
         for _round in range(max_rounds):
             dup = self._duplicates(A, act_g, act_x)
-            act_x = np.setdiff1d(act_x, list(dup)).astype(int)
+            dup_all.update(dup)
+            act_x = _minus(act_x, list(dup), n)
             for j, i in dup.items():  # the bound's multiplier moves to the equality
-                col = A[i, j]
-                lam_g[i] += float(lam_x[j]) / float(col) if float(col) else 0.0
-            keep_g = np.zeros(self.ng, bool)
-            keep_g[act_g] = True
-            keep_x = np.zeros(self.nx, bool)
-            keep_x[act_x] = True
-            lam_g[~keep_g] = 0.0
-            lam_x[~keep_x] = 0.0
-            bnd_g = _side(gv, self.lbg, self.ubg, lam_g)
-            bnd_x = _side(x, lbx, ubx, lam_x)
-            f, gv, gx, _, A = self._eval(x, p, lam_g)
-
-            def resid(x, lam_g, lam_x, gv, gx, bnd_g=bnd_g, bnd_x=bnd_x, act_g=act_g,
-                      act_x=act_x):
-                return np.concatenate([gx + lam_x, gv[act_g] - bnd_g[act_g],
-                                       x[act_x] - bnd_x[act_x]])
-
-            r = resid(x, lam_g, lam_x, gv, gx)
-            kkt_res = float(np.max(np.abs(r))) if r.size else 0.0
-            for _it in range(8):
+                col = float(A[i, j])
+                lam_g[i] += float(lam_x[j]) / col if col else 0.0
+            # 1. the active set of the linearised system
+            left_g, left_x = np.zeros(self.ng, bool), np.zeros(n, bool)
+            for _pred in range(MAX_PREDICT + 1):
+                eff_g, eff_x, bnd_g, bnd_x, A = prepare(act_g, act_x)
+                f, gv, gx = self._eval_light(x, p, lam_g)
+                layout = self._ready(state, eff_g, eff_x, x, p, lam_g, A)
+                r = self._residual(layout, gx + lam_x, gv, bnd_g, x, bnd_x)
+                step = state["fac"].apply(-r)
+                dxs = step[:n]
+                g_lin = gv + np.array(ca.mtimes(A, ca.DM(dxs))).ravel()
+                x_lin = x + dxs
+                lgn, lxn = lam_g.copy(), lam_x.copy()
+                _add_multipliers(layout, step[n:], lgn, lxn)
+                out_g = ~_mask(act_g, self.ng) & ineq_g_all
+                out_x = ~(_mask(act_x, n) | _mask(list(dup_all), n)) & free_x
+                tol = self.tol_active
+                enter_g = np.where(out_g & ((g_lin < lo_g - tol) | (g_lin > hi_g + tol)))[0]
+                enter_x = np.where(out_x & ((x_lin < lbx - tol) | (x_lin > ubx + tol)))[0]
+                leave_g = [int(i) for i in eff_g if ineq_g_all[i] and _wrong_sign(
+                    gv[i], lo_g[i], hi_g[i], lgn[i], self.tol_mult)]
+                leave_x = [int(j) for j in eff_x if lbx[j] < ubx[j] and _wrong_sign(
+                    x[j], lbx[j], ubx[j], lxn[j], self.tol_mult)]
+                if _DEBUG:
+                    print("predict", _pred, enter_g.tolist(), enter_x.tolist(), leave_g, leave_x,
+                          file=sys.stderr)
+                if not (len(enter_g) or len(enter_x) or leave_g or leave_x):
+                    break
+                # a constraint that re-enters after leaving: the prediction cycles
+                if _pred == MAX_PREDICT or left_g[enter_g].any() or left_x[enter_x].any():
+                    raise SensitivityRefused("the active set does not settle on the linearised "
+                                             "KKT system: the point is too far from a KKT point, "
+                                             "or the optimum sits where the active set changes")
+                left_g[leave_g] = True
+                left_x[leave_x] = True
+                log.append(f"linearised: {len(leave_g) + len(leave_x)} left, "
+                           f"{len(enter_g) + len(enter_x)} entered")
+                act_g = _plus(_minus(act_g, leave_g, self.ng), enter_g, self.ng)
+                act_x = _plus(_minus(act_x, leave_x, n), enter_x, n)
+            # 2. Newton's method (chord steps) on the KKT system of this set
+            fresh = False
+            for _it in range(20):
+                r = self._residual(layout, gx + lam_x, gv, bnd_g, x, bnd_x)
+                kkt_res = float(np.max(np.abs(r))) if r.size else 0.0
                 if kkt_res < 1e-10:
                     break
-                H = self._H(x, p, lam_g)
-                K, _ = self._kkt(H, A, act_g, act_x)
-                step, sres = self.factor(K, self.nx).solve(-r, refine=4, residual=True,
-                                                           strict=True)
-                t = 1.0
-                for _ls in range(8):  # backtracking on the KKT residual
-                    xn = x + t * step[: self.nx]
+                if state["fac"] is None:
+                    A = self._jac(x, p)[1]
+                    layout = self._ready(state, eff_g, eff_x, x, p, lam_g, A)
+                    fresh = True
+                fac = state["fac"]
+                step = fac.apply(-r)
+                t, res_n = 1.0, math.inf
+                for _ls in range(6):  # backtracking on the KKT residual
+                    xn = x + t * step[:n]
+                    xn[act_x] = bnd_x[act_x]
                     lgn, lxn = lam_g.copy(), lam_x.copy()
-                    lgn[act_g] += t * step[self.nx: self.nx + len(act_g)]
-                    lxn[act_x] += t * step[self.nx + len(act_g):]
-                    fn, gvn, gxn, _gpn, An = self._eval(xn, p, lgn)
-                    rn = resid(xn, lgn, lxn, gvn, gxn)
+                    _add_multipliers(layout, t * step[n:], lgn, lxn)
+                    fn, gvn, gxn = self._eval_light(xn, p, lgn)
+                    rn = self._residual(layout, gxn + lxn, gvn, bnd_g, xn, bnd_x)
                     res_n = float(np.max(np.abs(rn)))
                     if res_n < kkt_res:
                         break
                     t *= 0.5
                 if _DEBUG:
-                    print("polish", _round, _it, kkt_res, res_n, t, len(act_g), len(act_x), sres,
-                          file=sys.stderr)
+                    print("polish", _round, _it, kkt_res, res_n, t, len(eff_g), len(eff_x),
+                          fresh, file=sys.stderr)
                 if not res_n < kkt_res:
+                    if fresh:  # a Newton step that fails: the set is wrong
+                        break
+                    state["fac"] = None  # a stale chord step: factorise here
+                    continue
+                x[:], lam_g[:], lam_x[:] = xn, lgn, lxn
+                f, gv, gx = fn, gvn, gxn
+                state["moved"] = True
+                slow = res_n > 0.5 * kkt_res
+                kkt_res, fresh = res_n, False
+                if t < 0.1:  # the active set is wrong: re-check it first
                     break
-                stalled = t < 0.1
-                x, lam_g, lam_x, f, gv, gx, A, r = xn, lgn, lxn, fn, gvn, gxn, An, rn
-                kkt_res = res_n
-                if stalled:  # the active set is wrong: re-check it first
-                    break
-            # re-check the active set after the polish
-            ineq_g = act_g[self.lbg[act_g] < self.ubg[act_g]]
-            wrong_g = [int(i) for i in ineq_g
-                       if _wrong_sign(gv[i], self.lbg[i], self.ubg[i], lam_g[i], self.tol_mult)]
-            wrong_x = [int(j) for j in act_x if lbx[j] < ubx[j]
+                if slow:
+                    state["fac"] = None
+            # 3. re-check the active set at the polished point
+            A = self._jac(x, p)[1]
+            wrong_g = [int(i) for i in eff_g if ineq_g_all[i] and _wrong_sign(
+                gv[i], lo_g[i], hi_g[i], lam_g[i], self.tol_mult)]
+            wrong_x = [int(j) for j in eff_x if lbx[j] < ubx[j]
                        and _wrong_sign(x[j], lbx[j], ubx[j], lam_x[j], self.tol_mult)]
-            out_g = np.setdiff1d(np.arange(self.ng), act_g)
-            out_x = np.setdiff1d(np.arange(self.nx), np.union1d(act_x, list(dup)))
-            viol_g = out_g[(gv[out_g] < self.lbg[out_g] - self.tol_active)
-                           | (gv[out_g] > self.ubg[out_g] + self.tol_active)]
-            viol_x = out_x[(x[out_x] < lbx[out_x] - self.tol_active)
-                           | (x[out_x] > ubx[out_x] + self.tol_active)]
+            out_g = ~_mask(act_g, self.ng)
+            out_x = ~(_mask(act_x, n) | _mask(list(dup_all), n))
+            viol_g = np.where(out_g & ((gv < lo_g - self.tol_active)
+                                       | (gv > hi_g + self.tol_active)))[0]
+            viol_x = np.where(out_x & ((x < lbx - self.tol_active)
+                                       | (x > ubx + self.tol_active)))[0]
             if not (wrong_g or wrong_x or len(viol_g) or len(viol_x)):
                 break
             log.append(f"round {_round + 1}: {len(wrong_g) + len(wrong_x)} left, "
                        f"{len(viol_g) + len(viol_x)} entered")
-            act_g = np.union1d(np.setdiff1d(act_g, wrong_g), viol_g).astype(int)
-            act_x = np.union1d(np.setdiff1d(act_x, wrong_x), viol_x).astype(int)
+            act_g = _plus(_minus(act_g, wrong_g, self.ng), viol_g, self.ng)
+            act_x = _plus(_minus(act_x, wrong_x, n), viol_x, n)
         else:
             raise SensitivityRefused("the active set does not settle: the optimum sits where "
                                      "the active set changes")
         # weakly active: at the bound with a zero multiplier -> out of the set, checked later
-        ineq_g = act_g[self.lbg[act_g] < self.ubg[act_g]]
-        small_g = [int(i) for i in ineq_g if abs(lam_g[i]) <= self.tol_mult]
-        small_x = [int(j) for j in act_x if lbx[j] < ubx[j] and abs(lam_x[j]) <= self.tol_mult]
-        act_g = np.setdiff1d(act_g, small_g).astype(int)
-        act_x = np.setdiff1d(act_x, small_x).astype(int)
-        out_g = np.setdiff1d(np.arange(self.ng), act_g)
-        out_x = np.setdiff1d(np.arange(self.nx), np.union1d(act_x, list(dup)))
-        near_g = out_g[np.minimum(np.abs(gv[out_g] - self.lbg[out_g]),
-                                  np.abs(gv[out_g] - self.ubg[out_g])) <= self.tol_active]
+        small_g = [int(i) for i in eff_g if ineq_g_all[i] and abs(lam_g[i]) <= self.tol_mult]
+        small_x = [int(j) for j in eff_x if lbx[j] < ubx[j] and abs(lam_x[j]) <= self.tol_mult]
+        if small_g or small_x:
+            act_g = _minus(act_g, small_g, self.ng)
+            act_x = _minus(act_x, small_x, n)
+            eff_g, eff_x = self._effective(state, act_g, act_x, A)
+        imp_g, imp_x = state["implied"]
+        # implied rows with a multiplier (or equalities) stay put; the others are weakly active
+        pin_g = [int(i) for i in imp_g if not ineq_g_all[i] or abs(lam_g[i]) > self.tol_mult]
+        pin_x = [int(j) for j in imp_x if abs(lam_x[j]) > self.tol_mult]
+        out_g = np.where(~_mask(act_g, self.ng))[0]
+        out_x = np.where(~(_mask(act_x, n) | _mask(list(dup_all), n)))[0]
+        near_g = out_g[np.minimum(np.abs(gv[out_g] - lo_g[out_g]),
+                                  np.abs(gv[out_g] - hi_g[out_g])) <= self.tol_active]
         near_x = out_x[np.minimum(np.abs(x[out_x] - lbx[out_x]),
                                   np.abs(x[out_x] - ubx[out_x])) <= self.tol_active]
         weak = {"g": sorted(set(small_g) | {int(i) for i in near_g}),
                 "x": sorted(set(small_x) | {int(j) for j in near_x})}
+        implied = {"g": sorted(int(i) for i in imp_g if int(i) not in pin_g),
+                   "x": sorted(int(j) for j in imp_x if int(j) not in pin_x)}
+        dups = sorted(dup_all)
+        wg = np.array(weak["g"] + implied["g"], int)
+        wx = np.array(weak["x"] + implied["x"] + dups, int)
+        weak_side = {"g": np.where(np.abs(gv[wg] - lo_g[wg])
+                                   <= np.abs(gv[wg] - hi_g[wg]), 1.0, -1.0),
+                     "x": np.where(np.abs(x[wx] - lbx[wx]) <= np.abs(x[wx] - ubx[wx]),
+                                   1.0, -1.0)}
+        # the checks at the polished point, on the last factorisation (of a nearby point, with
+        # its border: refinement then takes ~7 steps instead of ~5, cheaper than factorising
+        # afresh) as long as it solves accurately there
         H = self._H(x, p, lam_g)
-        K, C = self._kkt(H, A, act_g, act_x)
-        fac = self.factor(K, self.nx)
-        smin, smax = fac.active_jacobian_singular_values(C)
-        licq = bool(C.size1() == 0 or smin > 1e-9 * max(smax, 1.0))
-        sosc = fac.second_order(C, H)
-        ineq_g = act_g[self.lbg[act_g] < self.ubg[act_g]]
-        ineq_x = act_x[lbx[act_x] < ubx[act_x]]
+        if state["fac"] is not None and state["fac"].dense:
+            state["fac"] = None
+        for _attempt in range(2):
+            layout = self._ready(state, eff_g, eff_x, x, p, lam_g, A, H)
+            fac = state["fac"]
+            C = self._layout_C(A, layout)
+            fac.set_matrix(H, C)
+            try:
+                licq, licq_info = fac.check()
+                break
+            except _StaleFactorError as exc:
+                if _attempt:
+                    raise SensitivityRefused(f"the KKT solves are inaccurate (relative "
+                                             f"residual {exc.args[0]:.3g})") from None
+                state["fac"] = None
+        n_implied = len(imp_g) + len(imp_x)
+        licq = bool(licq and not n_implied)
+        sosc = fac.second_order()
+        ineq_g = eff_g[ineq_g_all[eff_g]]
+        ineq_x = eff_x[lbx[eff_x] < ubx[eff_x]]
         mults = np.concatenate([np.abs(lam_g[ineq_g]), np.abs(lam_x[ineq_x])])
         assumptions = {
-            "active_set_size": int(C.size1()),
-            "active_equalities": int(len(act_g) - len(ineq_g)),
-            "active_inequalities": len(ineq_g),
+            "active_set_size": int(C.size1()) + n_implied,
+            "active_equalities": int(np.sum(~ineq_g_all[act_g])),
+            "active_inequalities": int(np.sum(ineq_g_all[act_g])),
             "active_bounds": len(act_x),
-            "duplicate_bounds_merged": len(dup),
+            "duplicate_bounds_merged": len(dup_all),
             "licq": licq,
-            "active_jacobian_singular_values": {"min": smin, "max": smax},
+            "licq_check": {**licq_info, "implied_by_dependent": {
+                "g": sorted(int(i) for i in imp_g), "x": sorted(int(j) for j in imp_x)}},
             "strict_complementarity": not (weak["g"] or weak["x"]),
             "smallest_active_inequality_multiplier": (float(np.min(mults)) if mults.size
                                                       else None),
@@ -356,13 +736,14 @@ class KKTSensitivity:
             "second_order_sufficient": sosc,
             "kkt_residual": kkt_res,
             "polish": log or ["active set unchanged"],
+            "factorisations": state["n_fact"],
             "linear_solver": fac.kind,
-            "tolerances": {"active": self.tol_active, "multiplier": self.tol_mult},
+            "tolerances": {"active": self.tol_active, "multiplier": self.tol_mult,
+                           "one_sided": KINK_TOL},
         }
         reasons = []
         if not licq and self.strict_licq:
-            reasons.append("LICQ fails: the active constraint gradients are linearly dependent "
-                           f"(smallest singular value {smin:.3g})")
+            reasons.append("LICQ fails: the active constraint gradients are linearly dependent")
         if sosc is False:
             reasons.append("second-order sufficiency fails: the reduced Hessian is not "
                            "positive definite")
@@ -370,187 +751,230 @@ class KKTSensitivity:
             reasons.append(f"the KKT residual after polishing is {kkt_res:.3g}")
         if reasons:
             raise SensitivityRefused("; ".join(reasons), assumptions)
-        return KKTPoint(x, p, lam_g, lam_x, act_g, act_x, float(f), assumptions, fac, C)
+        weak_side.update(pinned_g=pin_g, pinned_x=pin_x, implied_g=implied["g"],
+                         implied_x=implied["x"])
+        return KKTPoint(x, p, lam_g, lam_x, eff_g, eff_x, float(f), assumptions, fac, C,
+                        dups, weak_side, layout)
+
+    def _effective(self, state, act_g, act_x, A) -> tuple[np.ndarray, np.ndarray]:
+        """The active set without the rows structurally implied by the others (sparse only).
+
+        The unmatched rows of a maximum matching of the active Jacobian's pattern (exact
+        zeros dropped, the bounds held exactly): equalities first, then inequalities, then
+        bounds, so that a bound or an inequality is dropped rather than an equality.
+        """
+        key = (act_g.tobytes(), act_x.tobytes())
+        if state["set"] != key:
+            state["set"] = key
+            imp = (np.zeros(0, int), np.zeros(0, int))
+            if self.nx + len(act_g) + len(act_x) > DENSE_MAX:
+                eq = act_g[self.lbg[act_g] == self.ubg[act_g]]
+                ineq = act_g[self.lbg[act_g] < self.ubg[act_g]]
+                order = np.concatenate([eq, ineq])
+                C = ca.sparsify(self._layout_C(A, [("g", order), ("x", act_x)]))
+                btf = C.sparsity().btf()
+                rows = np.asarray(btf[1], int)[btf[5][0]:btf[5][1]]
+                ng = len(order)
+                imp = (np.sort(order[rows[rows < ng]]), np.sort(act_x[rows[rows >= ng] - ng]))
+            state["implied"] = imp
+        imp_g, imp_x = state["implied"]
+        return _minus(act_g, imp_g, self.ng), _minus(act_x, imp_x, self.nx)
+
+    def _eval_light(self, x, p, lam_g):
+        """f, g, grad_x (f + lam_g' g)."""
+        fv, gv, gx, _ = self._grad(x, p, 1.0, lam_g)
+        return float(fv), np.array(gv).ravel(), np.array(gx).ravel()
+
+    def _ready(self, state, act_g, act_x, x, p, lam_g, A, H=None) -> list:
+        """The factorisation for this set (a fresh one unless the last one's rows are all
+        still active: the new rows bordered on), and the row layout it solves in."""
+        fac, base = state["fac"], state["base"]
+        if fac is None or not (np.all(_mask(act_g, self.ng)[base[0]])
+                               and np.all(_mask(act_x, self.nx)[base[1]])):
+            base = (np.asarray(act_g, int).copy(), np.asarray(act_x, int).copy())
+            H = self._H(x, p, lam_g) if H is None else H
+            fac = self.factor(H, self._C(A, *base))
+            state.update(fac=fac, base=base, n_fact=state["n_fact"] + 1, moved=False, H=H)
+        layout = [("g", base[0]), ("x", base[1]), ("g", _minus(act_g, base[0], self.ng)),
+                  ("x", _minus(act_x, base[1], self.nx))]
+        key = (tuple(layout[2][1]), tuple(layout[3][1]))
+        if getattr(fac, "border_key", None) != key or (fac.dense and H is not None):
+            fac.border(self._layout_C(A, layout[2:]))
+            fac.border_key = key
+            if fac.dense:  # the whole matrix, with the Hessian of the factorisation's point
+                fac.set_matrix(state["H"] if H is None else H, self._layout_C(A, layout))
+        return layout
+
+    @staticmethod
+    def _residual(layout, gradL, gv, bnd_g, x, bnd_x) -> np.ndarray:
+        """KKT residual [grad_x L + lam_x; c_A - b_A] in the order of ``layout``."""
+        parts = [gradL]
+        for kind, idx in layout:
+            parts.append(gv[idx] - bnd_g[idx] if kind == "g" else x[idx] - bnd_x[idx])
+        return np.concatenate(parts)
 
     def sensitivities(self, pt: KKTPoint, D: np.ndarray, dbound_x: np.ndarray | None = None,
-                      names: Sequence[str] | None = None) -> dict[str, np.ndarray]:
+                      names: Sequence[str] | None = None, out_jac: np.ndarray | None = None,
+                      out_floor: np.ndarray | None = None,
+                      one_sided: str = "refuse") -> dict[str, np.ndarray]:
         """dx/dtheta, df/dtheta along parameter directions D (np x k), checked.
 
         ``dbound_x`` (nx x k) moves bounds with the parameters (a variable fixed by its
         bounds, e.g. the ballast of a best-angle glide). Returns ``dx`` (nx x k), ``df`` (k,
         chain rule), ``df_envelope`` (k, from the multipliers: dL/dp D + lam_x' dbound) and
-        ``residual``. Refuses when the KKT system is inconsistent (dependent active
-        constraints that move apart) or a weakly active constraint would move (the
-        derivative is then one-sided), naming the constraint and the parameter.
+        ``residual``. Refuses when the KKT system is inconsistent or a constraint implied by
+        dependent ones would move (dependent active constraints that move apart).
+
+        Weakly active constraints (at the bound, zero multiplier; also the implied and the
+        merged ones): the derivative along +D and along -D each solve a small complementarity
+        problem (the constraint stays free where it moves inward, joins the set where it
+        would be violated; its gradient bordered onto the KKT system). Where the right and
+        left derivatives of the outputs (``out_jac`` (n_out x nx) dx, default dx itself)
+        agree within :data:`KINK_TOL` relative (or ``out_floor``, n_out x k, absolute), their
+        mean is returned. Otherwise the derivative is one-sided: ``one_sided="refuse"``
+        refuses, naming the constraint, the parameter and the two values; ``"report"``
+        returns ``dx`` as the mean and adds ``dx_right``, ``dx_left`` and ``kinked`` (n_out x
+        k, true where the two differ).
         """
+        n = self.nx
         D = np.asarray(D, float).reshape(self.np_, -1)
         k = D.shape[1]
         names = list(names) if names is not None else [f"p{j}" for j in range(k)]
         dd = np.array(self.directional(k)(pt.x, pt.p, pt.lam_g, D)).reshape(-1, k)
-        Lxp, gpD, fpD = dd[: self.nx], dd[self.nx: self.nx + self.ng], dd[-1]
-        rhs_x = np.zeros((len(pt.active_x), k))
-        if dbound_x is not None:
-            rhs_x = np.asarray(dbound_x, float)[pt.active_x, :]
-        rhs = -np.vstack([Lxp, gpD[pt.active_g, :], -rhs_x])
-        sol, res = pt.factor.solve(rhs, refine=10, residual=True, strict=True)
-        if not res < 1e-8:
-            why = ("the active constraints are linearly dependent and move apart with the "
-                   "parameters (the active set changes)" if not pt.assumptions["licq"]
-                   else "the KKT solve is inaccurate")
+        Lxp, gpD, fpD = dd[:n], dd[n: n + self.ng], dd[-1]
+        dbx = np.zeros((n, k)) if dbound_x is None else np.asarray(dbound_x, float)
+        layout = pt.layout or [("g", pt.active_g), ("x", pt.active_x)]
+        rhs = -np.vstack([Lxp, *(gpD[idx, :] if kind == "g" else -dbx[idx, :]
+                                 for kind, idx in layout)])
+        sol, res_cols = pt.factor.solve(rhs, tol=SOLVE_TOL_REFINE)
+        res = float(np.max(res_cols)) if k else 0.0
+        dependent = "the active constraints are linearly dependent and move apart with the " \
+                    "parameters (the active set changes)"
+        if not res < SOLVE_TOL:
+            why = dependent if not pt.assumptions["licq"] else "the KKT solve is inaccurate"
             raise SensitivityRefused(f"{why} (relative residual {res:.3g})", pt.assumptions)
-        dx = sol[: self.nx]
-        # weakly active constraints must stay at their bound to first order
+        dx = sol[:n]
+        scale = np.maximum(np.abs(dx).max(axis=0), 1e-300)
         weak = pt.assumptions["weakly_active"]
-        moving = []
-        if weak["g"]:
-            Aw = np.array(self._jac(pt.x, pt.p)[1][weak["g"], :])
-            mot = Aw @ dx + gpD[weak["g"], :]
-            moving += [(f"g[{i}]", names[j]) for (r, i) in enumerate(weak["g"])
-                       for j in range(k) if abs(mot[r, j]) > 1e-7 * max(1.0, np.abs(dx).max())]
-        for j in weak["x"]:
-            mot = dx[j] - (dbound_x[j] if dbound_x is not None else 0.0)
-            moving += [(f"x[{j}]", names[c]) for c in range(k)
-                       if abs(mot[c]) > 1e-7 * max(1.0, np.abs(dx).max())]
-        if moving:
-            what = ", ".join(f"{c} under {q}" for c, q in moving[:6])
-            raise SensitivityRefused(
-                f"strict complementarity fails: {len(moving)} weakly active constraint(s) "
-                f"(at the bound with a zero multiplier) would move ({what}); the derivative "
-                "is one-sided", pt.assumptions)
+        pin_g, pin_x = pt.weak_side.get("pinned_g", []), pt.weak_side.get("pinned_x", [])
+        if pin_g or pin_x:  # implied rows that hold a multiplier must not move
+            mot = np.vstack([np.array(self._jac(pt.x, pt.p)[1][pin_g, :]) @ dx + gpD[pin_g, :],
+                             dx[pin_x] - dbx[pin_x]])
+            if np.any(np.abs(mot) > 1e-8 * scale):
+                raise SensitivityRefused(dependent, pt.assumptions)
+        wg = list(weak["g"]) + list(pt.weak_side.get("implied_g", []))
+        wx = (list(weak["x"]) + list(pt.weak_side.get("implied_x", []))
+              + list(pt.duplicates))
+        nw = len(wg) + len(wx)
+        info = {"moving": 0, "max_relative_difference": 0.0}
+        extra: dict[str, np.ndarray] = {}
+        if nw:
+            Cw = np.zeros((nw, n))
+            if wg:
+                Cw[: len(wg)] = np.array(self._jac(pt.x, pt.p)[1][wg, :])
+            Cw[np.arange(len(wg), nw), wx] = 1.0
+            sig = np.concatenate([pt.weak_side["g"], pt.weak_side["x"]])
+            # oriented motion (>= 0 feasible) of the weakly active constraints
+            mot = Cw @ dx
+            if wg:
+                mot[: len(wg)] += gpD[wg, :]
+            if wx:
+                mot[len(wg):] -= dbx[wx, :]
+            mot *= sig[:, None]
+            movers = np.abs(mot) > 1e-12 * scale[None, :]
+            if movers.any():
+                dx, info, extra = self._one_sided(pt, dx, mot, movers, Cw, sig, wg, wx, names,
+                                                  out_jac, out_floor, one_sided == "report")
         _, _, gfx, _ = self._grad(pt.x, pt.p, 1.0, np.zeros(self.ng))
         df = np.array(gfx).ravel() @ dx + fpD
         env = np.array(self._grad(pt.x, pt.p, 1.0, pt.lam_g)[3]).ravel() @ D
         if dbound_x is not None:  # bound multipliers price a moving bound
-            env = env - pt.lam_x @ np.asarray(dbound_x, float)
-        pt.assumptions["weakly_active_implied"] = bool(weak["g"] or weak["x"])
-        return {"dx": dx, "df": df, "df_envelope": env, "residual": res}
+            env = env - pt.lam_x @ dbx
+        pt.assumptions["weakly_active_implied"] = bool(nw)
+        pt.assumptions["one_sided"] = info
+        return {"dx": dx, "df": df, "df_envelope": env, "residual": res, **extra}
+
+    def _one_sided(self, pt, dx, mot, movers, Cw, sig, wg, wx, names, out_jac, out_floor,
+                   report: bool):
+        """Right and left derivatives with moving weakly active constraints; their mean."""
+        n = dx.shape[0]
+        nw = len(sig)
+        m = pt.factor.K.size1() - n
+        Y, res_w = pt.factor.solve(np.vstack([Cw.T, np.zeros((m, nw))]), tol=SOLVE_TOL_REFINE)
+        if not np.max(res_w) < SOLVE_TOL:
+            raise SensitivityRefused("the KKT solve for the weakly active constraints is "
+                                     "inaccurate", pt.assumptions)
+        Ys = Y[:n] * sig[None, :]
+        S = Cw @ Ys * sig[:, None]
+        S = 0.5 * (S + S.T)
+        right, left = dx.copy(), dx.copy()
+        for j in np.where(movers.any(axis=0))[0]:
+            wp, wm = _lcp(mot[:, j], S), _lcp(-mot[:, j], S)
+            if wp is None or wm is None:
+                raise SensitivityRefused(
+                    f"strict complementarity fails: the one-sided derivatives along "
+                    f"{names[j]} with {nw} weakly active constraint(s) are not found",
+                    pt.assumptions)
+            right[:, j] = dx[:, j] + Ys @ wp
+            left[:, j] = dx[:, j] - Ys @ wm
+        J = np.eye(n) if out_jac is None else np.asarray(out_jac, float)
+        yr, yl = J @ right, J @ left
+        diff = np.abs(yr - yl)
+        size = np.maximum(np.abs(yr), np.abs(yl))
+        floor = (1e-3 * KINK_TOL * np.max(size, axis=0, keepdims=True)
+                 if out_floor is None else np.asarray(out_floor, float))
+        rel = np.where(diff > floor, diff / np.maximum(size, 1e-300), 0.0)
+        bad = diff > KINK_TOL * size + floor
+        info = {"moving": int(movers.any(axis=1).sum()),
+                "max_relative_difference": float(np.max(rel))}
+        info["one_sided_derivatives"] = int(bad.sum())
+        if report:
+            return 0.5 * (right + left), info, {"dx_right": right, "dx_left": left,
+                                                "kinked": bad}
+        if bad.any():
+            i, j = np.unravel_index(np.argmax(np.where(bad, rel, -1.0)), bad.shape)
+            what = ", ".join([(f"g[{wg[r]}]" if r < len(wg) else f"x[{wx[r - len(wg)]}]")
+                              for r in np.where(movers[:, j])[0]][:6])
+            oname = f"output {i}" if out_jac is not None else f"x[{i}]"
+            raise SensitivityRefused(
+                f"strict complementarity fails: weakly active constraint(s) (at the bound with "
+                f"a zero multiplier) move under {names[j]} ({what}): the derivative is "
+                f"one-sided, d {oname} / d {names[j]} = {yr[i, j]:.6g} from the right, "
+                f"{yl[i, j]:.6g} from the left", pt.assumptions)
+        return 0.5 * (right + left), info, {}
 
 
-class _KKTFactor:
-    """KKT matrix K = [[H, C'], [C, 0]] factorised once, solves refined against K itself.
+def _triplets(A: ca.DM) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(rows, columns, values) of A's nonzeros."""
+    sp = A.sparsity()
+    rows = np.array(sp.row(), int)
+    cols = np.repeat(np.arange(A.size2()), np.diff(np.array(sp.colind(), int)))
+    return rows, cols, np.array(A.nonzeros(), float)
 
-    Small systems (<= :data:`DENSE_MAX`): numpy least squares (a dependent C still gives the
-    minimum-norm multipliers). Large: CasADi's sparse LDL' (no pivoting) of the regularised
-    K_r = [[H + eps I, C'], [C, -eps I]], then iterative refinement x += K_r^-1 (b - K x),
-    which converges to a solution of K x = b whenever that system is consistent; eps is
-    tried from :data:`EPS_LIST` until the residual against the exact K is below 1e-10. The
-    residual is always returned: a wrong factorisation cannot pass silently (CasADi's MUMPS
-    and CSparse return wrong numbers, or none, on these singular KKT matrices).
-    """
 
-    EPS_LIST = (1e-6, 1e-5, 1e-7, 1e-4, 1e-8)
+def _mask(idx, size: int) -> np.ndarray:
+    """Boolean mask of length size, true at idx."""
+    out = np.zeros(size, bool)
+    out[np.asarray(idx, int)] = True
+    return out
 
-    def __init__(self, K: ca.DM, n: int):
-        self.K, self.n, self.m = K, n, K.size1() - n
-        self._eps_i = 0
-        if K.size1() <= DENSE_MAX:
-            self.kind = "dense (numpy)"
-            self.Kd = np.array(K)
-            return
-        self._factorise()
 
-    def _factorise(self) -> None:
-        eps = self.EPS_LIST[self._eps_i]
-        self.kind = f"sparse LDL' (casadi ldl), regularised eps={eps:g}, refined"
-        self.Kr = self.K + ca.diagcat(eps * ca.DM.eye(self.n), -eps * ca.DM.eye(self.m))
-        self.ls = ca.Linsol("kkt_ldl", "ldl", self.Kr.sparsity())
-        self.ls.sfact(self.Kr)
-        self.ls.nfact(self.Kr)
+def _minus(a, b, size: int) -> np.ndarray:
+    """Sorted indices in a but not in b (all < size)."""
+    return np.where(_mask(a, size) & ~_mask(b, size))[0]
 
-    def _raw(self, b: np.ndarray) -> np.ndarray:
-        if self.kind.startswith("dense"):
-            return np.linalg.lstsq(self.Kd, b, rcond=1e-13)[0]
-        return np.array(self.ls.solve(self.Kr, ca.DM(b))).reshape(b.shape)
 
-    def _mul(self, x: np.ndarray) -> np.ndarray:
-        if self.kind.startswith("dense"):
-            return self.Kd @ x
-        return np.array(ca.mtimes(self.K, ca.DM(x))).reshape(x.shape)
+def _plus(a, b, size: int) -> np.ndarray:
+    """Sorted indices in a or b (all < size)."""
+    return np.where(_mask(a, size) | _mask(b, size))[0]
 
-    def _refined(self, b, refine, scale):
-        with np.errstate(all="ignore"):
-            x = self._raw(b)
-            res = float(np.max(np.abs(self._mul(x) - b))) / scale
-            for _ in range(refine):
-                if not res > 1e-12:
-                    break
-                x = x + self._raw(b - self._mul(x))
-                res = float(np.max(np.abs(self._mul(x) - b))) / scale
-        return x, (res if math.isfinite(res) else math.inf)
 
-    def solve(self, b: np.ndarray, refine: int = 3, residual: bool = False,
-              strict: bool = False):
-        """x with K x = b (refined); with ``residual`` also max|K x - b| / max|b|.
-
-        ``strict``: try the other regularisations until the residual is below 1e-10.
-        """
-        b = np.asarray(b, float)
-        if not b.size:
-            return (b.copy(), 0.0) if residual else b.copy()
-        scale = max(float(np.max(np.abs(b))), 1e-300)
-        x, res = self._refined(b, refine, scale)
-        best = (x, res)
-        while (strict and not self.kind.startswith("dense") and res > 1e-10
-               and self._eps_i + 1 < len(self.EPS_LIST)):
-            self._eps_i += 1
-            self._factorise()
-            x, res = self._refined(b, max(refine, 10), scale)
-            if res < best[1]:
-                best = (x, res)
-        return best if residual else best[0]
-
-    def inertia_negative(self) -> int | None:
-        """Negative eigenvalues of the regularised K (sparse only): m when the reduced
-        Hessian is positive definite."""
-        if self.kind.startswith("dense"):
-            return None
-        return int(self.ls.neig(self.Kr))
-
-    def active_jacobian_singular_values(self, C: ca.DM) -> tuple[float, float]:
-        """(smallest, largest) singular value of the active Jacobian C (dense), or estimates
-        of those of the KKT matrix K (sparse: inverse iteration, Gershgorin bound)."""
-        m = C.size1()
-        if m == 0:
-            return math.inf, 0.0
-        if self.kind.startswith("dense"):
-            s = np.linalg.svd(np.array(C), compute_uv=False)
-            return (float(s[-1]) if len(s) == m else 0.0), float(s[0])
-        # sparse: inverse iteration with the KKT factorisation; K is nonsingular iff C has
-        # full row rank and the reduced Hessian is nonsingular, so a singular K (smallest
-        # singular value at the regularisation's floor) flags dependent constraints
-        v = np.random.default_rng(0).standard_normal(self.K.size1())
-        lam = math.inf
-        for _ in range(6):
-            w = self._refined(v, 1, 1.0)[0]
-            nrm = float(np.linalg.norm(w))
-            if not math.isfinite(nrm) or nrm == 0:
-                return 0.0, math.nan
-            lam = float(np.linalg.norm(v)) / nrm
-            v = w / nrm
-        smax = float(np.max(np.abs(np.array(ca.sum2(ca.fabs(self.K))))))  # Gershgorin
-        eps = self.EPS_LIST[self._eps_i]
-        return (0.0 if lam < 10 * eps else lam), smax
-
-    def second_order(self, C: ca.DM, H: ca.DM) -> bool | None:
-        """Is the reduced Hessian Z' H Z positive definite (Z spanning null(C))?
-
-        Dense: eigenvalues of Z' H Z. Sparse: the inertia of the regularised K (Gould 1985:
-        m negative eigenvalues iff Z' H Z > 0 when C has full rank); None when unknown.
-        """
-        if not self.kind.startswith("dense"):
-            neg = self.inertia_negative()
-            return None if neg is None else bool(neg == self.m)
-        n = self.n
-        if C.size1():
-            _, s, vt = np.linalg.svd(np.array(C))
-            rank = int(np.sum(s > 1e-10 * max(s[0], 1.0)))
-            Z = vt[rank:].T
-        else:
-            Z = np.eye(n)
-        if Z.shape[1] == 0:
-            return True
-        red = Z.T @ np.array(H) @ Z
-        return bool(np.all(np.linalg.eigvalsh(0.5 * (red + red.T)) > 1e-12))
+def _add_multipliers(layout, dnu: np.ndarray, lam_g: np.ndarray, lam_x: np.ndarray) -> None:
+    """lam += dnu, dnu in the order of ``layout`` (in place)."""
+    k = 0
+    for kind, idx in layout:
+        (lam_g if kind == "g" else lam_x)[idx] += dnu[k: k + len(idx)]
+        k += len(idx)
 
 
 def _side(vals, lo, hi, lam):
@@ -737,6 +1161,9 @@ class SensitivityResult:
     objective_envelope : numpy.ndarray
         df*/dtheta from the multipliers (envelope theorem), beside ``jacobian``'s row
         ``objective`` from the chain rule.
+    one_sided : dict
+        output -> parameter -> {"right", "left"} where a weakly active constraint makes the
+        derivative one-sided (those ``jacobian`` entries are NaN).
     """
 
     problem: str
@@ -748,6 +1175,7 @@ class SensitivityResult:
     objective_envelope: np.ndarray
     timings: dict = field(default_factory=dict)
     units: dict = field(default_factory=dict)
+    one_sided: dict = field(default_factory=dict)
 
     @property
     def output_names(self) -> list[str]:
@@ -761,6 +1189,16 @@ class SensitivityResult:
         with np.errstate(divide="ignore", invalid="ignore"):
             return np.where(y[:, None] != 0, self.jacobian * th[None, :] / y[:, None], np.nan)
 
+    def central(self) -> np.ndarray:
+        """``jacobian`` with each one-sided entry replaced by the mean of its two sides (the
+        limit of central differences)."""
+        J = self.jacobian.copy()
+        names = [q.name for q in self.parameters]
+        for o, row in self.one_sided.items():
+            for q, v in row.items():
+                J[self.output_names.index(o), names.index(q)] = 0.5 * (v["right"] + v["left"])
+        return J
+
     def table(self, kind: str = "jacobian") -> dict[str, dict[str, float]]:
         M = self.jacobian if kind == "jacobian" else self.elasticity
         return {o: {q.name: float(M[i, j]) for j, q in enumerate(self.parameters)}
@@ -769,11 +1207,13 @@ class SensitivityResult:
     def propagate(self, std: dict[str, float]) -> dict[str, float]:
         """First-order standard deviations of the outputs for independent parameter errors.
 
-        sigma_y^2 = sum_j (dy/dtheta_j sigma_j)^2, sigma_j in the parameter's named unit.
+        sigma_y^2 = sum_j (dy/dtheta_j sigma_j)^2, sigma_j in the parameter's named unit; NaN
+        where a one-sided derivative meets a nonzero sigma.
         """
         s = np.array([std.get(q.name, 0.0) for q in self.parameters])
-        return {o: float(np.sqrt(np.sum((self.jacobian[i] * s) ** 2)))
-                for i, o in enumerate(self.outputs)}
+        with np.errstate(invalid="ignore"):  # a one-sided derivative (NaN) with sigma 0 is void
+            terms = np.where(s[None, :] != 0, (self.jacobian * s[None, :]) ** 2, 0.0)
+        return {o: float(np.sqrt(np.sum(terms[i]))) for i, o in enumerate(self.outputs)}
 
 
 class GlideProblem:
@@ -935,6 +1375,7 @@ class CycleProblem:
         self.lbg, self.ubg = self.opt.lbg, self.opt.ubg
         t0 = time.perf_counter()
         self.kkt = KKTSensitivity(self.opt.nlp_dict, self.lbg, self.ubg, solver=self.opt.nlp)
+        self.kkt.prepare()  # the mixed derivatives, once per problem
         L = self.opt._layout
         N, nx, nu, nz = L["N"], L["nx"], L["nu"], L["nz"]
         st = self.opt.problem.states
@@ -984,15 +1425,17 @@ class CycleProblem:
     def tight_solve(self, pfull: np.ndarray, sol: dict) -> dict:
         """Warm-started IPOPT re-solve at tol 1e-12 from ``sol`` (for the KKT polish)."""
         if not hasattr(self, "_tight"):
-            from .ocp import Collocation
-
-            opts = {"expand": isinstance(self.opt.method, Collocation), "print_time": False,
+            # the nominal solver's derivative functions: no second symbolic derivation
+            opts = {name: self.opt.nlp.get_function(fn) for name, fn in
+                    (("grad_f", "nlp_grad_f"), ("jac_g", "nlp_jac_g"),
+                     ("hess_lag", "nlp_hess_l"))}
+            opts.update({"print_time": False,
                     "error_on_fail": False, "ipopt.print_level": 0, "ipopt.sb": "yes",
                     "ipopt.tol": 1e-12, "ipopt.acceptable_tol": 1e-10,
                     "ipopt.max_iter": 500, "ipopt.warm_start_init_point": "yes",
                     "ipopt.mu_init": 1e-8, "ipopt.warm_start_bound_push": 1e-9,
                     "ipopt.warm_start_mult_bound_push": 1e-9,
-                    "ipopt.warm_start_slack_bound_push": 1e-9}
+                    "ipopt.warm_start_slack_bound_push": 1e-9})
             self._tight = ca.nlpsol("cycle_tight", "ipopt", self.opt.nlp_dict, opts)
         out = self._tight(x0=sol["x"], lam_x0=sol["lam_x"], lam_g0=sol["lam_g"], p=pfull,
                           lbx=self.lbx, ubx=self.ubx, lbg=self.lbg, ubg=self.ubg)
@@ -1025,6 +1468,10 @@ class CycleProblem:
 
 def sensitivity(problem, names: Sequence[str], sol: dict | None = None) -> SensitivityResult:
     """Sensitivities of ``problem``'s optimum (solved here unless ``sol`` is given).
+
+    Where a weakly active constraint gives way on one side only, the derivative of an output
+    is one-sided: that ``jacobian`` entry is NaN and ``one_sided`` holds its right and left
+    values (``central()`` their mean); every other entry is two-sided.
 
     Raises
     ------
@@ -1066,20 +1513,35 @@ def sensitivity(problem, names: Sequence[str], sol: dict | None = None) -> Sensi
                               {"status": "refused", "assumptions": first.assumptions})
     D = np.column_stack([q.direction for q in params]) if params else np.zeros((len(pfull), 0))
     B = problem.bound_direction(params)
-    try:
-        s = problem.kkt.sensitivities(pt, D, B, [q.name for q in params])
-    except SensitivityRefused as exc:
-        raise InfeasibleError(f"sensitivities refused: {exc}",
-                              {"status": "refused", "assumptions": pt.assumptions}) from None
     y, jx, jp = problem.outputs(pt.x, pfull)
+    # one-sided derivatives that differ by less than KINK_TOL in elasticity count as equal
+    th = np.array([abs(q.nominal) or 1.0 for q in params])
+    floor = KINK_TOL * (np.abs(y)[:, None] + 1e-300) / th[None, :]
+    try:
+        s = problem.kkt.sensitivities(pt, D, B, [q.name for q in params], out_jac=jx,
+                                      out_floor=floor, one_sided="report")
+    except SensitivityRefused as exc:
+        msg = str(exc)
+        for i, o in enumerate(problem.output_names):
+            msg = msg.replace(f"d output {i} /", f"d {o} /")
+        raise InfeasibleError(f"sensitivities refused: {msg}",
+                              {"status": "refused", "assumptions": pt.assumptions}) from None
     Jy = jx @ s["dx"] + jp @ D
+    one_sided: dict[str, dict[str, dict[str, float]]] = {}
+    if "kinked" in s and s["kinked"].any():
+        # a weakly active constraint gives way on one side only: no two-sided derivative
+        Jr, Jl = jx @ s["dx_right"] + jp @ D, jx @ s["dx_left"] + jp @ D
+        for i, j in zip(*np.nonzero(s["kinked"]), strict=True):
+            one_sided.setdefault(problem.output_names[i], {})[params[j].name] = {
+                "right": float(Jr[i, j]), "left": float(Jl[i, j])}
+        Jy = np.where(s["kinked"], np.nan, Jy)
     t2 = time.perf_counter()
     assumptions = dict(pt.assumptions)
     assumptions["kkt_solve_residual"] = s["residual"]
     i_obj = problem.output_names.index("objective")
     env = s["df_envelope"]
     rel = np.abs(env - Jy[i_obj]) / np.maximum(np.abs(env), 1e-12 * max(abs(y[i_obj]), 1e-300))
-    assumptions["envelope_check_max_rel_error"] = float(np.max(rel)) if rel.size else 0.0
+    assumptions["envelope_check_max_rel_error"] = float(np.nanmax(rel)) if rel.size else 0.0
     units = {"jacobian": "d output / d parameter, each in the unit its name states "
                          "(deg, kn, kg, L ...); names without a unit suffix are SI",
              "parameters": {q.name: q.unit for q in params},
@@ -1087,7 +1549,8 @@ def sensitivity(problem, names: Sequence[str], sol: dict | None = None) -> Sensi
     return SensitivityResult(problem.name, dict(zip(problem.output_names, map(float, y),
                                                     strict=True)),
                              params, Jy, s["dx"] * problem.x_si_scale()[:, None], assumptions,
-                             env, {"solve_s": t_solve, "sensitivity_s": t2 - t1}, units)
+                             env, {"solve_s": t_solve, "sensitivity_s": t2 - t1}, units,
+                             one_sided)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -1110,13 +1573,18 @@ def _solve_at(problem, p, shift, x0=None, warm=False):
     return problem.solve(p, warm=warm)
 
 
-def finite_differences(problem, res: SensitivityResult, rel_step: float = 1e-3,
-                       warm_from: dict | None = None) -> np.ndarray:
+def finite_differences(problem, res: SensitivityResult, rel_step: float | None = None,
+                       warm_from: dict | None = None, tight: bool = False) -> np.ndarray:
     """Central differences of re-solves: (y(theta + h) - y(theta - h)) / 2h, h = rel |theta|.
 
     Warm-started from the nominal optimum (the cycle) or from its point (the glide).
+    ``tight`` (the cycle): re-solves at IPOPT tol 1e-12 (``tight_solve``, from ``warm_from``)
+    instead of the optimizer's 1e-7, which leaves the pump schedule and so the energy loose
+    by far more than the derivatives' size; default step 1e-4 then, else 1e-3.
     Raises :class:`~glider_ocp.errors.InfeasibleError` when a re-solve fails.
     """
+    tight = tight and hasattr(problem, "tight_solve") and warm_from is not None
+    rel_step = (1e-4 if tight else 1e-3) if rel_step is None else rel_step
     pfull = problem.p_nominal
     out = np.zeros_like(res.jacobian)
     x_nom = warm_from["x"] if warm_from else None
@@ -1125,9 +1593,12 @@ def finite_differences(problem, res: SensitivityResult, rel_step: float = 1e-3,
         ys = []
         for sgn in (1, -1):
             p, shift = _perturbed(problem, res.parameters, j, sgn * h, pfull)
-            if not isinstance(problem, GlideProblem) and warm_from is not None:
-                problem.opt._last = {k: warm_from[k] for k in ("x", "lam_x", "lam_g")}
-            s = _solve_at(problem, p, shift, x0=x_nom, warm=warm_from is not None)
+            if tight:
+                s = problem.tight_solve(p, warm_from)
+            else:
+                if not isinstance(problem, GlideProblem) and warm_from is not None:
+                    problem.opt._last = {k: warm_from[k] for k in ("x", "lam_x", "lam_g")}
+                s = _solve_at(problem, p, shift, x0=x_nom, warm=warm_from is not None)
             if not s["ok"]:
                 raise InfeasibleError(f"finite-difference re-solve for {q.name} failed "
                                       f"({s['status']})")
@@ -1259,7 +1730,8 @@ def add_sensitivity_arguments(parser) -> None:
     parser.add_argument("--monte-carlo", type=int, default=0, metavar="N",
                         help="with --std: N warm-started re-solves to check the propagation")
     parser.add_argument("--fd-check", action="store_true",
-                        help="check every derivative against central differences of re-solves")
+                        help="check every derivative against central differences of re-solves "
+                             "(cycle: at IPOPT tol 1e-12)")
     parser.add_argument("--progress", action="store_true",
                         help="show the Monte-Carlo progress bar even when stderr is no TTY")
 
@@ -1296,12 +1768,14 @@ def build_problem(model: GliderModel, args):
         ts = None if args.target_speed_kn is None else args.target_speed_kn * KNOT
         return GlideProblem(model, "min_ballast", target_speed=ts,
                             direction=1.0 if args.direction == "dive" else -1.0)
-    from .ocp import make_optimizer
+    from .ocp import RANGE_TIME_BUDGET, make_optimizer
 
     opt = make_optimizer(model, args.objective, args.model, args.method, args.intervals)
     tgt = None if args.target_speed_kn is None else args.target_speed_kn * KNOT
-    q = opt.problem_values(args.depth, args.top_depth, tgt, args.energy_budget_j,
-                           args.time_budget_s)
+    budget = args.time_budget_s  # as optimize: 1 h for range, else practically none
+    if budget is None:
+        budget = RANGE_TIME_BUDGET if args.objective == "range" else 1e5
+    q = opt.problem_values(args.depth, args.top_depth, tgt, args.energy_budget_j, budget)
     return CycleProblem(model, opt, q)
 
 
@@ -1343,9 +1817,11 @@ def run_sensitivity(args) -> dict:
         "ranking": ranking(res),
         "timings_s": res.timings,
     }
+    if res.one_sided:
+        out["one_sided"] = res.one_sided
     if args.fd_check:
-        J_fd = finite_differences(problem, res, warm_from=sol)
-        rel = relative_error(res.jacobian, J_fd, np.array(list(res.outputs.values())),
+        J_fd = finite_differences(problem, res, warm_from=sol, tight=True)
+        rel = relative_error(res.central(), J_fd, np.array(list(res.outputs.values())),
                              res.parameters)
         out["fd_check"] = float(np.max(rel))
         out["fd_check_detail"] = {o: {q.name: float(rel[i, j])
