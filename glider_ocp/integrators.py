@@ -7,7 +7,9 @@ held (zero-order hold), so that it can be mapped, accumulated and code-generated
 
 from __future__ import annotations
 
+import os
 import shutil
+import tempfile
 
 import casadi as ca
 import numpy as np
@@ -107,8 +109,10 @@ def jit_options() -> dict | None:
     """CasADi just-in-time options when a C compiler is available, else None."""
     if shutil.which("gcc") is None and shutil.which("cc") is None:
         return None
-    return {"jit": True, "compiler": "shell",
-            "jit_options": {"flags": ["-O2"], "verbose": False}}
+    # the generated source and object files go to the temporary directory, never the cwd
+    tmp = os.path.join(tempfile.gettempdir(), "")
+    return {"jit": True, "compiler": "shell", "jit_name": "glider_ocp_jit",
+            "jit_options": {"flags": ["-O2"], "verbose": False, "directory": tmp}}
 
 
 def compiled(fun: ca.Function) -> ca.Function:

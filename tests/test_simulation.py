@@ -136,3 +136,11 @@ def test_bad_vehicle_values_raise(veh):
     low = veh.with_values(pitch_limit_deg=30.0)
     with pytest.raises(InputError, match="pitch_limit"):
         simulate(low, pitch_deg=40)
+
+
+def test_jit_leaves_nothing_in_the_working_directory(veh, tmp_path, monkeypatch):
+    """The just-in-time compiled step writes its C and object files to the temp dir."""
+    monkeypatch.chdir(tmp_path)
+    r = simulate(veh, depth=50, pitch_deg=30, model="3dof")
+    assert r.status == "ok"
+    assert list(tmp_path.iterdir()) == []
