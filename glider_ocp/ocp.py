@@ -38,7 +38,7 @@ from .errors import InputError
 from .integrators import rk4_step
 from .model import GliderModel
 from .steady import SteadyGlide
-from .units import KNOT, m3_to_cc, m3_to_l, mps_to_kn
+from .units import KNOT, deg_to_rad, l_to_m3, m3_to_cc, m3_to_l, mps_to_kn, rad_to_deg
 from .variables import Var, VarSet
 
 OBJECTIVES = ("speed", "energy", "range", "sizing")
@@ -674,10 +674,10 @@ class CycleOptimizer:
         model = pr.model
         qv = PROBLEM_PARAMS.unpack(q)
         pn = model.numeric(p)
-        lim = math.degrees(pn.pitch_limit)
+        lim = rad_to_deg(pn.pitch_limit)
         if pitch_deg is None:
             best = SteadyGlide(model).max_speed(1.0, p)
-            pitch_deg = abs(math.degrees(best.x["theta"])) if best.ok else 35.0
+            pitch_deg = abs(rad_to_deg(best.x["theta"])) if best.ok else 35.0
         pitch_deg = min(max(pitch_deg, 10.0), lim)
         sim = simulate(model, depth=qv["depth"], pitch_deg=pitch_deg, cycles=1, dt=0.1,
                        output_dt=1.0, p=p)
@@ -694,9 +694,10 @@ class CycleOptimizer:
         st = pr.states
         X = np.zeros((len(st), N + 1))
         src = {"x": c["x_m"] - c["x_m"][i0], "z": np.clip(z, qv["top_depth"], qv["depth"]),
-               "theta": np.radians(c["pitch_deg"]), "u": c["u_mps"], "w": c["w_mps"],
-               "q": np.radians(c["pitch_rate_deg_per_s"]), "rp1": c["moving_mass_m"],
-               "dV": c["ballast_volume_l"] * 1e-3, "energy": c["energy_j"] - c["energy_j"][i0]}
+               "theta": deg_to_rad(c["pitch_deg"]), "u": c["u_mps"], "w": c["w_mps"],
+               "q": deg_to_rad(c["pitch_rate_deg_per_s"]), "rp1": c["moving_mass_m"],
+               "dV": l_to_m3(c["ballast_volume_l"]),
+               "energy": c["energy_j"] - c["energy_j"][i0]}
         for name, col in src.items():
             X[st.index(name)] = np.interp(tg, t, col)
         dt = np.diff(tg)
