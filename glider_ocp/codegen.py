@@ -607,11 +607,7 @@ def ocp_ipopt_options() -> dict:
     CycleOptimizer` (its cold solver), so that C and Python iterate alike."""
     from . import ocp
 
-    base = getattr(ocp, "IPOPT_OPTIONS", {})
-    opts = {"print_time": False, "ipopt.print_level": 0, "ipopt.sb": "yes",
-            "ipopt.tol": 1e-7, "ipopt.acceptable_tol": 1e-5, "ipopt.acceptable_iter": 8,
-            "ipopt.max_iter": 600, "ipopt.linear_solver": "mumps", **base,
-            "ipopt.mu_strategy": "monotone"}
+    opts = {**ocp.IPOPT_OPTIONS, "ipopt.mu_strategy": "monotone"}
     return {k: v for k, v in opts.items() if k != "error_on_fail"}
 
 

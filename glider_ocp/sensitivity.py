@@ -1425,18 +1425,12 @@ class CycleProblem:
     def tight_solve(self, pfull: np.ndarray, sol: dict) -> dict:
         """Warm-started IPOPT re-solve at tol 1e-12 from ``sol`` (for the KKT polish)."""
         if not hasattr(self, "_tight"):
-            # the nominal solver's derivative functions: no second symbolic derivation
-            opts = {name: self.opt.nlp.get_function(fn) for name, fn in
-                    (("grad_f", "nlp_grad_f"), ("jac_g", "nlp_jac_g"),
-                     ("hess_lag", "nlp_hess_l"))}
-            opts.update({"print_time": False,
-                    "error_on_fail": False, "ipopt.print_level": 0, "ipopt.sb": "yes",
-                    "ipopt.tol": 1e-12, "ipopt.acceptable_tol": 1e-10,
-                    "ipopt.max_iter": 500, "ipopt.warm_start_init_point": "yes",
-                    "ipopt.mu_init": 1e-8, "ipopt.warm_start_bound_push": 1e-9,
-                    "ipopt.warm_start_mult_bound_push": 1e-9,
-                    "ipopt.warm_start_slack_bound_push": 1e-9})
-            self._tight = ca.nlpsol("cycle_tight", "ipopt", self.opt.nlp_dict, opts)
+            # CycleOptimizer.nlpsol reuses the nominal solver's derivative functions
+            self._tight = self.opt.nlpsol("cycle_tight", {
+                "ipopt.tol": 1e-12, "ipopt.acceptable_tol": 1e-10, "ipopt.max_iter": 500,
+                "ipopt.warm_start_init_point": "yes", "ipopt.mu_init": 1e-8,
+                "ipopt.warm_start_bound_push": 1e-9, "ipopt.warm_start_mult_bound_push": 1e-9,
+                "ipopt.warm_start_slack_bound_push": 1e-9})
         out = self._tight(x0=sol["x"], lam_x0=sol["lam_x"], lam_g0=sol["lam_g"], p=pfull,
                           lbx=self.lbx, ubx=self.ubx, lbg=self.lbg, ubg=self.ubg)
         ok = bool(self._tight.stats()["success"])
