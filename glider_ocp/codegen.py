@@ -519,11 +519,12 @@ class VehicleExport:
         """The nlpsol of ``--ocp-solver`` on the cycle NLP (see the module doc)."""
         nd = opt.nlp_dict
         if self.ocp_solver == "ipopt":
-            # the package's IPOPT settings, SX-expanded as in Python; error_on_fail makes the
-            # generated entry point return IPOPT's status (0 solved, 1 failed, 2 max_iter)
-            opts = {**ocp_ipopt_options(), "expand": True, "calc_lam_p": False,
-                    "error_on_fail": True}
-        elif self.ocp_solver == "sqpmethod":
+            # the package's IPOPT settings and the optimizer's own stage-assembled derivative
+            # functions, as in Python; error_on_fail makes the generated entry point return
+            # IPOPT's status (0 solved, 1 failed, 2 max_iter)
+            return opt.nlpsol("glider_cycle_nlp", {**ocp_ipopt_options(), "calc_lam_p": False,
+                                                   "error_on_fail": True})
+        if self.ocp_solver == "sqpmethod":
             opts = {"qpsol": "qrqp", "max_iter": 150, "print_header": False,
                     "print_iteration": False, "print_status": False, "print_time": False,
                     "error_on_fail": False, "tol_pr": 1e-8, "tol_du": 1e-8,
@@ -550,9 +551,11 @@ class VehicleExport:
         solver = self._ocp_solver(opt)
         nw, npq = nd["x"].shape[0], nd["p"].shape[0]
         ng = nd["g"].shape[0]
-        lbx, ubx = opt.bounds()
         x0s, ps = ca.MX.sym("x0", nw), ca.MX.sym("p", npq)
-        sol = solver(x0=x0s, p=ps, lbx=ca.DM(lbx), ubx=ca.DM(ubx), lbg=ca.DM(opt.lbg),
+        npar = len(self.model.params)
+        # the box limits (pitch, travel, bladder, depth band ...) follow the parameters
+        lbx, ubx = opt.bounds_function(ps[:npar], ps[npar:])
+        sol = solver(x0=x0s, p=ps, lbx=lbx, ubx=ubx, lbg=ca.DM(opt.lbg),
                      ubg=ca.DM(opt.ubg))
         f = ca.Function("glider_cycle_ocp", [x0s, ps], [sol["x"], sol["f"]],
                         ["w0", "pq"], ["w", "f"])
@@ -604,10 +607,12 @@ def _quiet_stderr():
 
 def ocp_ipopt_options() -> dict:
     """IPOPT options of the generated cycle OCP: those of :class:`~glider_ocp.ocp.
-    CycleOptimizer` (its cold solver), so that C and Python iterate alike."""
+    CycleOptimizer` (its cold solver), so that C and Python iterate alike; the C has no
+    monotone fall-back, so it keeps the full iteration limit instead."""
     from . import ocp
 
-    opts = {**ocp.IPOPT_OPTIONS, "ipopt.mu_strategy": "monotone"}
+    opts = {**ocp.IPOPT_OPTIONS, **ocp.COLD_OPTIONS,
+            "ipopt.max_iter": ocp.IPOPT_OPTIONS["ipopt.max_iter"]}
     return {k: v for k, v in opts.items() if k != "error_on_fail"}
 
 

@@ -48,7 +48,17 @@ GUESSES = ("steady", "simulation")
 IPOPT_OPTIONS = {"print_time": False, "error_on_fail": False, "show_eval_warnings": False,
                  "ipopt.print_level": 0, "ipopt.sb": "yes", "ipopt.tol": 1e-7,
                  "ipopt.acceptable_tol": 1e-5, "ipopt.acceptable_iter": 8,
-                 "ipopt.max_iter": 600, "ipopt.linear_solver": "mumps"}
+                 "ipopt.max_iter": 600, "ipopt.linear_solver": "mumps",
+                 "ipopt.mumps_scaling": 0, "ipopt.honor_original_bounds": "yes"}
+#: IPOPT settings of a cold solve: the adaptive barrier update without its monotone
+#: safeguard takes 25 iterations on the default cycle, against 50-150 for the monotone
+#: update, whose count swings with rounding. A cold solve that fails this way (or has not
+#: converged in 150 iterations) is repeated with the monotone update
+#: (:data:`FALLBACK_OPTIONS`) before it counts as failed.
+COLD_OPTIONS = {"ipopt.mu_strategy": "adaptive",
+                "ipopt.adaptive_mu_globalization": "never-monotone-mode",
+                "ipopt.max_iter": 150}
+FALLBACK_OPTIONS = {"ipopt.mu_strategy": "monotone"}
 #: Default cycle-time budget of the range objective [s].
 RANGE_TIME_BUDGET = 3600.0
 #: Sizing keeps the cycle within this factor of the fastest cycle's time.
@@ -82,6 +92,12 @@ PATH_LIMITS = ("pitch_limit", "pitch_limit", "aoa_limit", "aoa_limit", "moving_m
                "moving_mass_travel", "ballast_capacity", "ballast_capacity",
                "moving_mass_speed", "moving_mass_speed", "pump_flow", "pump_power",
                "valve_flow", "depth_band", "depth_band")
+
+
+#: Normalising scale of each box limit in :meth:`CycleProblem.path` (a parameter's name or m).
+BOX_SCALE = {"theta": "pitch_limit", "rp1": "travel", "dV": "ballast_capacity",
+             "z": 100.0, "rp1_rate": "moving_mass_speed", "q_pump": "pump_cap",
+             "q_valve": "valve_flow"}
 
 
 def phase_grid(n: int, ratio: float | None = None) -> np.ndarray:
@@ -181,23 +197,53 @@ class CycleProblem:
         return ca.Function("f_tau", [xs, us, pe], [pe[-1] * self.f(xs, us, pe[:-1])],
                            ["x", "u", "p"], ["xdot"])
 
-    def path(self, x, u, p, capacity, pump_cap, prob):
-        """Path constraints (all >= 0), in the order of :data:`PATH_LIMITS`."""
-        ta = ca.tan(p.aoa_limit)
-        travel = p.moving_mass_travel_max - p.moving_mass_travel_min
+    def box(self, p, capacity, pump_cap, prob) -> dict[str, tuple]:
+        """Limits that bound one state or control each: name -> (lower, upper), SI.
+
+        Pitch |theta| <= pitch limit, the moving-mass travel, the bladder volume between the
+        ``capacity`` limits, the depth band, the moving-mass speed, the pump flow up to
+        ``pump_cap`` and the valve flow. The NLP imposes them as bounds of its variables at
+        the nodes (no constraint rows); :meth:`path` states them as normalised constraints.
+        """
         lo_v, hi_v = capacity
+        return {"theta": (-p.pitch_limit, p.pitch_limit),
+                "rp1": (p.moving_mass_travel_min, p.moving_mass_travel_max),
+                "dV": (lo_v, hi_v),
+                "z": (prob.top_depth, prob.depth),
+                "rp1_rate": (-p.moving_mass_speed, p.moving_mass_speed),
+                "q_pump": (0.0, pump_cap),
+                "q_valve": (0.0, p.valve_flow)}
+
+    def nonlinear_path(self, x, u, p):
+        """Path constraints that couple variables (all >= 0): the angle of attack within
+        +-aoa_limit (|w| <= tan(aoa) u) and the pump's power rho g z Q <= P_max."""
+        ta = ca.tan(p.aoa_limit)
         dp = p.rho * p.g * ca.fmax(x.z, 0.0)
-        return [
-            1 - x.theta / p.pitch_limit, 1 + x.theta / p.pitch_limit,
-            (ta * x.u - x.w) / (ta * 0.5), (ta * x.u + x.w) / (ta * 0.5),
-            (p.moving_mass_travel_max - x.rp1) / travel,
-            (x.rp1 - p.moving_mass_travel_min) / travel,
-            (hi_v - x.dV) / p.ballast_capacity, (x.dV - lo_v) / p.ballast_capacity,
-            1 - u.rp1_rate / p.moving_mass_speed, 1 + u.rp1_rate / p.moving_mass_speed,
-            1 - u.q_pump / pump_cap, 1 - dp * u.q_pump / p.pump_max_power,
-            1 - u.q_valve / p.valve_flow,
-            (x.z - prob.top_depth) / 100.0, (prob.depth - x.z) / 100.0,
-        ]
+        return [(ta * x.u - x.w) / (ta * 0.5), (ta * x.u + x.w) / (ta * 0.5),
+                1 - dp * u.q_pump / p.pump_max_power]
+
+    def path(self, x, u, p, capacity, pump_cap, prob):
+        """Every path constraint (all >= 0), normalised, in the order of :data:`PATH_LIMITS`.
+
+        The box limits of :meth:`box` as (upper - v) / s and (v - lower) / s beside
+        :meth:`nonlinear_path`; the verification checks the re-simulation against these.
+        """
+        box = self.box(p, capacity, pump_cap, prob)
+        val = {**vars(x), **vars(u)}
+        scale = {"travel": p.moving_mass_travel_max - p.moving_mass_travel_min,
+                 "pump_cap": pump_cap}
+
+        def both(name):
+            s = BOX_SCALE[name]
+            if isinstance(s, str):
+                s = scale[s] if s in scale else getattr(p, s)
+            lo, hi = box[name]
+            return [(hi - val[name]) / s, (val[name] - lo) / s]
+
+        aoa_lo, aoa_hi, power = self.nonlinear_path(x, u, p)
+        th, travel, vol, speed = (both(n) for n in ("theta", "rp1", "dV", "rp1_rate"))
+        return [*th, aoa_lo, aoa_hi, *travel, *vol, *speed,
+                both("q_pump")[0], power, both("q_valve")[0], *both("z")[::-1]]
 
 
 class MultipleShooting:
@@ -225,6 +271,17 @@ class Collocation:
     ``scheme`` "legendre" (Gauss points, order 2d, the default) or "radau" (Radau IIA,
     order 2d - 1, L-stable: it damps modes far faster than an interval, such as the 6-DOF
     roll mode, which Gauss points carry undamped with |R(-inf)| = 1).
+
+    Only the states that feed back into the dynamics and are driven by them get collocation
+    unknowns. The others are eliminated exactly, as the collocation method (a Runge-Kutta
+    method with matrix A and weights b) integrates them anyway:
+
+    * states whose rate depends on the controls alone (the moving mass, the bladder) are
+      linear in tau on an interval: x(tau_j) = x_k + tau_j h f;
+    * states no rate depends on (the horizontal position, the energy) are quadratures:
+      x_{k+1} = x_k + h sum_j b_j f(tau_j).
+
+    On the 3-DOF cycle this leaves 5 of the 9 states to collocate.
     """
 
     name = "collocation"
@@ -234,6 +291,7 @@ class Collocation:
             raise InputError(f"--intervals {intervals}: must be an even number >= 10")
         self.intervals, self.degree, self.scheme = int(intervals), int(degree), scheme
         tau = [0.0, *ca.collocation_points(self.degree, scheme)]
+        self.tau = np.array(tau)
         n = len(tau)
         self.C = np.zeros((n, n))
         self.D = np.zeros(n)
@@ -246,22 +304,49 @@ class Collocation:
             der = np.polyder(basis)
             for r in range(n):
                 self.C[j, r] = der(tau[r])
+        # the Runge-Kutta weights of the scheme: M z = h f - c0 x_k, z = x_k + h M^-1 f
+        M = self.C[1:, 1:].T
+        self.b = np.linalg.solve(M.T, self.D[1:])
+
+    @staticmethod
+    def collocated(problem: CycleProblem) -> list[int]:
+        """Indices of the states that get collocation unknowns (see the class doc)."""
+        dep = np.array(ca.DM(problem.f_tau.sparsity_jac(0, 0), 1)) != 0
+        return [i for i in range(dep.shape[0]) if dep[i].any() and dep[:, i].any()]
 
     def extra(self, problem: CycleProblem) -> int:
-        return len(problem.states) * self.degree
+        return len(self.collocated(problem)) * self.degree
 
-    def defects(self, problem: CycleProblem, X, U, Pext, Z=None):
+    def stage(self, problem: CycleProblem) -> ca.Function:
+        """(x_k, z_k, u_k, [p; h]) -> (collocation residuals, x at the interval's end), SI."""
         nx, d = len(problem.states), self.degree
+        col = self.collocated(problem)
+        nc = len(col)
+        dep = np.array(ca.DM(problem.f_tau.sparsity_jac(0, 0), 1)) != 0
+        linear = [i for i in range(nx) if i not in col and not dep[i].any()]
         xk, uk = ca.SX.sym("xk", nx), ca.SX.sym("uk", len(problem.controls))
-        zk, pk = ca.SX.sym("zk", nx * d), ca.SX.sym("pk", Pext.shape[0])
-        pts = [xk] + [zk[i * nx:(i + 1) * nx] for i in range(d)]
+        zk, pk = ca.SX.sym("zk", nc * d), ca.SX.sym("pk", problem.f_tau.size1_in(2))
+        rate0 = problem.f_tau(xk, uk, pk)  # exact for the states driven by the controls
+        pts, rates = [xk], []
+        for j in range(1, d + 1):
+            xj = [xk[i] for i in range(nx)]
+            for n, i in enumerate(col):
+                xj[i] = zk[(j - 1) * nc + n]
+            for i in linear:
+                xj[i] = xk[i] + self.tau[j] * rate0[i]
+            pts.append(ca.vertcat(*xj))
+            rates.append(problem.f_tau(pts[j], uk, pk))
         res = []
         for j in range(1, d + 1):
-            xp = sum(self.C[r, j] * pts[r] for r in range(d + 1))
-            res.append(xp - problem.f_tau(pts[j], uk, pk))
-        xend = sum(self.D[r] * pts[r] for r in range(d + 1))
-        stage = ca.Function("coll_stage", [xk, zk, uk, pk], [ca.vertcat(*res), xend])
-        R, Xend = stage.map(self.intervals)(X[:, :-1], Z, U, Pext)
+            xp = sum(self.C[r, j] * pts[r][col] for r in range(d + 1))
+            res.append(xp - rates[j - 1][col])
+        xend = xk + sum(self.b[j] * rates[j] for j in range(d))
+        xcol = sum(self.D[r] * pts[r][col] for r in range(d + 1))
+        xend = ca.vertcat(*[xcol[col.index(i)] if i in col else xend[i] for i in range(nx)])
+        return ca.Function("coll_stage", [xk, zk, uk, pk], [ca.vertcat(*res), xend])
+
+    def defects(self, problem: CycleProblem, X, U, Pext, Z=None):
+        R, Xend = self.stage(problem).map(self.intervals)(X[:, :-1], Z, U, Pext)
         return X[:, 1:] - Xend, R
 
 
@@ -398,13 +483,14 @@ class CycleOptimizer:
         dt = ca.horzcat(T1 * ca.DM(f1).T, T2 * ca.DM(f2).T)
         Pext = ca.vertcat(ca.repmat(P, 1, N), dt)
         if Zs is not None:
-            Zsc = Zs * ca.DM(np.tile(sx, meth.degree))
+            zsc = np.tile(sx[meth.collocated(pr)], meth.degree)
+            Zsc = Zs * ca.DM(zsc)
             gaps, R = meth.defects(pr, X, U, Pext, Zsc)
         else:
             gaps, R = meth.defects(pr, X, U, Pext)
         g_list = [ca.vec(gaps / ca.DM(sx))]
         if R is not None:
-            g_list.append(ca.vec(R / ca.DM(np.tile(sx, meth.degree))))
+            g_list.append(ca.vec(R / ca.DM(zsc)))
         n_eq = sum(gi.shape[0] for gi in g_list)
         # path constraints at every node (the last node with the last control)
         xs, x = pr.states.sym("x")
@@ -412,12 +498,14 @@ class CycleOptimizer:
         ps, p = pr.params.sym("p")
         qs, prob = PROBLEM_PARAMS.sym("q")
         cap_s = ca.SX.sym("cap", 2)  # [capacity C, pump flow cap]
-        if sizing:
-            lo_v, hi_v = -0.5 * cap_s[0], 0.5 * cap_s[0]
-        else:
-            lo_v, hi_v = ballast_range(p)
-        h = ca.vertcat(*pr.path(x, u, p, (lo_v, hi_v), cap_s[1], prob))
-        hf = ca.Function("path", [xs, us, ps, cap_s, qs], [h]).map(N + 1)
+        # the box limits are bounds of the node variables (bounds(p, q)); the rows left are
+        # the coupled limits, and in sizing the bladder volume, whose capacity is a variable
+        rows = [i for i, n in enumerate(PATH_LIMITS) if n in ("aoa_limit", "pump_power")
+                or (sizing and n == "ballast_capacity")]
+        full = pr.path(x, u, p, (-0.5 * cap_s[0], 0.5 * cap_s[0]), cap_s[1], prob)
+        h = ca.vertcat(*[full[i] for i in rows])
+        hnode = ca.Function("path", [xs, us, ps, cap_s, qs], [h])
+        hf = hnode.map(N + 1)
         if sizing:  # the capacity is free; the pump is the vehicle's (its flow is reported)
             cap = ca.vertcat(1e-3 * Ks[0], P[pr.params.index("pump_flow")])
         else:
@@ -502,22 +590,156 @@ class CycleOptimizer:
         self.ubg = np.concatenate([np.zeros(n_eq - n_bnd), np.full(n_path, np.inf),
                                     np.zeros(n_bnd), np.asarray(extra_hi, float)])
         self._layout = {"N": N, "n1": n1, "nx": nx, "nu": nu, "nz": nz, "sizing": sizing}
-        nlp = {"x": w, "p": ca.vertcat(P, Q), "f": J, "g": g}
-        if isinstance(meth, Collocation):
-            # collocation stages are small: the NLP expanded to SX evaluates several times
-            # faster. RK4 shooting stages hold many substeps, whose SX Hessian over the whole
-            # NLP is slow to build: MX there.
-            F = ca.Function("cycle_nlp", [w, nlp["p"]], [J, g]).expand()
-            ws, ps = ca.SX.sym("w", w.numel()), ca.SX.sym("p", nlp["p"].numel())
-            Js, gs = F(ws, ps)
-            nlp = {"x": ws, "p": ps, "f": Js, "g": gs}
-        #: The NLP as expressions: x (scaled decision variables), p = [vehicle; problem], f, g.
-        self.nlp_dict = nlp
+        #: (lbx, ubx) = bounds_function(p, q): the scaled variables' bounds, symbolic in p, q
+        self.bounds_function = self._bounds_function(ps, qs, sizing)
+        pq = ca.vertcat(P, Q)
         self._derivatives: dict[str, ca.Function] = {}
-        self.nlp = self.nlpsol("cycle", {"ipopt.mu_strategy": "monotone",
-                                         **self._ipopt_options})
+        # f and g as one MX function of mapped SX stages: cheap to build and to hand to
+        # nlpsol (an expanded SX copy of the whole NLP costs about 1 s per solver built)
+        self._nlp_function = ca.Function("cycle_nlp", [w, pq], [J, g], ["x", "p"], ["f", "g"])
+        if isinstance(meth, Collocation):
+            # the derivatives are assembled from the stages' (_stage_derivatives). RK4 shooting
+            # stages hold many substeps, whose SX Hessian is slow to build: CasADi's MX AD there
+            n_mapped = n_eq - n_bnd + n_path
+            rest = ca.Function("cycle_rest", [w, pq], [J, g[n_mapped:]]).expand()
+            self._derivatives = self._stage_derivatives(hnode, rest, n_mapped)
+        self.nlp = self.nlpsol("cycle", {**COLD_OPTIONS, **self._ipopt_options})
         self._w_sym = w
         self._fun_outputs = ca.Function("outs", [w, P, Q], [dist, energy, Ttot, J])
+
+    @cached_property
+    def nlp_dict(self) -> dict[str, ca.SX | ca.MX]:
+        """The NLP as expressions: x (scaled decision variables), p = [vehicle; problem], f, g
+        (SX for collocation, MX for shooting); built on first use (sensitivities, C export)."""
+        F = self._nlp_function
+        Sym = ca.MX
+        if isinstance(self.method, Collocation):
+            F, Sym = F.expand(), ca.SX
+        x, p = Sym.sym("w", F.size1_in(0)), Sym.sym("p", F.size1_in(1))
+        f, g = F(x, p)
+        return {"x": x, "p": p, "f": f, "g": g}
+
+    def _stage_derivatives(self, hnode: ca.Function, rest: ca.Function,
+                           n_mapped: int) -> dict[str, ca.Function]:
+        """IPOPT's derivative functions of the collocation NLP, assembled stage by stage.
+
+        The Lagrangian is a sum over intervals (collocation residuals and defects) and nodes
+        (path rows) of small functions of their own variables, plus a few global terms
+        (objective, boundary and budget rows). Each small function is differentiated once
+        in SX and mapped; its Jacobian and Hessian entries are scattered to their global
+        places (Hessian entries that several stages share, such as the phase durations',
+        summed). This gives the same matrices as AD of the whole expanded NLP (a test
+        checks it) and builds in a fraction of its time.
+        """
+        pr, meth, L = self.problem, self.method, self._layout
+        N, n1, nx, nu, nz = L["N"], L["n1"], L["nx"], L["nu"], L["nz"]
+        F = self._nlp_function
+        nw, ng, npar = F.size1_in(0), F.size_out(1)[0], len(pr.params)
+        sx, su = pr.states.scale, pr.controls.scale
+        zsc = np.tile(sx[meth.collocated(pr)], meth.degree)
+        offU, offZ = nx * (N + 1), nx * (N + 1) + nu * N
+        offT = offZ + nz * N
+        # one interval in scaled variables: e = [residuals / z scale; -x_end / x scale]
+        xs, zs, us = ca.SX.sym("xs", nx), ca.SX.sym("zs", nz), ca.SX.sym("us", nu)
+        ts, frac, P = ca.SX.sym("ts"), ca.SX.sym("frac"), ca.SX.sym("P", npar)
+        R, xend = meth.stage(pr)(xs * sx, zs * zsc, us * su, ca.vertcat(P, 1000 * ts * frac))
+        e = ca.vertcat(R / zsc, -xend / sx)
+        v = ca.vertcat(xs, zs, us, ts)
+        lam = ca.SX.sym("lam", e.numel())
+        He = ca.triu(ca.hessian(ca.dot(lam, e), v)[0])
+        Je = ca.jacobian(e, v)
+        stage_j = ca.Function("stage_j", [xs, zs, us, ts, frac, P], [Je.nz[:]]).map(N)
+        stage_h = ca.Function("stage_h", [xs, zs, us, ts, frac, P, lam], [He.nz[:]]).map(N)
+        # one node's path rows; in sizing the capacity variable enters them
+        sizing = L["sizing"]
+        kk = ca.SX.sym("kk", 1 if sizing else 0)
+        Q = ca.SX.sym("Q", len(PROBLEM_PARAMS))
+        pn = pr.params
+        cap = ca.vertcat(1e-3 * kk[0] if sizing else P[pn.index("ballast_capacity")],
+                         P[pn.index("pump_flow")])
+        h = hnode(xs * sx, us * su, P, cap, Q)
+        vn = ca.vertcat(xs, us, kk)
+        mu = ca.SX.sym("mu", h.numel())
+        Hh = ca.triu(ca.hessian(ca.dot(mu, h), vn)[0])
+        Jh = ca.jacobian(h, vn)
+        ks = [kk] if sizing else []  # no empty input: its broadcast breaks generated C
+        node_j = ca.Function("node_j", [xs, us, P, Q, *ks], [Jh.nz[:]]).map(N + 1)
+        node_h = ca.Function("node_h", [xs, us, P, Q, mu, *ks], [Hh.nz[:]]).map(N + 1)
+        nh = h.numel()
+        # the global rest: objective, boundary and budget rows (few variables each)
+        ws, ps = ca.SX.sym("w", nw), ca.SX.sym("p", F.size1_in(1))
+        lf_s, lr_s = ca.SX.sym("lam_f"), ca.SX.sym("lam_r", ng - n_mapped)
+        f_s, g_rest = rest(ws, ps)
+        H_rest = ca.triu(ca.hessian(lf_s * f_s + ca.dot(lr_s, g_rest), ws)[0])
+        J_rest = ca.jacobian(g_rest, ws)
+        rest_j = ca.Function("rest_j", [ws, ps], [J_rest.nz[:]])
+        rest_h = ca.Function("rest_h", [ws, ps, lf_s, lr_s], [H_rest.nz[:]])
+        grad_f = ca.Function("nlp_grad_f", [ws, ps], [f_s, ca.gradient(f_s, ws)], ["x", "p"],
+                             ["f", "grad_f_x"])
+        # global indices of each stage's and node's local variables and rows
+        k = np.arange(N)
+        col_v = np.vstack([k * nx + i for i in range(nx)] + [offZ + k * nz + i for i in range(nz)]
+                          + [offU + k * nu + i for i in range(nu)] + [offT + (k >= n1)])
+        row_e = np.vstack([nx * N + k * nz + i for i in range(nz)]
+                          + [k * nx + i for i in range(nx)])
+        kn = np.arange(N + 1)
+        col_n = np.vstack([kn * nx + i for i in range(nx)]
+                          + [offU + np.minimum(kn, N - 1) * nu + i for i in range(nu)]
+                          + ([np.full(N + 1, offT + 2)] if sizing else []))
+        row_n = np.vstack([nx * N + nz * N + kn * nh + i for i in range(nh)])
+
+        def scatter(sp_local: ca.Sparsity, rows, cols):
+            r, c = (np.array(a, dtype=int) for a in sp_local.get_triplet())
+            return rows[r, :].T.ravel(), cols[c, :].T.ravel()
+
+        def assemble(rr, cc, shape, vals: ca.MX) -> ca.MX:
+            # column-major nonzeros of the (row, col) pattern, duplicates summed
+            keys, inv = np.unique(cc * shape[0] + rr, return_inverse=True)
+            S = ca.DM.triplet(inv.tolist(), list(range(inv.size)), ca.DM.ones(inv.size),
+                              keys.size, inv.size)
+            sp = ca.Sparsity.triplet(shape[0], shape[1], (keys % shape[0]).tolist(),
+                                     (keys // shape[0]).tolist())
+            return ca.MX(sp, ca.mtimes(S, vals))
+
+        # symbolic evaluation on the NLP's variables
+        w, pq = ca.MX.sym("x", nw), ca.MX.sym("p", F.size1_in(1))
+        lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", ng)
+        Xs = ca.reshape(w[:offU], nx, N + 1)
+        Us = ca.reshape(w[offU:offZ], nu, N)
+        Zs = ca.reshape(w[offZ:offT], nz, N)
+        Tk = ca.horzcat(ca.repmat(w[offT], 1, n1), ca.repmat(w[offT + 1], 1, N - n1))
+        fr = ca.DM(np.concatenate([phase_grid(n1), phase_grid(N - n1)])).T
+        Pv, Qv = pq[:npar], pq[npar:]
+        lam_e = ca.vertcat(ca.reshape(lam_g[nx * N:nx * N + nz * N], nz, N),
+                           ca.reshape(lam_g[:nx * N], nx, N))
+        Kk = [w[offT + 2]] if sizing else []
+        mu_v = ca.reshape(lam_g[nx * N + nz * N:n_mapped], nh, N + 1)
+        Ul = ca.horzcat(Us, Us[:, -1])
+        Jst, Hst = (stage_j(Xs[:, :N], Zs, Us, Tk, fr, Pv),
+                    stage_h(Xs[:, :N], Zs, Us, Tk, fr, Pv, lam_e))
+        Jnd, Hnd = node_j(Xs, Ul, Pv, Qv, *Kk), node_h(Xs, Ul, Pv, Qv, mu_v, *Kk)
+        Jrs, Hrs = rest_j(w, pq), rest_h(w, pq, lam_f, lam_g[n_mapped:])
+        # Jacobian: stage blocks, the defects' identity in x_{k+1}, path blocks, the rest
+        r1, c1 = scatter(Je.sparsity(), row_e, col_v)
+        r3, c3 = scatter(Jh.sparsity(), row_n, col_n)
+        r4, c4 = (np.array(a, dtype=int) for a in J_rest.sparsity().get_triplet())
+        jac = assemble(np.concatenate([r1, np.arange(nx * N), r3, r4 + n_mapped]),
+                       np.concatenate([c1, nx + np.arange(nx * N), c3, c4]), (ng, nw),
+                       ca.vertcat(ca.vec(Jst), ca.DM.ones(nx * N), ca.vec(Jnd), Jrs))
+        # Hessian (upper triangle): entries shared by several blocks are summed
+        r1, c1 = scatter(He.sparsity(), col_v, col_v)
+        r3, c3 = scatter(Hh.sparsity(), col_n, col_n)
+        r4, c4 = (np.array(a, dtype=int) for a in H_rest.sparsity().get_triplet())
+        rr, cc = np.concatenate([r1, r3, r4]), np.concatenate([c1, c3, c4])
+        hess = assemble(np.minimum(rr, cc), np.maximum(rr, cc), (nw, nw),
+                        ca.vertcat(ca.vec(Hst), ca.vec(Hnd), Hrs))
+        return {
+            "grad_f": grad_f,
+            "jac_g": ca.Function("nlp_jac_g", [w, pq], [F(w, pq)[1], jac], ["x", "p"],
+                                 ["g", "jac_g_x"]),
+            "hess_lag": ca.Function("nlp_hess_l", [w, pq, lam_f, lam_g], [hess],
+                                    ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"]),
+        }
 
     def nlpsol(self, name: str, options: dict | None = None,
                plugin: str = "ipopt") -> ca.Function:
@@ -530,7 +752,7 @@ class CycleOptimizer:
         """
         opts = {**IPOPT_OPTIONS, **(options or {})} if plugin == "ipopt" else dict(options or {})
         opts.update(self._derivatives)
-        solver = ca.nlpsol(name, plugin, self.nlp_dict, opts)
+        solver = ca.nlpsol(name, plugin, self._nlp_function, opts)
         if not self._derivatives:
             self._derivatives = {key: solver.get_function(fname) for key, fname in
                                  (("grad_f", "nlp_grad_f"), ("jac_g", "nlp_jac_g"),
@@ -566,7 +788,7 @@ class CycleOptimizer:
         parts = [Xs.T.ravel(), Us.T.ravel()]
         if self._layout["nz"]:
             if Z is None:
-                Z = np.tile(Xs[:, :-1], (self.method.degree, 1))
+                Z = np.tile(Xs[self.method.collocated(pr), :-1], (self.method.degree, 1))
             parts.append(Z.T.ravel())
         parts.append(np.asarray(T) / 1000.0)
         if self._layout["sizing"]:
@@ -575,26 +797,53 @@ class CycleOptimizer:
         assert out.size == self._w_sym.numel(), (out.size, self._w_sym.numel(), N)
         return out
 
-    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
-        """(lbx, ubx) of the scaled decision variables."""
-        pr = self.problem
-        N, nz = self._layout["N"], self._layout["nz"]
-        lx = np.tile(pr.states.lower / pr.states.scale, N + 1)
-        ux = np.tile(pr.states.upper / pr.states.scale, N + 1)
-        lu = np.tile(pr.controls.lower / pr.controls.scale, N)
-        uu = np.tile(pr.controls.upper / pr.controls.scale, N)
+    def _bounds_function(self, ps: ca.SX, qs: ca.SX, sizing: bool) -> ca.Function:
+        """(lbx, ubx) of the scaled decision variables as a function of (p, q).
+
+        The variables' own bounds intersected, at the nodes, with the box limits of
+        :meth:`CycleProblem.box` (all but the bladder volume in sizing, where the capacity
+        is a variable and the volume a constraint row).
+        """
+        pr, L = self.problem, self._layout
+        N, nz = L["N"], L["nz"]
+        p, prob = pr.params.split(ps), PROBLEM_PARAMS.split(qs)
+        box = pr.box(p, ballast_range(p), p.pump_flow, prob)
+        if sizing:
+            del box["dV"]
+
+        def node(vs: VarSet):
+            lo, hi = [], []
+            for v in vs:
+                b_lo, b_hi = box.get(v.name, (-np.inf, np.inf))
+                lo.append(ca.fmax(v.lower, b_lo) / v.scale)
+                hi.append(ca.fmin(v.upper, b_hi) / v.scale)
+            return ca.vertcat(*lo), ca.vertcat(*hi)
+
+        lx, ux = node(pr.states)
+        lu, uu = node(pr.controls)
         t_max = 100.0  # phase durations, scaled by 1000 s
         if isinstance(self.method, MultipleShooting):
             # explicit RK4 is stable for h |lambda| < 2.8: cap the phases so that the longest
             # substep stays below RK4_MAX_STEP (an active cap shows in the result)
-            n1 = self._layout["n1"]
-            t_max = self.method.substeps * RK4_MAX_STEP / phase_grid(n1).max() / 1000.0
-        lo = [lx, lu, np.full(nz * N, -np.inf), np.array([0.01, 0.01])]
-        hi = [ux, uu, np.full(nz * N, np.inf), np.array([t_max, t_max])]
-        if self._layout["sizing"]:
-            lo.append(np.array([0.0, 0.0]))
-            hi.append(np.array([np.inf, 0.0]))
-        return np.concatenate(lo), np.concatenate(hi)
+            t_max = self.method.substeps * RK4_MAX_STEP / phase_grid(L["n1"]).max() / 1000.0
+        lo = [ca.repmat(lx, N + 1, 1), ca.repmat(lu, N, 1), ca.DM.ones(nz * N) * -np.inf,
+              ca.DM([0.01, 0.01])]
+        hi = [ca.repmat(ux, N + 1, 1), ca.repmat(uu, N, 1), ca.DM.ones(nz * N) * np.inf,
+              ca.DM([t_max, t_max])]
+        if sizing:
+            lo.append(ca.DM([0.0, 0.0]))
+            hi.append(ca.DM([np.inf, 0.0]))
+        return ca.Function("cycle_bounds", [ps, qs], [ca.vertcat(*lo), ca.vertcat(*hi)],
+                           ["p", "q"], ["lbx", "ubx"])
+
+    def bounds(self, p: np.ndarray | None = None,
+               q: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """(lbx, ubx) of the scaled decision variables for vehicle ``p`` and problem ``q``
+        (default: the vehicle's nominal values and :meth:`problem_values`)."""
+        p = self.problem.model.p0 if p is None else p
+        q = self.problem_values() if q is None else q
+        lo, hi = self.bounds_function(p, q)
+        return np.array(lo).ravel(), np.array(hi).ravel()
 
     def problem_values(self, depth: float = 250.0, top_depth: float = 3.0,
                        target_speed: float | None = None, energy_budget: float = 2e4,
@@ -727,7 +976,7 @@ class CycleOptimizer:
         pr = self.problem
         p = pr.model.p0 if p is None else np.asarray(p, float)
         q = self.problem_values() if q is None else np.asarray(q, float)
-        lbx, ubx = self.bounds()
+        lbx, ubx = self.bounds(p, q)
         args = {"p": np.concatenate([p, q]), "lbx": lbx, "ubx": ubx, "lbg": self.lbg,
                 "ubg": self.ubg}
         if warm and self._last is not None:
@@ -746,10 +995,17 @@ class CycleOptimizer:
             solver = self.nlp
         t0 = time.perf_counter()
         sol = solver(**args)
-        wall = time.perf_counter() - t0
         stats = solver.stats()
+        iterations = int(stats.get("iter_count", 0))
+        if not stats["success"] and solver is self.nlp:
+            # the cold solve's fast barrier strategy has no safeguard: repeat it monotone
+            solver = self._fallback_solver
+            sol = solver(**args)
+            stats = solver.stats()
+            iterations += int(stats.get("iter_count", 0))
+        wall = time.perf_counter() - t0
         res = CycleResult(status="ok", objective=pr.objective, states=pr.states,
-                          iterations=int(stats.get("iter_count", 0)), solve_time=wall,
+                          iterations=iterations, solve_time=wall,
                           rho=pr.model.numeric(p).rho)
         if not stats["success"]:
             rs = stats["return_status"]
@@ -778,6 +1034,10 @@ class CycleOptimizer:
         if verify:
             self.verify(res, p, q)
         return res
+
+    @cached_property
+    def _fallback_solver(self) -> ca.Function:
+        return self.nlpsol("cycle_fallback", {**FALLBACK_OPTIONS, **self._ipopt_options})
 
     @cached_property
     def _warm_solver(self) -> ca.Function:

@@ -1300,7 +1300,7 @@ class GlideProblem:
             return {"ballast_kg": ("m0", self.lbx[i] * self.scale[i], 1.0 / self.scale[i], "kg")}
         return {}
 
-    def bound_direction(self, params: list[Parameter]) -> np.ndarray | None:
+    def bound_direction(self, params: list[Parameter], x=None) -> np.ndarray | None:
         if not any(q.bound for q in params):
             return None
         B = np.zeros((len(self.scale), len(params)))
@@ -1371,8 +1371,13 @@ class CycleProblem:
         self.opt = optimizer or make_optimizer(model, objective, dof, method, intervals)
         self.q = self.opt.problem_values() if q is None else np.asarray(q, float)
         self.qvars = PROBLEM_PARAMS
-        self.lbx, self.ubx = self.opt.bounds()
+        self.lbx, self.ubx = self.opt.bounds(model.p0, self.q)
         self.lbg, self.ubg = self.opt.lbg, self.opt.ubg
+        npar = len(model.params)
+        Pb = ca.SX.sym("P", npar + len(PROBLEM_PARAMS))
+        lo, hi = self.opt.bounds_function(Pb[:npar], Pb[npar:])
+        self._bounds_jac = ca.Function("bounds_jac", [Pb],
+                                       [ca.jacobian(lo, Pb), ca.jacobian(hi, Pb)])
         t0 = time.perf_counter()
         self.kkt = KKTSensitivity(self.opt.nlp_dict, self.lbg, self.ubg, solver=self.opt.nlp)
         self.kkt.prepare()  # the mixed derivatives, once per problem
@@ -1410,17 +1415,29 @@ class CycleProblem:
     def bound_names(self) -> dict:
         return {}
 
-    def bound_direction(self, params) -> None:
-        return None
+    def bound_direction(self, params: list[Parameter], x: np.ndarray) -> np.ndarray | None:
+        """d(bound)/d(theta) of each variable on the side it sits nearer to (n x k).
+
+        The box limits of the cycle (pitch, moving-mass travel and speed, bladder, pump and
+        valve flow, depth band) are the variables' bounds and move with their parameters.
+        """
+        D = np.column_stack([q.direction for q in params])
+        Jl, Ju = (np.array(ca.densify(M)) for M in self._bounds_jac(self.p_nominal))
+        dl, du = Jl @ D, Ju @ D
+        if not (dl.any() or du.any()):
+            return None
+        upper = np.abs(x - self.ubx) < np.abs(x - self.lbx)
+        return np.where(upper[:, None], du, dl)
 
     def solve(self, pfull: np.ndarray, warm: bool = False, shift=None) -> dict:
         npar = len(self.model.params)
         res = self.opt.solve(pfull[:npar], pfull[npar:], warm=warm, verify=False)
         if not res.ok:
             return {"ok": False, "status": res.message}
+        lbx, ubx = self.opt.bounds(pfull[:npar], pfull[npar:])
         return {"ok": True, "status": "ok", "x": res.w_opt, "lam_g": res.dual["lam_g"],
-                "lam_x": res.dual["lam_x"], "f": res.objective_value, "lbx": self.lbx,
-                "ubx": self.ubx, "result": res}
+                "lam_x": res.dual["lam_x"], "f": res.objective_value, "lbx": lbx,
+                "ubx": ubx, "result": res}
 
     def tight_solve(self, pfull: np.ndarray, sol: dict) -> dict:
         """Warm-started IPOPT re-solve at tol 1e-12 from ``sol`` (for the KKT polish)."""
@@ -1431,12 +1448,14 @@ class CycleProblem:
                 "ipopt.warm_start_init_point": "yes", "ipopt.mu_init": 1e-8,
                 "ipopt.warm_start_bound_push": 1e-9, "ipopt.warm_start_mult_bound_push": 1e-9,
                 "ipopt.warm_start_slack_bound_push": 1e-9})
+        npar = len(self.model.params)
+        lbx, ubx = self.opt.bounds(pfull[:npar], pfull[npar:])
         out = self._tight(x0=sol["x"], lam_x0=sol["lam_x"], lam_g0=sol["lam_g"], p=pfull,
-                          lbx=self.lbx, ubx=self.ubx, lbg=self.lbg, ubg=self.ubg)
+                          lbx=lbx, ubx=ubx, lbg=self.lbg, ubg=self.ubg)
         ok = bool(self._tight.stats()["success"])
         return {"ok": ok, "status": self._tight.stats()["return_status"],
                 "x": np.array(out["x"]).ravel(), "lam_g": np.array(out["lam_g"]).ravel(),
-                "lam_x": np.array(out["lam_x"]).ravel(), "lbx": self.lbx, "ubx": self.ubx}
+                "lam_x": np.array(out["lam_x"]).ravel(), "lbx": lbx, "ubx": ubx}
 
     def outputs(self, x, pfull):
         y, jx, jp = self._out(x, pfull)
@@ -1506,7 +1525,7 @@ def sensitivity(problem, names: Sequence[str], sol: dict | None = None) -> Sensi
         raise InfeasibleError(f"sensitivities refused: {first}",
                               {"status": "refused", "assumptions": first.assumptions})
     D = np.column_stack([q.direction for q in params]) if params else np.zeros((len(pfull), 0))
-    B = problem.bound_direction(params)
+    B = problem.bound_direction(params, pt.x) if params else None
     y, jx, jp = problem.outputs(pt.x, pfull)
     # one-sided derivatives that differ by less than KINK_TOL in elasticity count as equal
     th = np.array([abs(q.nominal) or 1.0 for q in params])

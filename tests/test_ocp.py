@@ -5,13 +5,14 @@ from __future__ import annotations
 import json
 import math
 
+import casadi as ca
 import numpy as np
 import pytest
 
 from glider_ocp import GliderModel, SteadyGlide, load_vehicle
 from glider_ocp.cli import main
 from glider_ocp.errors import InputError
-from glider_ocp.ocp import Collocation, make_optimizer, solve_cycle
+from glider_ocp.ocp import Collocation, CycleProblem, make_optimizer, solve_cycle
 from glider_ocp.units import kn_to_mps, mps_to_kn
 
 N = 100
@@ -158,6 +159,51 @@ def test_collocation_step_against_the_exponential(scheme):
     assert math.log2(errs[0] / errs[1]) == pytest.approx(order + 1, abs=0.3)
     stiff = abs(step(-1e4))
     assert (stiff < 1e-3) if scheme == "radau" else (stiff > 0.99)
+
+
+def test_eliminated_states_match_full_collocation(kiost):
+    """The collocation stage with the moving mass, bladder, position and energy eliminated
+    equals collocating all nine states: solved by a root-finder on the full equations."""
+    pr = CycleProblem(kiost, "speed")
+    c = Collocation(10, 3)
+    nx, d = len(pr.states), c.degree
+    x0 = pr.states.pack({"x": 0.0, "z": 60.0, "theta": -0.5, "u": 0.45, "w": 0.04,
+                         "q": 0.01, "rp1": 0.02, "dV": -4e-4, "energy": 100.0})
+    u0 = pr.controls.pack({"rp1_rate": 1.5e-3, "q_pump": 4e-6, "q_valve": 0.0})
+    pe = np.concatenate([kiost.p0, [3.0]])  # a 3 s interval
+    Zf = ca.SX.sym("Z", nx, d)
+    pts = [ca.DM(x0)] + [Zf[:, j] for j in range(d)]
+    res = [sum(c.C[r, j] * pts[r] for r in range(d + 1)) - pr.f_tau(pts[j], u0, pe)
+           for j in range(1, d + 1)]
+    solve = ca.rootfinder("full", "newton", ca.Function("r", [ca.vec(Zf)], [ca.vertcat(*res)]))
+    zf = np.array(solve(np.tile(x0, d))).reshape(d, nx)
+    end = c.D[0] * x0 + sum(c.D[j + 1] * zf[j] for j in range(d))
+    col = Collocation.collocated(pr)
+    assert [pr.states.names[i] for i in col] == ["z", "theta", "u", "w", "q"]
+    R, xend = c.stage(pr)(x0, zf[:, col].ravel(), u0, pe)
+    assert np.max(np.abs(np.array(R))) < 1e-9
+    np.testing.assert_allclose(np.array(xend).ravel(), end, rtol=1e-11, atol=1e-11)
+
+
+@pytest.mark.parametrize("objective", ["speed", "sizing"])
+def test_stage_derivatives_equal_whole_nlp_ad(kiost, objective):
+    """Gradient, Jacobian and Hessian assembled stage by stage equal CasADi's AD of the whole
+    expanded NLP at a random point (random multipliers)."""
+    opt = make_optimizer(kiost, objective, intervals=20)
+    nd = opt.nlp_dict
+    ref = ca.nlpsol("ref", "ipopt", nd, {"print_time": False, "ipopt.print_level": 0})
+    rng = np.random.default_rng(1)
+    q = opt.problem_values()
+    x = opt.initial_guess(kiost.p0, q) * (1 + 0.1 * rng.standard_normal(nd["x"].numel()))
+    p = np.concatenate([kiost.p0, q])
+    lam = rng.standard_normal(nd["g"].numel())
+    for key, name, args in (("grad_f", "nlp_grad_f", [x, p]), ("jac_g", "nlp_jac_g", [x, p]),
+                            ("hess_lag", "nlp_hess_l", [x, p, 0.7, lam])):
+        mine = np.array(ca.densify(opt._derivatives[key](*args)[-1]))
+        theirs = np.array(ca.densify(ref.get_function(name)(*args)[-1]))
+        if key == "hess_lag":
+            mine, theirs = np.triu(mine), np.triu(theirs)
+        np.testing.assert_allclose(mine, theirs, rtol=0, atol=1e-10 * np.abs(theirs).max())
 
 
 def test_shooting_and_collocation_agree(fast_vehicle):
