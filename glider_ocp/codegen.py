@@ -53,12 +53,15 @@ Solvers of the cycle OCP (``--ocp-solver``) and the libraries they need:
   (``make IPOPT_CFLAGS=... IPOPT_LIBS=...``, ``cmake -DSOLVER_INCLUDE_DIR=...
   -DSOLVER_LIBRARY_DIR=...``, and the same environment variables for ``--verify``, to use
   another IPOPT, e.g. Debian's ``coinor-libipopt-dev``: ``IPOPT_CFLAGS=-I/usr/include
-  IPOPT_LIBS=-lipopt``). The options are the package's (:data:`~glider_ocp.ocp.IPOPT_OPTIONS`,
-  monotone barrier), the NLP is expanded to SX as in Python, so C and Python take the same
-  iterations (43 at 10 intervals; the verification finds the solutions equal bit for bit).
-  The C is about 2 MB at 10 intervals (some 40 s to compile at ``-O2``) and grows with the
-  intervals; IPOPT's own linear algebra (MUMPS), not the function evaluations, takes most of
-  a solve, so the C solve is about as fast as the Python one (0.13 s against 0.15 s). The
+  IPOPT_LIBS=-lipopt``). The options are those of the cold solve in Python
+  (:data:`~glider_ocp.ocp.IPOPT_OPTIONS` with :data:`~glider_ocp.ocp.COLD_OPTIONS`, the full
+  iteration limit as there is no monotone fall-back in C) and the derivatives are the
+  optimizer's own stage-assembled functions, so C and Python take the same iterations (25 at
+  the default 100 intervals; the verification finds the solutions equal bit for bit). The
+  stages are loops over mapped functions, so the C hardly grows with the grid: 1.4 MB and
+  15 s to compile at 100 intervals. IPOPT's own linear algebra (MUMPS), not the function
+  evaluations, takes most of a solve, so the C solve is about as fast as the Python one
+  (0.65 s against 0.80 s at 100 intervals). The
   entry point returns 0 when IPOPT converged, 1 when it failed, 2 at the iteration limit.
   ``w0`` may be the last plan: re-planning from it is the on-vehicle use.
 * ``sqpmethod`` (``qrqp`` QP solver; plain C, ``-lm``): generated and compiled but **not
@@ -136,8 +139,10 @@ TARGETS = ("dynamics", "simulator", "steady", "ocp")
 DEFAULT_TARGETS = ("dynamics", "simulator", "steady")
 OCP_SOLVERS = ("ipopt", "sqpmethod", "fatrop")
 DEFAULT_OCP_SOLVER = "ipopt"
-#: Collocation intervals of the generated cycle OCP (IPOPT: 43 iterations at 10; 302 at 40).
-DEFAULT_OCP_INTERVALS = 10
+#: Collocation intervals of the generated cycle OCP: the optimize command's default. The
+#: stages are loops in the C (mapped functions), so the code hardly grows with the grid:
+#: 1.4 MB and 15 s to compile at 100 intervals, 25 IPOPT iterations.
+DEFAULT_OCP_INTERVALS = 100
 #: Compiler flags of the verification build (and the Makefile's default CFLAGS).
 CFLAGS = ("-std=c99", "-O2", "-Wall", "-Wextra", "-Werror")
 #: Tolerances of the verification: plain functions, solvers (relative, infinity norm).
@@ -1570,7 +1575,7 @@ def add_export_arguments(parser: argparse.ArgumentParser) -> None:
                              "evaluated by --verify; fatrop: rejects the cycle NLP)")
     parser.add_argument("--ocp-intervals", type=int, default=DEFAULT_OCP_INTERVALS,
                         help="collocation intervals of the cycle OCP (default "
-                             f"{DEFAULT_OCP_INTERVALS}; the C grows with them)")
+                             f"{DEFAULT_OCP_INTERVALS}, as optimize's)")
     parser.add_argument("--cflags", default="",
                         help="extra compiler flags of the --verify build, e.g. '-O3 "
                              "-march=native' (the exported Makefile keeps its portable default)")

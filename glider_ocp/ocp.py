@@ -61,6 +61,8 @@ COLD_OPTIONS = {"ipopt.mu_strategy": "adaptive",
 FALLBACK_OPTIONS = {"ipopt.mu_strategy": "monotone"}
 #: Default cycle-time budget of the range objective [s].
 RANGE_TIME_BUDGET = 3600.0
+#: An energy cycle is attempted up to this factor of the fastest cycle's mean speed.
+FASTEST_MARGIN = 1.02
 #: Sizing keeps the cycle within this factor of the fastest cycle's time.
 SIZING_TIME_FACTOR = 1.5
 #: Longest RK4 substep [s] of the shooting method (the KIOST heave mode is near -3 1/s).
@@ -1132,8 +1134,8 @@ def diagnose_cycle(problem: CycleProblem, res: CycleResult, p: np.ndarray, q: np
                 f"{reach} (steady glide at best: {steady_best:.2f} kn)")
     hint = ""
     if problem.dof == "6dof" and res.status in ("solver_failed", "infeasible"):
-        # the uncontrolled lateral modes make the 6-DOF KKT system ill-conditioned on fine
-        # Gauss grids (measured: 100 and 120 intervals solve, 160 and 200 do not)
+        # the uncontrolled lateral modes make the 6-DOF KKT system ill-conditioned (measured
+        # on the default cycle: 100, 160 and 200 intervals solve)
         hint = "; the 6-DOF cycle solves reliably with --intervals 100 (the default)"
     return (f"{problem.objective} cycle not found ({res.message}); the steady glide reaches "
             f"{steady_best:.2f} kn within the limits{hint}")
@@ -1246,6 +1248,17 @@ def solve_cycle(model: GliderModel, objective: str, q_values: dict, dof: str = "
         if first.status in ("infeasible", "solver_failed"):
             first.message = diagnose_cycle(speed.problem, first, p, q)
         return first, speed
+    if objective == "energy" and first.ok and tgt > FASTEST_MARGIN * first.mean_horizontal_speed:
+        # beyond the fastest cycle's mean (a local optimum, hence the margin) the energy
+        # problem is infeasible: IPOPT would take hundreds of iterations to say so
+        res = CycleResult("infeasible", objective)
+        res.message = (f"a mean horizontal speed of {mps_to_kn(tgt):.2f} kn is out of reach: "
+                       f"the fastest cycle reaches a mean of "
+                       f"{mps_to_kn(first.mean_horizontal_speed):.2f} kn"
+                       + (f" (steady glide at best: {mps_to_kn(steady.horizontal_speed):.2f} kn)"
+                          if steady.ok else "")
+                       + "; ask for at most that, or lift the pitch or ballast limits")
+        return res, speed
     opt = make_optimizer(model, objective, dof, method, intervals)
     if objective == "sizing" and q_values.get("time_budget") is None and first.ok:
         # the least capacity is reached by ever longer turns at the bottom: keep the cycle

@@ -329,6 +329,28 @@ def section_cycle(ctx: ReportContext) -> str:
         text += f".\n\n![optimal cycle]({img})\n\n"
     else:
         text += f"No optimal cycle: {res.message}\n\n"
+    # the paper's design question with the dynamics: the least bladder for the design speed
+    tgt = m.design_speed
+    siz, _ = solve_cycle(m, "sizing", {"depth": depth, "target_speed": tgt}, intervals=100)
+    out["sizing"] = siz.to_dict()
+    text += f"### Sizing for {mps_to_kn(tgt):.1f} kn\n\n"
+    if siz.ok:
+        steady = SteadyGlide(m).min_ballast(tgt, diagnose=False)
+        twice = (f" (twice the steady glide's {m3_to_l(steady.x['m0'] / m.values['rho']):.2f} L "
+                 f"for that speed: {2 * m3_to_l(steady.x['m0'] / m.values['rho']):.2f} L)"
+                 if steady.ok else "")
+        have = m3_to_l(m.values["ballast_capacity"])
+        text += (f"The smallest bladder with which the cycle holds {mps_to_kn(tgt):.1f} kn "
+                 f"horizontal on its straight legs (the middle half of the depth band), within "
+                 f"the pitch, angle-of-attack, moving-mass and pump limits and verified by "
+                 f"CVODES: **{siz.to_dict()['bladder_capacity_l']:.2f} L**{twice}, with at "
+                 f"most {siz.to_dict()['pump_flow_ccs']:.1f} cc/s of pump flow (the capacity "
+                 f"is the bladder's whole swing, heavy to light); this vehicle's spans "
+                 f"{have:.2f} L. The sized cycle takes {siz.cycle_time:.0f} s "
+                 f"(`glider-ocp optimize --problem sizing --target-speed-kn "
+                 f"{mps_to_kn(tgt):.1f}`).\n\n")
+    else:
+        text += f"No sizing: {siz.message}\n\n"
     ctx.results["cycle"] = out
     return text
 

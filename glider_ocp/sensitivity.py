@@ -1421,9 +1421,8 @@ class CycleProblem:
         The box limits of the cycle (pitch, moving-mass travel and speed, bladder, pump and
         valve flow, depth band) are the variables' bounds and move with their parameters.
         """
-        D = np.column_stack([q.direction for q in params])
-        Jl, Ju = (np.array(ca.densify(M)) for M in self._bounds_jac(self.p_nominal))
-        dl, du = Jl @ D, Ju @ D
+        D = ca.DM(np.column_stack([q.direction for q in params]))
+        dl, du = (np.array(ca.mtimes(M, D)) for M in self._bounds_jac(self.p_nominal))
         if not (dl.any() or du.any()):
             return None
         upper = np.abs(x - self.ubx) < np.abs(x - self.lbx)

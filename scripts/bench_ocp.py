@@ -22,9 +22,8 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--intervals", type=int, default=200)
     ap.add_argument("--method", default="collocation")
-    ap.add_argument("--intervals-6dof", type=int, default=100,
-                    help="intervals of the 6-DOF cycle (default 100, the CLI's; at 200 Gauss "
-                         "collocation fails on the 6-DOF cycle, see the issue note)")
+    ap.add_argument("--intervals-6dof", type=int, default=200,
+                    help="intervals of the 6-DOF cycle (default 200, as the 3-DOF one)")
     ap.add_argument("--skip-6dof", action="store_true")
     a = ap.parse_args()
     model = GliderModel(load_vehicle("kiost_ug400"))

@@ -96,8 +96,10 @@ def main() -> None:
     if not args.no_accuracy:
         t0 = time.perf_counter()
         J_tight = finite_differences(prob, res, warm_from=sol, tight=True)
-        report(f"difference to FD of tight re-solves (tol 1e-12, {time.perf_counter() - t0:.0f} "
-               "s, not timed above)", relative_error(J, J_tight, y, res.parameters), res)
+        t_tight = time.perf_counter() - t0
+        report(f"difference to FD of tight re-solves (tol 1e-12, {t_tight:.2f} s: "
+               f"sensitivities {t_tight / t_sens:.1f}x faster)",
+               relative_error(J, J_tight, y, res.parameters), res)
     i = res.output_names.index("mean_horizontal_speed_kn")
     print("elasticities of the mean horizontal speed:")
     for j, q in enumerate(res.parameters):

@@ -1,7 +1,7 @@
 """The cycle OCP in C: IPOPT-linked code that solves what CycleOptimizer.solve solves.
 
-One export of the ``ocp`` target (10 collocation intervals, IPOPT from the casadi wheel) is
-built and verified per module: about 2 MB of C, some 40 s to compile on two cores. The
+One export of the ``ocp`` target (20 collocation intervals, IPOPT from the casadi wheel) is
+built and verified per module: about 0.5 MB of C, some 10 s to compile on two cores. The
 solvers that do not take the cycle NLP are checked to say so without a compile.
 """
 
@@ -35,7 +35,7 @@ pytestmark = pytest.mark.skipif(not (HAVE_CC and ipopt_available()),
 @pytest.fixture(scope="module")
 def ocp_export(tmp_path_factory, kiost):
     out = tmp_path_factory.mktemp("codegen_ocp") / "kiost"
-    res = export_c(kiost, out, ["ocp"])
+    res = export_c(kiost, out, ["ocp"], ocp_intervals=20)
     res.verification = verify_export(res, n_samples=1, bench_reps=3)
     return res
 
@@ -93,13 +93,13 @@ def test_ocp_example_runs(ocp_export):
 
 def test_fatrop_says_why(tmp_path, kiost):
     with pytest.raises(InputError, match="fatrop") as exc:
-        export_c(kiost, tmp_path / "fatrop", ["ocp"], ocp_solver="fatrop")
+        export_c(kiost, tmp_path / "fatrop", ["ocp"], ocp_solver="fatrop", ocp_intervals=20)
     assert str(exc.value) == FATROP_UNSUPPORTED
     assert not (tmp_path / "fatrop").exists()
 
 
 def test_sqpmethod_is_generated_but_not_evaluated(tmp_path, kiost):
-    res = export_c(kiost, tmp_path / "sqp", ["ocp"], ocp_solver="sqpmethod")
+    res = export_c(kiost, tmp_path / "sqp", ["ocp"], ocp_solver="sqpmethod", ocp_intervals=20)
     man = res.manifest
     assert man["ocp"]["solver"] == "sqpmethod" and man["ocp"]["evaluated_by_verify"] is False
     assert "converge" in man["ocp"]["note"]

@@ -35,3 +35,14 @@ def test_report_numbers(report):
     b5, b9 = diff["ballast_for_target_kg"][0], diff["ballast_for_target_cd029_lifted_kg"]
     assert b9 / b5 == pytest.approx(1.7, abs=0.05)  # REFERENCES: a factor of 1.7
     assert diff["w_for_target_mps"] == pytest.approx(0.73, abs=0.01)
+
+
+def test_report_sizes_the_bladder_for_2_kn(report):
+    """The report's 2 kn sizing, verified by CVODES, needs close to twice the steady
+    glide's ballast volume for 2 kn (the straight legs are nearly steady glides)."""
+    res = json.loads((report / "results.json").read_text())
+    siz = res["cycle"]["sizing"]
+    assert siz["status"] == "ok"
+    steady_l = res["differences"]["ballast_for_target_kg"][0] / 1.025  # kg -> L at ~1025
+    assert siz["bladder_capacity_l"] == pytest.approx(2 * steady_l, rel=0.1)
+    assert "### Sizing for 2.0 kn" in (report / "report.md").read_text()
