@@ -1116,8 +1116,8 @@ def diagnose_cycle(problem: CycleProblem, res: CycleResult, p: np.ndarray, q: np
     qv = PROBLEM_PARAMS.unpack(q)
     sg = SteadyGlide(model)
     tgt = qv["target_speed"]
-    steady = sg.max_speed(1.0, p)
-    steady_best = mps_to_kn(steady.horizontal_speed) if steady.ok else math.nan
+    speeds = [g.horizontal_speed for g in (sg.max_speed(1.0, p), sg.max_speed(-1.0, p)) if g.ok]
+    steady_best = mps_to_kn(max(speeds)) if speeds else math.nan
     if problem.objective in ("energy", "sizing"):
         if problem.objective == "sizing":
             return (f"no bladder capacity holds {mps_to_kn(tgt):.2f} kn on the straight legs "
@@ -1234,14 +1234,19 @@ def solve_cycle(model: GliderModel, objective: str, q_values: dict, dof: str = "
     speed = make_optimizer(model, "speed", dof, method, intervals)
     q = speed.problem_values(**{k: v for k, v in q_values.items() if v is not None})
     tgt = PROBLEM_PARAMS.unpack(q)["target_speed"]
-    steady = SteadyGlide(model).max_speed(1.0, p)
-    if objective == "energy" and steady.ok and tgt > steady.horizontal_speed:
-        # no cycle is faster on average than the best steady glide: say so without a solve
+    sg = SteadyGlide(model)
+    glides = [g for g in (sg.max_speed(1.0, p), sg.max_speed(-1.0, p)) if g.ok]
+    steady = max(glides, key=lambda g: g.horizontal_speed) if glides else sg.max_speed(1.0, p)
+    if objective == "energy" and len(glides) == 2 and tgt > steady.horizontal_speed:
+        # a cycle is dive and climb legs and turns: its mean horizontal speed is below the
+        # faster of the two best steady glides (they differ when the neutral point is off
+        # the middle of the bladder). Say so without a solve.
         res = CycleResult("infeasible", objective)
+        leg = "dive" if steady is glides[0] else "climb"
         res.message = (f"a mean horizontal speed of {mps_to_kn(tgt):.2f} kn is out of reach: "
                        f"even the steady glide peaks at {mps_to_kn(steady.horizontal_speed):.2f}"
-                       f" kn within the limits ({', '.join(steady.active_limits)}), and the "
-                       "turns cost more")
+                       f" kn ({leg}) within the limits ({', '.join(steady.active_limits)}), and "
+                       "the turns cost more")
         return res, speed
     first = speed.solve(p, q, verify=objective == "speed", guess=guess)
     if objective == "speed":

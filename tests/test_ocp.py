@@ -111,6 +111,18 @@ def test_energy_cycle_holds_its_speed(speed_cycle, kiost):
     assert res.energy / res.distance < fastest.energy / fastest.distance
 
 
+def test_energy_cycle_faster_than_the_dive_alone():
+    """Seaglider's neutral point is off the bladder's middle: its climb glides faster than
+    its dive, and a cycle may average more than the best steady dive (1.0 kn > 0.90 kn)."""
+    sg542 = GliderModel(load_vehicle("seaglider_sg542"))
+    dive, climb = (SteadyGlide(sg542).max_speed(d) for d in (1.0, -1.0))
+    assert dive.horizontal_speed < kn_to_mps(1.0) < climb.horizontal_speed
+    res, _ = solve_cycle(sg542, "energy", {"depth": 250.0, "target_speed": kn_to_mps(1.0)},
+                         intervals=60)
+    assert res.ok, res.message
+    assert mps_to_kn(res.mean_horizontal_speed) == pytest.approx(1.0, abs=1e-4)
+
+
 def test_unreachable_mean_speed_is_diagnosed(kiost):
     res, _ = solve_cycle(kiost, "energy", {"depth": 250.0, "target_speed": kn_to_mps(2.0)},
                          intervals=N)
