@@ -266,6 +266,19 @@ class MultipleShooting:
     def extra(self, problem: CycleProblem):
         return 0
 
+    @staticmethod
+    def collocated(problem: CycleProblem) -> list[int]:
+        """No state has interior unknowns."""
+        return []
+
+    def stage(self, problem: CycleProblem) -> ca.Function:
+        """(x_k, [], u_k, [p; h]) -> (no residuals, x at the interval's end), SI: the RK4
+        substeps, in the signature of :meth:`Collocation.stage`."""
+        F = rk4_step(problem.f_tau, 1.0, self.substeps)
+        xk, uk = ca.SX.sym("xk", F.size1_in(0)), ca.SX.sym("uk", F.size1_in(1))
+        zk, pk = ca.SX.sym("zk", 0), ca.SX.sym("pk", F.size1_in(2))
+        return ca.Function("rk4_stage", [xk, zk, uk, pk], [ca.SX(0, 1), F(xk, uk, pk)])
+
 
 class Collocation:
     """Direct collocation of a given degree, the stages mapped.
@@ -599,12 +612,12 @@ class CycleOptimizer:
         # f and g as one MX function of mapped SX stages: cheap to build and to hand to
         # nlpsol (an expanded SX copy of the whole NLP costs about 1 s per solver built)
         self._nlp_function = ca.Function("cycle_nlp", [w, pq], [J, g], ["x", "p"], ["f", "g"])
-        if isinstance(meth, Collocation):
-            # the derivatives are assembled from the stages' (_stage_derivatives). RK4 shooting
-            # stages hold many substeps, whose SX Hessian is slow to build: CasADi's MX AD there
-            n_mapped = n_eq - n_bnd + n_path
-            rest = ca.Function("cycle_rest", [w, pq], [J, g[n_mapped:]]).expand()
-            self._derivatives = self._stage_derivatives(hnode, rest, n_mapped)
+        # the derivatives are assembled from the stages' (_stage_derivatives): for
+        # collocation and for the RK4 substeps of shooting, whose MX Hessian over the whole
+        # NLP costs about 2 s per evaluation at 40 intervals
+        n_mapped = n_eq - n_bnd + n_path
+        rest = ca.Function("cycle_rest", [w, pq], [J, g[n_mapped:]]).expand()
+        self._derivatives = self._stage_derivatives(hnode, rest, n_mapped)
         self.nlp = self.nlpsol("cycle", {**COLD_OPTIONS, **self._ipopt_options})
         self._w_sym = w
         self._fun_outputs = ca.Function("outs", [w, P, Q], [dist, energy, Ttot, J])
@@ -623,9 +636,10 @@ class CycleOptimizer:
 
     def _stage_derivatives(self, hnode: ca.Function, rest: ca.Function,
                            n_mapped: int) -> dict[str, ca.Function]:
-        """IPOPT's derivative functions of the collocation NLP, assembled stage by stage.
+        """IPOPT's derivative functions of the NLP, assembled stage by stage.
 
-        The Lagrangian is a sum over intervals (collocation residuals and defects) and nodes
+        The Lagrangian is a sum over intervals (collocation residuals and defects, or the RK4
+        substeps of shooting) and nodes
         (path rows) of small functions of their own variables, plus a few global terms
         (objective, boundary and budget rows). Each small function is differentiated once
         in SX and mapped; its Jacobian and Hessian entries are scattered to their global
@@ -638,14 +652,14 @@ class CycleOptimizer:
         F = self._nlp_function
         nw, ng, npar = F.size1_in(0), F.size_out(1)[0], len(pr.params)
         sx, su = pr.states.scale, pr.controls.scale
-        zsc = np.tile(sx[meth.collocated(pr)], meth.degree)
+        zsc = np.tile(sx[meth.collocated(pr)], getattr(meth, "degree", 0))
         offU, offZ = nx * (N + 1), nx * (N + 1) + nu * N
         offT = offZ + nz * N
         # one interval in scaled variables: e = [residuals / z scale; -x_end / x scale]
         xs, zs, us = ca.SX.sym("xs", nx), ca.SX.sym("zs", nz), ca.SX.sym("us", nu)
         ts, frac, P = ca.SX.sym("ts"), ca.SX.sym("frac"), ca.SX.sym("P", npar)
         R, xend = meth.stage(pr)(xs * sx, zs * zsc, us * su, ca.vertcat(P, 1000 * ts * frac))
-        e = ca.vertcat(R / zsc, -xend / sx)
+        e = ca.vertcat(R / zsc, -xend / sx) if nz else -xend / sx
         v = ca.vertcat(xs, zs, us, ts)
         lam = ca.SX.sym("lam", e.numel())
         He = ca.triu(ca.hessian(ca.dot(lam, e), v)[0])

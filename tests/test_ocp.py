@@ -12,7 +12,14 @@ import pytest
 from glider_ocp import GliderModel, SteadyGlide, load_vehicle
 from glider_ocp.cli import main
 from glider_ocp.errors import InputError
-from glider_ocp.ocp import Collocation, CycleProblem, make_optimizer, solve_cycle
+from glider_ocp.ocp import (
+    Collocation,
+    CycleOptimizer,
+    CycleProblem,
+    MultipleShooting,
+    make_optimizer,
+    solve_cycle,
+)
 from glider_ocp.units import kn_to_mps, mps_to_kn
 
 N = 100
@@ -197,16 +204,19 @@ def test_eliminated_states_match_full_collocation(kiost):
     np.testing.assert_allclose(np.array(xend).ravel(), end, rtol=1e-11, atol=1e-11)
 
 
-@pytest.mark.parametrize("objective", ["speed", "sizing"])
-def test_stage_derivatives_equal_whole_nlp_ad(kiost, objective):
+@pytest.mark.parametrize("objective, method", [("speed", "collocation"),
+                                               ("sizing", "collocation"),
+                                               ("speed", "shooting")])
+def test_stage_derivatives_equal_whole_nlp_ad(kiost, objective, method):
     """Gradient, Jacobian and Hessian assembled stage by stage equal CasADi's AD of the whole
-    expanded NLP at a random point (random multipliers)."""
-    opt = make_optimizer(kiost, objective, intervals=20)
+    NLP (SX for collocation, MX for shooting) at a random point, random multipliers."""
+    meth = Collocation(20) if method == "collocation" else MultipleShooting(20, 8)
+    opt = CycleOptimizer(CycleProblem(kiost, objective), meth)
     nd = opt.nlp_dict
     ref = ca.nlpsol("ref", "ipopt", nd, {"print_time": False, "ipopt.print_level": 0})
     rng = np.random.default_rng(1)
-    q = opt.problem_values()
-    x = opt.initial_guess(kiost.p0, q) * (1 + 0.1 * rng.standard_normal(nd["x"].numel()))
+    q = opt.problem_values(depth=40.0)  # short phases: RK4 steps of about 0.5 s
+    x = opt.initial_guess(kiost.p0, q) * (1 + 0.05 * rng.standard_normal(nd["x"].numel()))
     p = np.concatenate([kiost.p0, q])
     lam = rng.standard_normal(nd["g"].numel())
     for key, name, args in (("grad_f", "nlp_grad_f", [x, p]), ("jac_g", "nlp_jac_g", [x, p]),
@@ -215,6 +225,7 @@ def test_stage_derivatives_equal_whole_nlp_ad(kiost, objective):
         theirs = np.array(ca.densify(ref.get_function(name)(*args)[-1]))
         if key == "hess_lag":
             mine, theirs = np.triu(mine), np.triu(theirs)
+        assert np.all(np.isfinite(theirs)) and np.abs(theirs).max() > 0
         np.testing.assert_allclose(mine, theirs, rtol=0, atol=1e-10 * np.abs(theirs).max())
 
 
