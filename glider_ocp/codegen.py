@@ -19,7 +19,7 @@ target ``steady``         ``glider_steady_angle`` (glide angle and ballast -> pi
                           :func:`~glider_ocp.steady.steady_residual`, started from the
                           quadratic-equivalent guess the package's own Newton solve uses
 target ``ocp``            ``glider_cycle_ocp``: the speed-optimal cycle of
-                          :func:`~glider_ocp.ocp.make_optimizer` (Legendre collocation, 10
+                          :func:`~glider_ocp.ocp.make_optimizer` (Legendre collocation, 100
                           intervals by default) by IPOPT; opt-in, see below
 ========================  ===================================================================
 

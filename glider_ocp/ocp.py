@@ -4,8 +4,9 @@ Three separate parts, as in rockit:
 
 * the **problem** (:class:`CycleProblem`): the dynamics of :class:`~glider_ocp.dynamics.
   GliderDynamics` with the actuators written as rates (moving-mass velocity, pump flow,
-  valve flow) so that their limits are smooth path constraints, the objective, the path and
-  boundary constraints, and the problem parameters (:data:`PROBLEM_PARAMS`);
+  valve flow) so that their limits are bounds of the node variables or smooth path
+  constraints, the objective, the path and boundary constraints, and the problem
+  parameters (:data:`PROBLEM_PARAMS`);
 * the **transcription** (:class:`MultipleShooting` with RK4, :class:`Collocation` with
   Legendre points), which turns the problem into an NLP with a ``map`` over the stages;
 * the **solver** (:class:`CycleOptimizer`): IPOPT on that NLP, built once; vehicle and
@@ -51,14 +52,17 @@ IPOPT_OPTIONS = {"print_time": False, "error_on_fail": False, "show_eval_warning
                  "ipopt.max_iter": 600, "ipopt.linear_solver": "mumps",
                  "ipopt.mumps_scaling": 0, "ipopt.honor_original_bounds": "yes"}
 #: IPOPT settings of a cold solve: the adaptive barrier update without its monotone
-#: safeguard takes 25 iterations on the default cycle, against 50-150 for the monotone
-#: update, whose count swings with rounding. A cold solve that fails this way (or has not
-#: converged in 150 iterations) is repeated with the monotone update
+#: safeguard takes 21-41 iterations on the default cycles (3-DOF and 6-DOF, 100-200
+#: intervals), against 50-150 for the monotone update, whose count swings with rounding.
+#: MUMPS runs unscaled (``mumps_scaling`` 0; with its default scaling the 6-DOF cycle at
+#: 200 intervals does not converge in minutes), which makes each factorisation slow when
+#: the iterates diverge: a cold solve that has not converged within 80 iterations or 30 s
+#: is repeated with the monotone update and MUMPS's default scaling
 #: (:data:`FALLBACK_OPTIONS`) before it counts as failed.
 COLD_OPTIONS = {"ipopt.mu_strategy": "adaptive",
                 "ipopt.adaptive_mu_globalization": "never-monotone-mode",
-                "ipopt.max_iter": 150}
-FALLBACK_OPTIONS = {"ipopt.mu_strategy": "monotone"}
+                "ipopt.max_iter": 80, "ipopt.max_wall_time": 30.0}
+FALLBACK_OPTIONS = {"ipopt.mu_strategy": "monotone", "ipopt.mumps_scaling": 77}
 #: Default cycle-time budget of the range objective [s].
 RANGE_TIME_BUDGET = 3600.0
 #: An energy cycle is attempted up to this factor of the fastest cycle's mean speed.
@@ -205,7 +209,8 @@ class CycleProblem:
         Pitch |theta| <= pitch limit, the moving-mass travel, the bladder volume between the
         ``capacity`` limits, the depth band, the moving-mass speed, the pump flow up to
         ``pump_cap`` and the valve flow. The NLP imposes them as bounds of its variables at
-        the nodes (no constraint rows); :meth:`path` states them as normalised constraints.
+        the nodes (no constraint rows; in sizing the bladder volume stays a row, its capacity
+        being a variable); :meth:`path` states them all as normalised constraints.
         """
         lo_v, hi_v = capacity
         return {"theta": (-p.pitch_limit, p.pitch_limit),
@@ -287,16 +292,13 @@ class Collocation:
     order 2d - 1, L-stable: it damps modes far faster than an interval, such as the 6-DOF
     roll mode, which Gauss points carry undamped with |R(-inf)| = 1).
 
-    Only the states that feed back into the dynamics and are driven by them get collocation
-    unknowns. The others are eliminated exactly, as the collocation method (a Runge-Kutta
-    method with matrix A and weights b) integrates them anyway:
-
-    * states whose rate depends on the controls alone (the moving mass, the bladder) are
-      linear in tau on an interval: x(tau_j) = x_k + tau_j h f;
-    * states no rate depends on (the horizontal position, the energy) are quadratures:
-      x_{k+1} = x_k + h sum_j b_j f(tau_j).
-
-    On the 3-DOF cycle this leaves 5 of the 9 states to collocate.
+    States no rate depends on (the horizontal position, the energy; y in 6-DOF) get no
+    collocation unknowns: the collocation method (a Runge-Kutta method with weights b)
+    integrates them as quadratures, x_{k+1} = x_k + h sum_j b_j f(tau_j), exactly. On the
+    3-DOF cycle this leaves 7 of the 9 states to collocate. (The moving mass and the bladder,
+    linear in tau with the piecewise-constant rates, could go too; but their node equations
+    then make the bladder bounds, the flow bounds and the defects dependent wherever the
+    bladder rests at a limit, and the sensitivities of such cycles are refused.)
     """
 
     name = "collocation"
@@ -327,7 +329,7 @@ class Collocation:
     def collocated(problem: CycleProblem) -> list[int]:
         """Indices of the states that get collocation unknowns (see the class doc)."""
         dep = np.array(ca.DM(problem.f_tau.sparsity_jac(0, 0), 1)) != 0
-        return [i for i in range(dep.shape[0]) if dep[i].any() and dep[:, i].any()]
+        return [i for i in range(dep.shape[0]) if dep[:, i].any()]
 
     def extra(self, problem: CycleProblem) -> int:
         return len(self.collocated(problem)) * self.degree
@@ -337,18 +339,13 @@ class Collocation:
         nx, d = len(problem.states), self.degree
         col = self.collocated(problem)
         nc = len(col)
-        dep = np.array(ca.DM(problem.f_tau.sparsity_jac(0, 0), 1)) != 0
-        linear = [i for i in range(nx) if i not in col and not dep[i].any()]
         xk, uk = ca.SX.sym("xk", nx), ca.SX.sym("uk", len(problem.controls))
         zk, pk = ca.SX.sym("zk", nc * d), ca.SX.sym("pk", problem.f_tau.size1_in(2))
-        rate0 = problem.f_tau(xk, uk, pk)  # exact for the states driven by the controls
         pts, rates = [xk], []
         for j in range(1, d + 1):
-            xj = [xk[i] for i in range(nx)]
+            xj = [xk[i] for i in range(nx)]  # the quadrature states' values are never read
             for n, i in enumerate(col):
                 xj[i] = zk[(j - 1) * nc + n]
-            for i in linear:
-                xj[i] = xk[i] + self.tau[j] * rate0[i]
             pts.append(ca.vertcat(*xj))
             rates.append(problem.f_tau(pts[j], uk, pk))
         res = []
@@ -759,7 +756,8 @@ class CycleOptimizer:
 
     def nlpsol(self, name: str, options: dict | None = None,
                plugin: str = "ipopt") -> ca.Function:
-        """An ``nlpsol`` on :attr:`nlp_dict` with :data:`IPOPT_OPTIONS` updated by ``options``.
+        """An ``nlpsol`` on the NLP (f and g as one MX function of the mapped stages) with
+        :data:`IPOPT_OPTIONS` updated by ``options``.
 
         The derivative functions (gradient, constraint Jacobian, Lagrangian Hessian) are
         generated once, by the first solver, and reused by every later one (a warm-start, a
@@ -1013,7 +1011,7 @@ class CycleOptimizer:
         sol = solver(**args)
         stats = solver.stats()
         iterations = int(stats.get("iter_count", 0))
-        if not stats["success"] and solver is self.nlp:
+        if not stats["success"] and solver is self.nlp and self._fallback_differs:
             # the cold solve's fast barrier strategy has no safeguard: repeat it monotone
             solver = self._fallback_solver
             sol = solver(**args)
@@ -1050,6 +1048,11 @@ class CycleOptimizer:
         if verify:
             self.verify(res, p, q)
         return res
+
+    @property
+    def _fallback_differs(self) -> bool:
+        """Does the fall-back change anything (not when the user fixed the barrier update)?"""
+        return "ipopt.mu_strategy" not in self._ipopt_options
 
     @cached_property
     def _fallback_solver(self) -> ca.Function:

@@ -347,8 +347,8 @@ def section_cycle(ctx: ReportContext) -> str:
                  f"most {siz.to_dict()['pump_flow_ccs']:.1f} cc/s of pump flow (the capacity "
                  f"is the bladder's whole swing, heavy to light); this vehicle's spans "
                  f"{have:.2f} L. The sized cycle takes {siz.cycle_time:.0f} s "
-                 f"(`glider-ocp optimize --problem sizing --target-speed-kn "
-                 f"{mps_to_kn(tgt):.1f}`).\n\n")
+                 f"(`glider-ocp optimize --problem sizing --depth {depth:g} "
+                 f"--target-speed-kn {mps_to_kn(tgt):.1f}`).\n\n")
     else:
         text += f"No sizing: {siz.message}\n\n"
     ctx.results["cycle"] = out

@@ -125,7 +125,7 @@ def test_energy_cycle_faster_than_the_dive_alone():
     dive, climb = (SteadyGlide(sg542).max_speed(d) for d in (1.0, -1.0))
     assert dive.horizontal_speed < kn_to_mps(1.0) < climb.horizontal_speed
     res, _ = solve_cycle(sg542, "energy", {"depth": 250.0, "target_speed": kn_to_mps(1.0)},
-                         intervals=60)
+                         intervals=N)
     assert res.ok, res.message
     assert mps_to_kn(res.mean_horizontal_speed) == pytest.approx(1.0, abs=1e-4)
 
@@ -181,8 +181,8 @@ def test_collocation_step_against_the_exponential(scheme):
 
 
 def test_eliminated_states_match_full_collocation(kiost):
-    """The collocation stage with the moving mass, bladder, position and energy eliminated
-    equals collocating all nine states: solved by a root-finder on the full equations."""
+    """The collocation stage with the position and energy as quadratures equals collocating
+    all nine states: solved by a root-finder on the full equations."""
     pr = CycleProblem(kiost, "speed")
     c = Collocation(10, 3)
     nx, d = len(pr.states), c.degree
@@ -198,7 +198,7 @@ def test_eliminated_states_match_full_collocation(kiost):
     zf = np.array(solve(np.tile(x0, d))).reshape(d, nx)
     end = c.D[0] * x0 + sum(c.D[j + 1] * zf[j] for j in range(d))
     col = Collocation.collocated(pr)
-    assert [pr.states.names[i] for i in col] == ["z", "theta", "u", "w", "q"]
+    assert [pr.states.names[i] for i in col] == ["z", "theta", "u", "w", "q", "rp1", "dV"]
     R, xend = c.stage(pr)(x0, zf[:, col].ravel(), u0, pe)
     assert np.max(np.abs(np.array(R))) < 1e-9
     np.testing.assert_allclose(np.array(xend).ravel(), end, rtol=1e-11, atol=1e-11)
@@ -221,8 +221,9 @@ def test_stage_derivatives_equal_whole_nlp_ad(kiost, objective, method):
     lam = rng.standard_normal(nd["g"].numel())
     for key, name, args in (("grad_f", "nlp_grad_f", [x, p]), ("jac_g", "nlp_jac_g", [x, p]),
                             ("hess_lag", "nlp_hess_l", [x, p, 0.7, lam])):
-        mine = np.array(ca.densify(opt._derivatives[key](*args)[-1]))
-        theirs = np.array(ca.densify(ref.get_function(name)(*args)[-1]))
+        # .call: a single-output Function called directly returns the matrix itself
+        mine = np.array(ca.densify(opt._derivatives[key].call(args)[-1]))
+        theirs = np.array(ca.densify(ref.get_function(name).call(args)[-1]))
         if key == "hess_lag":
             mine, theirs = np.triu(mine), np.triu(theirs)
         assert np.all(np.isfinite(theirs)) and np.abs(theirs).max() > 0

@@ -195,6 +195,23 @@ def _args(argv):
     return parser.parse_args(argv)
 
 
+def test_cycle_with_the_bladder_at_its_limits_is_not_refused():
+    """Seaglider glides with the bladder at its limits and an idle pump (bounds on the
+    bladder, the flows and the defects between): bladder and pump sensitivities exist, and
+    the objective's agrees with the multipliers' (envelope theorem)."""
+    from glider_ocp.ocp import make_optimizer
+
+    sg = GliderModel(load_vehicle("seaglider_sg542"))
+    opt = make_optimizer(sg, "speed", intervals=40,
+                         ipopt_options={"ipopt.tol": 1e-12, "ipopt.acceptable_tol": 1e-10})
+    prob = CycleProblem(sg, opt, q=opt.problem_values(depth=150.0))
+    res = sensitivity(prob, ["ballast_capacity", "pump_flow", "depth_m"], prob.solve(
+        prob.p_nominal))
+    i = res.output_names.index("objective")
+    assert np.allclose(res.objective_envelope, res.jacobian[i], rtol=1e-6, atol=1e-12)
+    assert res.table()["cycle_time_s"]["ballast_capacity"] < 0  # more ballast, faster
+
+
 def test_run_sensitivity_json_and_files(tmp_path):
     args = _args(["--problem", "glide", "--params", "K_D0,mass_kg,target_speed_kn",
                   "--std", "K_D0=0.2", "--monte-carlo", "20", "--fd-check",
