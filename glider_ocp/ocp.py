@@ -1066,7 +1066,9 @@ class CycleOptimizer:
                 "ipopt.mu_strategy": "adaptive",
                 "ipopt.warm_start_bound_push": 1e-9, "ipopt.warm_start_mult_bound_push": 1e-9,
                 "ipopt.warm_start_slack_bound_push": 1e-9,
-                "ipopt.linear_solver": "mumps"}
+                # from a neighbouring optimum MUMPS's default scaling pays: 0.15 s against
+                # 0.35 s unscaled at 100 intervals, equal at 200
+                "ipopt.linear_solver": "mumps", "ipopt.mumps_scaling": 77}
         opts.update(self._ipopt_options)
         return self.nlpsol("cycle_warm", opts)
 
