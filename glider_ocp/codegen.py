@@ -56,12 +56,12 @@ Solvers of the cycle OCP (``--ocp-solver``) and the libraries they need:
   IPOPT_LIBS=-lipopt``). The options are those of the cold solve in Python
   (:data:`~glider_ocp.ocp.IPOPT_OPTIONS` with :data:`~glider_ocp.ocp.COLD_OPTIONS`, the full
   iteration limit as there is no monotone fall-back in C) and the derivatives are the
-  optimizer's own stage-assembled functions, so C and Python take the same iterations (25 at
+  optimizer's own stage-assembled functions, so C and Python take the same iterations (29 at
   the default 100 intervals; the verification finds the solutions equal bit for bit). The
-  stages are loops over mapped functions, so the C hardly grows with the grid: 1.4 MB and
-  15 s to compile at 100 intervals. IPOPT's own linear algebra (MUMPS), not the function
+  stages are loops over mapped functions, so the C hardly grows with the grid: 1.1 MB and
+  16 s to compile at 100 intervals. IPOPT's own linear algebra (MUMPS), not the function
   evaluations, takes most of a solve, so the C solve is about as fast as the Python one
-  (0.65 s against 0.80 s at 100 intervals). The
+  (1.1 s against 1.2 s at 100 intervals). The
   entry point returns 0 when IPOPT converged, 1 when it failed, 2 at the iteration limit.
   ``w0`` may be the last plan: re-planning from it is the on-vehicle use.
 * ``sqpmethod`` (``qrqp`` QP solver; plain C, ``-lm``): generated and compiled but **not
@@ -141,7 +141,7 @@ OCP_SOLVERS = ("ipopt", "sqpmethod", "fatrop")
 DEFAULT_OCP_SOLVER = "ipopt"
 #: Collocation intervals of the generated cycle OCP: the optimize command's default. The
 #: stages are loops in the C (mapped functions), so the code hardly grows with the grid:
-#: 1.4 MB and 15 s to compile at 100 intervals, 25 IPOPT iterations.
+#: 1.1 MB and 16 s to compile at 100 intervals, 29 IPOPT iterations.
 DEFAULT_OCP_INTERVALS = 100
 #: Compiler flags of the verification build (and the Makefile's default CFLAGS).
 CFLAGS = ("-std=c99", "-O2", "-Wall", "-Wextra", "-Werror")
