@@ -522,13 +522,13 @@ class VehicleExport:
 
     def _ocp_solver(self, opt) -> ca.Function:
         """The nlpsol of ``--ocp-solver`` on the cycle NLP (see the module doc)."""
-        nd = opt.nlp_dict
         if self.ocp_solver == "ipopt":
             # the package's IPOPT settings and the optimizer's own stage-assembled derivative
             # functions, as in Python; error_on_fail makes the generated entry point return
             # IPOPT's status (0 solved, 1 failed, 2 max_iter)
             return opt.nlpsol("glider_cycle_nlp", {**ocp_ipopt_options(), "calc_lam_p": False,
                                                    "error_on_fail": True})
+        nd = opt.nlp_dict  # the expanded SX NLP: those solvers derive their own derivatives
         if self.ocp_solver == "sqpmethod":
             opts = {"qpsol": "qrqp", "max_iter": 150, "print_header": False,
                     "print_iteration": False, "print_status": False, "print_time": False,
@@ -552,10 +552,9 @@ class VehicleExport:
         from .ocp import PROBLEM_PARAMS as OCP_PARAMS
 
         opt = self.cycle_optimizer
-        nd = opt.nlp_dict
         solver = self._ocp_solver(opt)
-        nw, npq = nd["x"].shape[0], nd["p"].shape[0]
-        ng = nd["g"].shape[0]
+        F = opt._nlp_function
+        nw, npq, ng = F.size1_in(0), F.size1_in(1), F.size1_out(1)
         x0s, ps = ca.MX.sym("x0", nw), ca.MX.sym("p", npq)
         npar = len(self.model.params)
         # the box limits (pitch, travel, bladder, depth band ...) follow the parameters

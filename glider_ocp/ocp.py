@@ -518,11 +518,7 @@ class CycleOptimizer:
         h = ca.vertcat(*[full[i] for i in rows])
         hnode = ca.Function("path", [xs, us, ps, cap_s, qs], [h])
         hf = hnode.map(N + 1)
-        if sizing:  # the capacity is free; the pump is the vehicle's (its flow is reported)
-            cap = ca.vertcat(1e-3 * Ks[0], P[pr.params.index("pump_flow")])
-        else:
-            pn = pr.params
-            cap = ca.vertcat(P[pn.index("ballast_capacity")], P[pn.index("pump_flow")])
+        cap = self._capacity(P, Ks[0] if sizing else None)
         Ulast = ca.horzcat(U, U[:, -1])
         H = hf(X, Ulast, ca.repmat(P, 1, N + 1), ca.repmat(cap, 1, N + 1),
                ca.repmat(Q, 1, N + 1))
@@ -619,6 +615,14 @@ class CycleOptimizer:
         self._w_sym = w
         self._fun_outputs = ca.Function("outs", [w, P, Q], [dist, energy, Ttot, J])
 
+    def _capacity(self, P, k0=None):
+        """[bladder capacity C, pump-flow cap] of the path rows: the vehicle's, or in sizing
+        the free capacity 1e-3 k0 (k0 its scaled variable) with the vehicle's pump, whose
+        flow the schedule uses at most is reported as the pump flow it needs."""
+        pn = self.problem.params
+        c = P[pn.index("ballast_capacity")] if k0 is None else 1e-3 * k0
+        return ca.vertcat(c, P[pn.index("pump_flow")])
+
     @cached_property
     def nlp_dict(self) -> dict[str, ca.SX | ca.MX]:
         """The NLP as expressions: x (scaled decision variables), p = [vehicle; problem], f, g
@@ -667,9 +671,7 @@ class CycleOptimizer:
         sizing = L["sizing"]
         kk = ca.SX.sym("kk", 1 if sizing else 0)
         Q = ca.SX.sym("Q", len(PROBLEM_PARAMS))
-        pn = pr.params
-        cap = ca.vertcat(1e-3 * kk[0] if sizing else P[pn.index("ballast_capacity")],
-                         P[pn.index("pump_flow")])
+        cap = self._capacity(P, kk[0] if sizing else None)
         h = hnode(xs * sx, us * su, P, cap, Q)
         vn = ca.vertcat(xs, us, kk)
         mu = ca.SX.sym("mu", h.numel())
@@ -1128,6 +1130,13 @@ class CycleOptimizer:
                            f"{viol:.3g}: refine --intervals")
 
 
+def best_steady_glides(sg: SteadyGlide, p: np.ndarray) -> list:
+    """The fastest admissible steady dive and climb (those that exist). A cycle's mean
+    horizontal speed stays below the faster (they differ when the neutral point is off the
+    bladder's middle, as on Seaglider)."""
+    return [g for g in (sg.max_speed(1.0, p), sg.max_speed(-1.0, p)) if g.ok]
+
+
 def diagnose_cycle(problem: CycleProblem, res: CycleResult, p: np.ndarray, q: np.ndarray,
                    best: CycleResult | None = None) -> str:
     """A user-facing reason for a failed cycle request, with the closest feasible value."""
@@ -1135,7 +1144,7 @@ def diagnose_cycle(problem: CycleProblem, res: CycleResult, p: np.ndarray, q: np
     qv = PROBLEM_PARAMS.unpack(q)
     sg = SteadyGlide(model)
     tgt = qv["target_speed"]
-    speeds = [g.horizontal_speed for g in (sg.max_speed(1.0, p), sg.max_speed(-1.0, p)) if g.ok]
+    speeds = [g.horizontal_speed for g in best_steady_glides(sg, p)]
     steady_best = mps_to_kn(max(speeds)) if speeds else math.nan
     if problem.objective in ("energy", "sizing"):
         if problem.objective == "sizing":
@@ -1146,7 +1155,8 @@ def diagnose_cycle(problem: CycleProblem, res: CycleResult, p: np.ndarray, q: np
         reach = ""
         if best is not None and best.ok:
             reach = (f"; the fastest cycle reaches a mean of "
-                     f"{mps_to_kn(best.mean_horizontal_speed):.2f} kn")
+                     f"{mps_to_kn(best.mean_horizontal_speed):.2f} kn: ask for at most that, "
+                     "or lift the pitch or ballast limits")
         why = msg.message if not msg.ok else (
             "the inflections cost more time than the straight legs can make up")
         return (f"a mean horizontal speed of {mps_to_kn(tgt):.2f} kn is out of reach: {why}"
@@ -1253,13 +1263,10 @@ def solve_cycle(model: GliderModel, objective: str, q_values: dict, dof: str = "
     speed = make_optimizer(model, "speed", dof, method, intervals)
     q = speed.problem_values(**{k: v for k, v in q_values.items() if v is not None})
     tgt = PROBLEM_PARAMS.unpack(q)["target_speed"]
-    sg = SteadyGlide(model)
-    glides = [g for g in (sg.max_speed(1.0, p), sg.max_speed(-1.0, p)) if g.ok]
-    steady = max(glides, key=lambda g: g.horizontal_speed) if glides else sg.max_speed(1.0, p)
+    glides = best_steady_glides(SteadyGlide(model), p)
+    steady = max(glides, key=lambda g: g.horizontal_speed) if glides else None
     if objective == "energy" and len(glides) == 2 and tgt > steady.horizontal_speed:
-        # a cycle is dive and climb legs and turns: its mean horizontal speed is below the
-        # faster of the two best steady glides (they differ when the neutral point is off
-        # the middle of the bladder). Say so without a solve.
+        # faster on average than both best steady glides: say so without a solve
         res = CycleResult("infeasible", objective)
         leg = "dive" if steady is glides[0] else "climb"
         res.message = (f"a mean horizontal speed of {mps_to_kn(tgt):.2f} kn is out of reach: "
@@ -1276,12 +1283,7 @@ def solve_cycle(model: GliderModel, objective: str, q_values: dict, dof: str = "
         # beyond the fastest cycle's mean (a local optimum, hence the margin) the energy
         # problem is infeasible: IPOPT would take hundreds of iterations to say so
         res = CycleResult("infeasible", objective)
-        res.message = (f"a mean horizontal speed of {mps_to_kn(tgt):.2f} kn is out of reach: "
-                       f"the fastest cycle reaches a mean of "
-                       f"{mps_to_kn(first.mean_horizontal_speed):.2f} kn"
-                       + (f" (steady glide at best: {mps_to_kn(steady.horizontal_speed):.2f} kn)"
-                          if steady.ok else "")
-                       + "; ask for at most that, or lift the pitch or ballast limits")
+        res.message = diagnose_cycle(CycleProblem(model, objective, dof), res, p, q, best=first)
         return res, speed
     opt = make_optimizer(model, objective, dof, method, intervals)
     if objective == "sizing" and q_values.get("time_budget") is None and first.ok:
