@@ -575,8 +575,11 @@ class CycleOptimizer:
             uh = uu * ca.cos(th) + ww * ca.sin(th)
             wgt = inside[:N] * dt
             # the mean horizontal speed over the straight legs (one well-posed constraint;
-            # a node-wise bound is degenerate at the optimum)
-            extra_g.append((ca.sum2(uh * wgt) / ca.sum2(wgt) - tgt) / tgt)
+            # a node-wise bound is degenerate at the optimum) at least the target, stated as
+            # sum (u_h - target) w >= 0 (per 1000 s): a sum of node terms, so that its Hessian
+            # stays sparse (the quotient sum(u_h w) / sum(w) couples every node with every
+            # other: a dense block of ~800^2 that cost 25 s to build and slowed MUMPS 5x)
+            extra_g.append(ca.sum2((uh - tgt) * wgt) / (tgt * 1000.0))
             extra_lo.append(0.0)
             extra_hi.append(np.inf)
         extra_g.append((Q[qn.index("time_budget")] - Ttot) / 1000.0)
