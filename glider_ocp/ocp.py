@@ -1071,9 +1071,12 @@ class CycleOptimizer:
                 "ipopt.mu_strategy": "adaptive",
                 "ipopt.warm_start_bound_push": 1e-9, "ipopt.warm_start_mult_bound_push": 1e-9,
                 "ipopt.warm_start_slack_bound_push": 1e-9,
-                # from a neighbouring optimum MUMPS's default scaling pays: 0.15 s against
-                # 0.35 s unscaled at 100 intervals, equal at 200
-                "ipopt.linear_solver": "mumps", "ipopt.mumps_scaling": 77}
+                # from a neighbouring optimum MUMPS's diagonal scaling pays: 0.15 s against
+                # 0.2-0.5 s unscaled at 100 intervals (3-DOF), similar at 200 and in 6-DOF;
+                # not its default (77), on which a 6-DOF re-solve at 200 intervals took 755 s
+                # for one iteration
+                "ipopt.linear_solver": "mumps", "ipopt.mumps_scaling": 1,
+                "ipopt.max_wall_time": 30.0}
         opts.update(self._ipopt_options)
         return self.nlpsol("cycle_warm", opts)
 
