@@ -56,12 +56,12 @@ Solvers of the cycle OCP (``--ocp-solver``) and the libraries they need:
   IPOPT_LIBS=-lipopt``). The options are those of the cold solve in Python
   (:data:`~glider_ocp.ocp.IPOPT_OPTIONS` with :data:`~glider_ocp.ocp.COLD_OPTIONS`, the full
   iteration limit as there is no monotone fall-back in C) and the derivatives are the
-  optimizer's own stage-assembled functions, so C and Python take the same iterations (29 at
-  the default 100 intervals; the verification finds the solutions equal bit for bit). The
-  stages are loops over mapped functions, so the C hardly grows with the grid: 1.1 MB and
-  16 s to compile at 100 intervals. IPOPT's own linear algebra (MUMPS), not the function
-  evaluations, takes most of a solve, so the C solve is about as fast as the Python one
-  (1.1 s against 1.2 s at 100 intervals). The
+  optimizer's own stage-assembled functions, so C and Python take the same iterations (21 at
+  the default 100 intervals, collocation degree 2; the verification finds the solutions
+  equal bit for bit). The stages are loops over mapped functions, so the C hardly grows with
+  the grid: 0.86 MB and 15 s to compile at 100 intervals. IPOPT's own linear algebra
+  (MUMPS), not the function evaluations, takes most of a solve, so the C solve is about as
+  fast as the Python one (0.36 s against 0.42 s at 100 intervals). The
   entry point returns 0 when IPOPT converged, 1 when it failed, 2 at the iteration limit.
   ``w0`` may be the last plan: re-planning from it is the on-vehicle use.
 * ``sqpmethod`` (``qrqp`` QP solver; plain C, ``-lm``): generated and compiled but **not
@@ -141,7 +141,7 @@ OCP_SOLVERS = ("ipopt", "sqpmethod", "fatrop")
 DEFAULT_OCP_SOLVER = "ipopt"
 #: Collocation intervals of the generated cycle OCP: the optimize command's default. The
 #: stages are loops in the C (mapped functions), so the code hardly grows with the grid:
-#: 1.1 MB and 16 s to compile at 100 intervals, 29 IPOPT iterations.
+#: 0.86 MB and 15 s to compile at 100 intervals (degree 2), 21 IPOPT iterations.
 DEFAULT_OCP_INTERVALS = 100
 #: Compiler flags of the verification build (and the Makefile's default CFLAGS).
 CFLAGS = ("-std=c99", "-O2", "-Wall", "-Wextra", "-Werror")
@@ -568,7 +568,7 @@ class VehicleExport:
         w0 = opt.initial_guess(self.model.p0, q)
         self.info["ocp_nlp"] = {"variables": nw, "constraints": ng,
                                 "transcription": f"collocation, {self.ocp_intervals} "
-                                                 "intervals, degree 3",
+                                                 f"intervals, degree {opt.method.degree}",
                                 "objective": "speed (maximise x(T)/T)"}
         units = [v.unit for v in self.model.params] + [v.unit for v in OCP_PARAMS]
 

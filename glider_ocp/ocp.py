@@ -71,6 +71,13 @@ FASTEST_MARGIN = 1.02
 SIZING_TIME_FACTOR = 1.5
 #: Longest RK4 substep [s] of the shooting method (the KIOST heave mode is near -3 1/s).
 RK4_MAX_STEP = 0.7
+#: Gauss-Legendre points per collocation interval (order 2d). Degree 2 (order 4) passes the
+#: CVODES re-simulation on every built-in vehicle at 100 and 200 intervals (largest final
+#: position error 0.22 m, Seaglider's 1000 m cycle at 100 intervals; 1.5 mm for the KIOST
+#: 250 m cycle) in about half the time of degree 3; degree 1 (the implicit midpoint rule)
+#: is faster again but misses the check on Seaglider's 1000 m cycle at 100 intervals (11 m).
+COLLOCATION_DEGREE = 2
+MAX_DEGREE = 6
 
 #: Actuator states of the OCP (the rudder is held at zero: the cycle is flown straight).
 OCP_ACTUATOR_STATES = VarSet([
@@ -303,9 +310,12 @@ class Collocation:
 
     name = "collocation"
 
-    def __init__(self, intervals: int = 200, degree: int = 3, scheme: str = "legendre"):
+    def __init__(self, intervals: int = 200, degree: int = COLLOCATION_DEGREE,
+                 scheme: str = "legendre"):
         if intervals < 10 or intervals % 2:
             raise InputError(f"--intervals {intervals}: must be an even number >= 10")
+        if not 1 <= degree <= MAX_DEGREE:
+            raise InputError(f"--degree {degree}: must be an integer from 1 to {MAX_DEGREE}")
         self.intervals, self.degree, self.scheme = int(intervals), int(degree), scheme
         tau = [0.0, *ca.collocation_points(self.degree, scheme)]
         self.tau = np.array(tau)
@@ -1217,6 +1227,10 @@ def add_optimize_arguments(parser) -> None:
     parser.add_argument("--method", choices=("shooting", "collocation"), default="collocation")
     parser.add_argument("--intervals", type=int, default=100,
                         help="intervals, even, >= 10 (default 100)")
+    parser.add_argument("--degree", type=int, default=COLLOCATION_DEGREE,
+                        help="collocation points per interval (Gauss-Legendre, order 2 x "
+                             f"degree), 1 to {MAX_DEGREE} (default {COLLOCATION_DEGREE}; "
+                             "ignored by shooting)")
     parser.add_argument("--guess", choices=GUESSES, default="steady",
                         help="initial guess: straight steady glides, or a simulated cycle of "
                              "the sea-trial controller (default steady)")
@@ -1242,22 +1256,24 @@ def shooting_substeps(model: GliderModel, intervals: int, depth: float = 250.0,
 def make_optimizer(model: GliderModel, objective: str, dof: str = "3dof",
                    method: str = "collocation", intervals: int = 200,
                    ipopt_options: dict | None = None,
-                   depth_hint: float = 250.0) -> CycleOptimizer:
+                   depth_hint: float = 250.0,
+                   degree: int = COLLOCATION_DEGREE) -> CycleOptimizer:
     """A built optimizer for one problem, transcription and solver.
 
-    ``depth_hint`` [m] only sizes the RK4 substeps of the shooting method.
+    ``depth_hint`` [m] only sizes the RK4 substeps of the shooting method; ``degree`` is the
+    collocation's (:data:`COLLOCATION_DEGREE`).
     """
     if method == "shooting":
         meth = MultipleShooting(intervals, shooting_substeps(model, intervals, depth_hint))
     else:
-        meth = Collocation(intervals)
+        meth = Collocation(intervals, degree)
     return CycleOptimizer(CycleProblem(model, objective, dof), meth, ipopt_options)
 
 
 def solve_cycle(model: GliderModel, objective: str, q_values: dict, dof: str = "3dof",
                 method: str = "collocation", intervals: int = 200,
-                p: np.ndarray | None = None,
-                guess: str = "steady") -> tuple[CycleResult, CycleOptimizer]:
+                p: np.ndarray | None = None, guess: str = "steady",
+                degree: int = COLLOCATION_DEGREE) -> tuple[CycleResult, CycleOptimizer]:
     """Solve one cycle problem; other objectives than speed start from the speed optimum.
 
     The speed-optimal cycle is the robust one to find from straight steady glides; energy,
@@ -1266,7 +1282,7 @@ def solve_cycle(model: GliderModel, objective: str, q_values: dict, dof: str = "
     guess of the speed solve (see :meth:`CycleOptimizer.solve`).
     """
     p = model.p0 if p is None else p
-    speed = make_optimizer(model, "speed", dof, method, intervals)
+    speed = make_optimizer(model, "speed", dof, method, intervals, degree=degree)
     q = speed.problem_values(**{k: v for k, v in q_values.items() if v is not None})
     tgt = PROBLEM_PARAMS.unpack(q)["target_speed"]
     glides = best_steady_glides(SteadyGlide(model), p)
@@ -1291,7 +1307,7 @@ def solve_cycle(model: GliderModel, objective: str, q_values: dict, dof: str = "
         res = CycleResult("infeasible", objective)
         res.message = diagnose_cycle(CycleProblem(model, objective, dof), res, p, q, best=first)
         return res, speed
-    opt = make_optimizer(model, objective, dof, method, intervals)
+    opt = make_optimizer(model, objective, dof, method, intervals, degree=degree)
     if objective == "sizing" and q_values.get("time_budget") is None and first.ok:
         # the least capacity is reached by ever longer turns at the bottom: keep the cycle
         # within SIZING_TIME_FACTOR times the fastest one's
@@ -1332,7 +1348,8 @@ def run_optimize(args) -> dict:
     qv = {"depth": args.depth, "top_depth": args.top_depth, "target_speed": tgt,
           "energy_budget": args.energy_budget_j, "time_budget": args.time_budget_s}
     res, _ = solve_cycle(model, objective, qv, args.model, args.method, args.intervals,
-                         guess=getattr(args, "guess", "steady"))
+                         guess=getattr(args, "guess", "steady"),
+                         degree=getattr(args, "degree", COLLOCATION_DEGREE))
     out = res.to_dict()
     if not res.ok:
         raise InfeasibleError(res.message, out)

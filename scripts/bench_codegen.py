@@ -14,7 +14,7 @@ in-process CasADi Function call of the same Function:
 * ``glider_cycle_ocp`` (unless ``--no-ocp``): the cycle OCP by the generated IPOPT-linked C
   (collocation, ``--ocp-intervals``, default 100) beside ``CycleOptimizer.solve`` (IPOPT
   from Python) and the in-process CasADi Function of the same solver (target: C <= Python).
-  Its C is about 1.1 MB and takes about 16 s to compile.
+  Its C is about 0.9 MB (collocation degree 2) and takes about 15 s to compile.
 
 C times come from ``glider_example --bench`` (wall clock, the fastest of chunks of about
 0.5 ms of calls, so that other load on a shared machine does not inflate them) and from

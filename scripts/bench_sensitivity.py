@@ -1,7 +1,7 @@
 """Benchmark: exact sensitivities of the default cycle optimum against the cold solve and
 against finite differences by re-solving, in the same run.
 
-    python scripts/bench_sensitivity.py [--intervals 200] [--no-accuracy]
+    python scripts/bench_sensitivity.py [--intervals 200] [--degree 2] [--no-accuracy]
 
 Sensitivities of the speed-optimal cycle (collocation, the CLI's default 100 intervals) with
 respect to 10 parameters: active set, polish and checks of the KKT point, one KKT solve for
@@ -27,7 +27,7 @@ import time
 import numpy as np
 
 from glider_ocp import GliderModel, load_vehicle
-from glider_ocp.ocp import make_optimizer
+from glider_ocp.ocp import COLLOCATION_DEGREE, make_optimizer
 from glider_ocp.sensitivity import CycleProblem, finite_differences, relative_error, sensitivity
 
 PARAMS = ["K_D0", "K_D", "K_L", "K_M", "mass_kg", "rho_kgm3", "ballast_capacity_kg",
@@ -44,13 +44,14 @@ def report(label: str, rel: np.ndarray, res) -> None:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--intervals", type=int, default=100)
+    ap.add_argument("--degree", type=int, default=COLLOCATION_DEGREE)
     ap.add_argument("--vehicle", default="kiost_ug400")
     ap.add_argument("--no-accuracy", action="store_true",
                     help="skip the comparison with tight (tol 1e-12) finite differences")
     args = ap.parse_args()
     model = GliderModel(load_vehicle(args.vehicle))
     t0 = time.perf_counter()
-    opt = make_optimizer(model, "speed", intervals=args.intervals)
+    opt = make_optimizer(model, "speed", intervals=args.intervals, degree=args.degree)
     t_build = time.perf_counter() - t0
     t0 = time.perf_counter()
     prob = CycleProblem(model, opt)

@@ -142,7 +142,10 @@ def test_propagation_agrees_with_monte_carlo(kiost):
 def test_cycle_free_final_time_matches_finite_differences(kiost):
     from glider_ocp.ocp import make_optimizer
 
-    opt = make_optimizer(kiost, "speed", intervals=60,
+    # 50 intervals: on the 60-interval grid (degree 2) the pump's flow bound at one interval
+    # holds with a multiplier of 1e-7 and gives way within the 1e-3 steps of the finite
+    # differences (an active-set change, where no derivative exists to compare with)
+    opt = make_optimizer(kiost, "speed", intervals=50,
                          ipopt_options={"ipopt.tol": 1e-12, "ipopt.acceptable_tol": 1e-10})
     prob = CycleProblem(kiost, opt)
     names = ["K_D0", "pitch_limit_deg", "depth_m"]
