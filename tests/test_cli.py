@@ -102,6 +102,7 @@ BAD_ARGS = [
     (["hull", "--vehicle", "/no/such.toml"], "no such file"),
     (["bogus"], "invalid choice: 'bogus'"),
     (["polar"], "--out DIR is required"),
+    (["optimize", "--degree", "0"], "--degree 0: must be an integer from 1 to 6"),
 ]
 
 
