@@ -308,7 +308,7 @@ def section_cycle(ctx: ReportContext) -> str:
 
     m = ctx.model
     depth = min(250.0, 0.9 * m.values["depth_rating"])
-    res, _ = solve_cycle(m, "speed", {"depth": depth}, intervals=100)
+    res, opt = solve_cycle(m, "speed", {"depth": depth}, intervals=100)
     out: dict[str, object] = {"speed": res.to_dict()}
     text = "## Optimal cycle\n\n"
     if res.ok:
@@ -318,7 +318,8 @@ def section_cycle(ctx: ReportContext) -> str:
         d = res.to_dict()
         sim = ctx.results.get("dynamics", {})
         text += (f"Fastest periodic cycle between 3 m and {depth:.0f} m (3-DOF, collocation, "
-                 f"100 intervals, verified by CVODES to {d['resim_final_error']:.1e} m): "
+                 f"100 intervals, degree {opt.method.degree}, verified by CVODES to "
+                 f"{d['resim_final_error']:.1e} m): "
                  f"{d['cycle_time_s']:.0f} s, {d['horizontal_distance_m']:.0f} m, a mean of "
                  f"{d['mean_horizontal_speed_kn']:.2f} kn horizontal, "
                  f"{d['energy_j']:.0f} J of pump energy")
