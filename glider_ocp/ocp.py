@@ -1273,13 +1273,16 @@ def make_optimizer(model: GliderModel, objective: str, dof: str = "3dof",
 def solve_cycle(model: GliderModel, objective: str, q_values: dict, dof: str = "3dof",
                 method: str = "collocation", intervals: int = 200,
                 p: np.ndarray | None = None, guess: str = "steady",
-                degree: int = COLLOCATION_DEGREE) -> tuple[CycleResult, CycleOptimizer]:
+                degree: int = COLLOCATION_DEGREE,
+                speed_result: CycleResult | None = None) -> tuple[CycleResult, CycleOptimizer]:
     """Solve one cycle problem; other objectives than speed start from the speed optimum.
 
     The speed-optimal cycle is the robust one to find from straight steady glides; energy,
     range and sizing cycles are then continued from it (a homotopy in the objective). When
     that fails the request is diagnosed (:func:`diagnose_cycle`). ``guess`` is the initial
-    guess of the speed solve (see :meth:`CycleOptimizer.solve`).
+    guess of the speed solve (see :meth:`CycleOptimizer.solve`). ``speed_result``: the
+    speed-optimal cycle of the same vehicle, grid and depth band, when already solved (it is
+    then not solved again).
     """
     p = model.p0 if p is None else p
     speed = make_optimizer(model, "speed", dof, method, intervals, degree=degree)
@@ -1296,7 +1299,11 @@ def solve_cycle(model: GliderModel, objective: str, q_values: dict, dof: str = "
                        f" kn ({leg}) within the limits ({', '.join(steady.active_limits)}), and "
                        "the turns cost more")
         return res, speed
-    first = speed.solve(p, q, verify=objective == "speed", guess=guess)
+    if (speed_result is not None and speed_result.ok and objective != "speed"
+            and speed_result.X.shape[1] == intervals + 1):
+        first = speed_result
+    else:
+        first = speed.solve(p, q, verify=objective == "speed", guess=guess)
     if objective == "speed":
         if first.status in ("infeasible", "solver_failed"):
             first.message = diagnose_cycle(speed.problem, first, p, q)

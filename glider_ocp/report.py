@@ -332,7 +332,8 @@ def section_cycle(ctx: ReportContext) -> str:
         text += f"No optimal cycle: {res.message}\n\n"
     # the paper's design question with the dynamics: the least bladder for the design speed
     tgt = m.design_speed
-    siz, _ = solve_cycle(m, "sizing", {"depth": depth, "target_speed": tgt}, intervals=100)
+    siz, _ = solve_cycle(m, "sizing", {"depth": depth, "target_speed": tgt}, intervals=100,
+                         speed_result=res)
     out["sizing"] = siz.to_dict()
     text += f"### Sizing for {mps_to_kn(tgt):.1f} kn\n\n"
     if siz.ok:
