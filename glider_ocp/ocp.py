@@ -1076,7 +1076,8 @@ class CycleOptimizer:
     @cached_property
     def _warm_solver(self) -> ca.Function:
         # from a neighbouring optimum the adaptive barrier update needs a third of the
-        # iterations of the monotone one (4 against 12 on the default cycle, K_D0 + 1 %)
+        # iterations of the monotone one (4 against 12 on the default cycle at degree 3,
+        # K_D0 + 1 %)
         opts = {"ipopt.warm_start_init_point": "yes", "ipopt.mu_init": 1e-6,
                 "ipopt.mu_strategy": "adaptive",
                 "ipopt.warm_start_bound_push": 1e-9, "ipopt.warm_start_mult_bound_push": 1e-9,
@@ -1143,7 +1144,7 @@ class CycleOptimizer:
             res.status = "verification_failed"
             res.message = (f"re-simulation with CVODES misses the optimum: final position error "
                            f"{err:.3g} m (tolerance {tol:.3g} m), largest constraint violation "
-                           f"{viol:.3g}: refine --intervals")
+                           f"{viol:.3g}: refine --intervals or raise --degree")
 
 
 def best_steady_glides(sg: SteadyGlide, p: np.ndarray) -> list:
@@ -1261,8 +1262,11 @@ def make_optimizer(model: GliderModel, objective: str, dof: str = "3dof",
     """A built optimizer for one problem, transcription and solver.
 
     ``depth_hint`` [m] only sizes the RK4 substeps of the shooting method; ``degree`` is the
-    collocation's (:data:`COLLOCATION_DEGREE`).
+    collocation's (:data:`COLLOCATION_DEGREE`; checked whatever the method, although
+    shooting has no use for it).
     """
+    if not isinstance(degree, int) or not 1 <= degree <= MAX_DEGREE:
+        raise InputError(f"--degree {degree}: must be an integer from 1 to {MAX_DEGREE}")
     if method == "shooting":
         meth = MultipleShooting(intervals, shooting_substeps(model, intervals, depth_hint))
     else:
@@ -1354,10 +1358,13 @@ def run_optimize(args) -> dict:
     tgt = None if args.target_speed_kn is None else kn_to_mps(args.target_speed_kn)
     qv = {"depth": args.depth, "top_depth": args.top_depth, "target_speed": tgt,
           "energy_budget": args.energy_budget_j, "time_budget": args.time_budget_s}
+    degree = getattr(args, "degree", COLLOCATION_DEGREE)
     res, _ = solve_cycle(model, objective, qv, args.model, args.method, args.intervals,
-                         guess=getattr(args, "guess", "steady"),
-                         degree=getattr(args, "degree", COLLOCATION_DEGREE))
+                         guess=getattr(args, "guess", "steady"), degree=degree)
     out = res.to_dict()
+    out.update({"method": args.method, "intervals": args.intervals})
+    if args.method == "collocation":
+        out["collocation_degree"] = degree
     if not res.ok:
         raise InfeasibleError(res.message, out)
     if prepare_out(args.out):

@@ -1369,7 +1369,8 @@ class CycleProblem:
 
         self.model = model
         self.opt = optimizer or make_optimizer(model, objective, dof, method, intervals,
-                                               degree=degree or COLLOCATION_DEGREE)
+                                               degree=COLLOCATION_DEGREE if degree is None
+                                               else degree)
         self.q = self.opt.problem_values() if q is None else np.asarray(q, float)
         self.qvars = PROBLEM_PARAMS
         self.lbx, self.ubx = self.opt.bounds(model.p0, self.q)

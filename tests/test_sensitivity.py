@@ -17,6 +17,7 @@ from glider_ocp.sensitivity import (
     KKTSensitivity,
     SensitivityRefused,
     add_sensitivity_arguments,
+    build_problem,
     finite_differences,
     monte_carlo,
     parse_std,
@@ -145,7 +146,7 @@ def test_cycle_free_final_time_matches_finite_differences(kiost):
     # 50 intervals: on the 60-interval grid (degree 2) the pump's flow bound at one interval
     # holds with a multiplier of 1e-7 and gives way within the 1e-3 steps of the finite
     # differences (an active-set change, where no derivative exists to compare with)
-    opt = make_optimizer(kiost, "speed", intervals=50,
+    opt = make_optimizer(kiost, "speed", intervals=50, degree=2,
                          ipopt_options={"ipopt.tol": 1e-12, "ipopt.acceptable_tol": 1e-10})
     prob = CycleProblem(kiost, opt)
     names = ["K_D0", "pitch_limit_deg", "depth_m"]
@@ -234,6 +235,17 @@ def test_run_sensitivity_json_and_files(tmp_path):
         run_sensitivity(_args(["--params", "K_D0,nonsense"]))
     with pytest.raises(InputError):
         run_sensitivity(_args(["--params", "K_D0", "--std", "K_D0:1"]))
+
+
+def test_cycle_options_reach_the_sensitivity_problem(kiost):
+    """--degree, --intervals and --method build the cycle the sensitivities are taken of."""
+    prob = build_problem(kiost, _args(["--problem", "cycle", "--degree", "3", "--intervals",
+                                       "20"]))
+    assert (prob.opt.method.name, prob.opt.method.intervals, prob.opt.method.degree) == (
+        "collocation", 20, 3)
+    with pytest.raises(InputError, match="--degree 9"):
+        build_problem(kiost, _args(["--problem", "cycle", "--method", "shooting", "--degree",
+                                    "9", "--intervals", "20"]))
 
 
 def test_unreachable_target_is_infeasible():
