@@ -77,6 +77,10 @@ RK4_MAX_STEP = 0.7
 #: 250 m cycle) in about half the time of degree 3; degree 1 (the implicit midpoint rule)
 #: is faster again but misses the check on Seaglider's 1000 m cycle at 100 intervals (11 m).
 COLLOCATION_DEGREE = 2
+#: When the default degree's cycle fails the re-simulation check, :func:`solve_cycle` solves
+#: it once more at this degree, from the failed cycle (Seaglider's sizing for 0.88 kn at
+#: 500 m and 100 intervals misses by 4.6 m at degree 2, passes at degree 3).
+FALLBACK_DEGREE = 3
 MAX_DEGREE = 6
 
 #: Actuator states of the OCP (the rudder is held at zero: the cycle is flown straight).
@@ -1012,7 +1016,7 @@ class CycleOptimizer:
             args.update(x0=self._last["x"], lam_x0=self._last["lam_x"],
                         lam_g0=self._last["lam_g"])
             solver = self._warm_solver
-        elif start is not None and start.ok:
+        elif start is not None and start.status in ("ok", "verification_failed"):
             t1 = start.t[self._layout["n1"]]
             T = np.array([t1, start.cycle_time - t1])
             K = np.array([start.capacity, 0.0])
@@ -1228,10 +1232,11 @@ def add_optimize_arguments(parser) -> None:
     parser.add_argument("--method", choices=("shooting", "collocation"), default="collocation")
     parser.add_argument("--intervals", type=int, default=100,
                         help="intervals, even, >= 10 (default 100)")
-    parser.add_argument("--degree", type=int, default=COLLOCATION_DEGREE,
+    parser.add_argument("--degree", type=int, default=None,
                         help="collocation points per interval (Gauss-Legendre, order 2 x "
-                             f"degree), 1 to {MAX_DEGREE} (default {COLLOCATION_DEGREE}; "
-                             "ignored by shooting)")
+                             f"degree), 1 to {MAX_DEGREE} (default {COLLOCATION_DEGREE}, and "
+                             f"{FALLBACK_DEGREE} when its cycle fails the re-simulation check;"
+                             " ignored by shooting)")
     parser.add_argument("--guess", choices=GUESSES, default="steady",
                         help="initial guess: straight steady glides, or a simulated cycle of "
                              "the sea-trial controller (default steady)")
@@ -1277,7 +1282,7 @@ def make_optimizer(model: GliderModel, objective: str, dof: str = "3dof",
 def solve_cycle(model: GliderModel, objective: str, q_values: dict, dof: str = "3dof",
                 method: str = "collocation", intervals: int = 200,
                 p: np.ndarray | None = None, guess: str = "steady",
-                degree: int = COLLOCATION_DEGREE,
+                degree: int | None = None,
                 speed_result: CycleResult | None = None) -> tuple[CycleResult, CycleOptimizer]:
     """Solve one cycle problem; other objectives than speed start from the speed optimum.
 
@@ -1286,9 +1291,27 @@ def solve_cycle(model: GliderModel, objective: str, q_values: dict, dof: str = "
     that fails the request is diagnosed (:func:`diagnose_cycle`). ``guess`` is the initial
     guess of the speed solve (see :meth:`CycleOptimizer.solve`). ``speed_result``: the
     speed-optimal cycle of the same vehicle, grid and depth band, when already solved (it is
-    then not solved again).
+    then not solved again). ``degree`` None (collocation): :data:`COLLOCATION_DEGREE`, and
+    when that cycle fails the re-simulation check, once more at :data:`FALLBACK_DEGREE` from
+    it (the returned optimizer is the one of the returned cycle; times and iterations add up).
     """
     p = model.p0 if p is None else p
+    auto = degree is None and method == "collocation"
+    degree = COLLOCATION_DEGREE if degree is None else degree
+
+    def refine(res: CycleResult, opt: CycleOptimizer, q: np.ndarray):
+        if not (auto and res.status == "verification_failed"):
+            return res, opt
+        fine = make_optimizer(model, opt.problem.objective, dof, method, intervals,
+                              degree=FALLBACK_DEGREE)
+        again = fine.solve(p, q, start=res)
+        again.solve_time += res.solve_time
+        again.iterations += res.iterations
+        if again.ok:
+            return again, fine
+        res.message += f" (at degree {FALLBACK_DEGREE} too: {again.status} {again.message})"
+        return res, opt
+
     speed = make_optimizer(model, "speed", dof, method, intervals, degree=degree)
     q = speed.problem_values(**{k: v for k, v in q_values.items() if v is not None})
     tgt = PROBLEM_PARAMS.unpack(q)["target_speed"]
@@ -1311,7 +1334,7 @@ def solve_cycle(model: GliderModel, objective: str, q_values: dict, dof: str = "
     if objective == "speed":
         if first.status in ("infeasible", "solver_failed"):
             first.message = diagnose_cycle(speed.problem, first, p, q)
-        return first, speed
+        return refine(first, speed, q)
     if objective == "energy" and first.ok and tgt > FASTEST_MARGIN * first.mean_horizontal_speed:
         # beyond the fastest cycle's mean (a local optimum, hence the margin) the energy
         # problem is infeasible: IPOPT would take hundreds of iterations to say so
@@ -1327,7 +1350,7 @@ def solve_cycle(model: GliderModel, objective: str, q_values: dict, dof: str = "
     res = opt.solve(p, q, start=first)
     if res.status in ("infeasible", "solver_failed"):
         res.message = diagnose_cycle(opt.problem, res, p, q, best=first)
-    return res, opt
+    return refine(res, opt, q)
 
 
 def run_optimize(args) -> dict:
@@ -1358,13 +1381,13 @@ def run_optimize(args) -> dict:
     tgt = None if args.target_speed_kn is None else kn_to_mps(args.target_speed_kn)
     qv = {"depth": args.depth, "top_depth": args.top_depth, "target_speed": tgt,
           "energy_budget": args.energy_budget_j, "time_budget": args.time_budget_s}
-    degree = getattr(args, "degree", COLLOCATION_DEGREE)
-    res, _ = solve_cycle(model, objective, qv, args.model, args.method, args.intervals,
-                         guess=getattr(args, "guess", "steady"), degree=degree)
+    res, opt = solve_cycle(model, objective, qv, args.model, args.method, args.intervals,
+                           guess=getattr(args, "guess", "steady"),
+                           degree=getattr(args, "degree", None))
     out = res.to_dict()
     out.update({"method": args.method, "intervals": args.intervals})
     if args.method == "collocation":
-        out["collocation_degree"] = degree
+        out["collocation_degree"] = opt.method.degree
     if not res.ok:
         raise InfeasibleError(res.message, out)
     if prepare_out(args.out):

@@ -1784,8 +1784,9 @@ def build_problem(model: GliderModel, args):
                             direction=1.0 if args.direction == "dive" else -1.0)
     from .ocp import COLLOCATION_DEGREE, RANGE_TIME_BUDGET, make_optimizer
 
+    degree = getattr(args, "degree", None)  # the optimize option: None is the default
     opt = make_optimizer(model, args.objective, args.model, args.method, args.intervals,
-                         degree=getattr(args, "degree", COLLOCATION_DEGREE))
+                         degree=COLLOCATION_DEGREE if degree is None else degree)
     tgt = None if args.target_speed_kn is None else args.target_speed_kn * KNOT
     budget = args.time_budget_s  # as optimize: 1 h for range, else practically none
     if budget is None:

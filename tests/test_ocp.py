@@ -118,6 +118,26 @@ def test_energy_cycle_holds_its_speed(speed_cycle, kiost):
     assert res.energy / res.distance < fastest.energy / fastest.distance
 
 
+def test_failed_check_is_solved_again_at_a_higher_degree(monkeypatch):
+    """A cycle that fails the re-simulation check at the default degree is solved once more
+    at FALLBACK_DEGREE from it. With degree 1 as the default, Seaglider's 1000 m cycle at 100
+    intervals misses by about 11 m; the returned cycle is degree 3's, and it passes."""
+    import glider_ocp.ocp as ocp
+
+    sg542 = GliderModel(load_vehicle("seaglider_sg542"))
+    coarse = make_optimizer(sg542, "speed", intervals=100, degree=1)
+    failed = coarse.solve(q=coarse.problem_values(depth=1000.0))
+    assert failed.status == "verification_failed" and failed.resim_final_error > 5.0
+    monkeypatch.setattr(ocp, "COLLOCATION_DEGREE", 1)
+    res, opt = solve_cycle(sg542, "speed", {"depth": 1000.0}, intervals=100)
+    assert res.ok, res.message
+    assert opt.method.degree == ocp.FALLBACK_DEGREE
+    assert res.resim_final_error < 0.1 and res.iterations > failed.iterations
+    # a degree the user chose is kept, and its failure reported
+    res1, opt1 = solve_cycle(sg542, "speed", {"depth": 1000.0}, intervals=100, degree=1)
+    assert res1.status == "verification_failed" and opt1.method.degree == 1
+
+
 def test_energy_cycle_faster_than_the_dive_alone():
     """Seaglider's neutral point is off the bladder's middle: its climb glides faster than
     its dive, and a cycle may average more than the best steady dive (1.0 kn > 0.90 kn)."""
