@@ -405,6 +405,9 @@ class CycleResult:
     objective_value: float = math.nan
     w_opt: np.ndarray | None = None
     dual: dict | None = None
+    #: the vehicle and problem parameters it was solved for (SI)
+    p: np.ndarray | None = None
+    q: np.ndarray | None = None
 
     @property
     def ok(self) -> bool:
@@ -1039,7 +1042,7 @@ class CycleOptimizer:
         wall = time.perf_counter() - t0
         res = CycleResult(status="ok", objective=pr.objective, states=pr.states,
                           iterations=iterations, solve_time=wall,
-                          rho=pr.model.numeric(p).rho)
+                          rho=pr.model.numeric(p).rho, p=p.copy(), q=q.copy())
         if not stats["success"]:
             rs = stats["return_status"]
             res.status = "infeasible" if "Infeasible" in rs else "solver_failed"
@@ -1234,9 +1237,9 @@ def add_optimize_arguments(parser) -> None:
                         help="intervals, even, >= 10 (default 100)")
     parser.add_argument("--degree", type=int, default=None,
                         help="collocation points per interval (Gauss-Legendre, order 2 x "
-                             f"degree), 1 to {MAX_DEGREE} (default {COLLOCATION_DEGREE}, and "
-                             f"{FALLBACK_DEGREE} when its cycle fails the re-simulation check;"
-                             " ignored by shooting)")
+                             f"degree), 1 to {MAX_DEGREE} (default {COLLOCATION_DEGREE}; "
+                             f"optimize solves again at {FALLBACK_DEGREE} when that cycle fails "
+                             "the re-simulation check; ignored by shooting)")
     parser.add_argument("--guess", choices=GUESSES, default="steady",
                         help="initial guess: straight steady glides, or a simulated cycle of "
                              "the sea-trial controller (default steady)")
@@ -1291,9 +1294,11 @@ def solve_cycle(model: GliderModel, objective: str, q_values: dict, dof: str = "
     that fails the request is diagnosed (:func:`diagnose_cycle`). ``guess`` is the initial
     guess of the speed solve (see :meth:`CycleOptimizer.solve`). ``speed_result``: the
     speed-optimal cycle of the same vehicle, grid and depth band, when already solved (it is
-    then not solved again). ``degree`` None (collocation): :data:`COLLOCATION_DEGREE`, and
-    when that cycle fails the re-simulation check, once more at :data:`FALLBACK_DEGREE` from
-    it (the returned optimizer is the one of the returned cycle; times and iterations add up).
+    then not solved again; one solved for other vehicle parameters, another depth band or on
+    another grid or model is ignored). ``degree`` None (collocation):
+    :data:`COLLOCATION_DEGREE`, and when that cycle fails the re-simulation check, once more
+    at :data:`FALLBACK_DEGREE` from it (the returned optimizer is the one of the returned
+    cycle; times and iterations add up).
     """
     p = model.p0 if p is None else p
     auto = degree is None and method == "collocation"
@@ -1305,10 +1310,11 @@ def solve_cycle(model: GliderModel, objective: str, q_values: dict, dof: str = "
         fine = make_optimizer(model, opt.problem.objective, dof, method, intervals,
                               degree=FALLBACK_DEGREE)
         again = fine.solve(p, q, start=res)
-        again.solve_time += res.solve_time
-        again.iterations += res.iterations
+        total = (again.solve_time + res.solve_time, again.iterations + res.iterations)
         if again.ok:
+            again.solve_time, again.iterations = total
             return again, fine
+        res.solve_time, res.iterations = total
         res.message += f" (at degree {FALLBACK_DEGREE} too: {again.status} {again.message})"
         return res, opt
 
@@ -1326,8 +1332,11 @@ def solve_cycle(model: GliderModel, objective: str, q_values: dict, dof: str = "
                        f" kn ({leg}) within the limits ({', '.join(steady.active_limits)}), and "
                        "the turns cost more")
         return res, speed
+    band = [PROBLEM_PARAMS.index("depth"), PROBLEM_PARAMS.index("top_depth")]
     if (speed_result is not None and speed_result.ok and objective != "speed"
-            and speed_result.X.shape[1] == intervals + 1):
+            and speed_result.X.shape == (len(speed.problem.states), intervals + 1)
+            and speed_result.p is not None and np.array_equal(speed_result.p, p)
+            and np.array_equal(speed_result.q[band], q[band])):
         first = speed_result
     else:
         first = speed.solve(p, q, verify=objective == "speed", guess=guess)

@@ -136,6 +136,24 @@ def test_failed_check_is_solved_again_at_a_higher_degree(monkeypatch):
     # a degree the user chose is kept, and its failure reported
     res1, opt1 = solve_cycle(sg542, "speed", {"depth": 1000.0}, intervals=100, degree=1)
     assert res1.status == "verification_failed" and opt1.method.degree == 1
+    # the cycles continued from the speed optimum too: the energy cycle at 0.8 kn
+    q = {"depth": 1000.0, "target_speed": kn_to_mps(0.8)}
+    e1, _ = solve_cycle(sg542, "energy", q, intervals=100, degree=1)
+    assert e1.status == "verification_failed"
+    e, eopt = solve_cycle(sg542, "energy", q, intervals=100)
+    assert e.ok and eopt.method.degree == ocp.FALLBACK_DEGREE, e.message
+    assert mps_to_kn(e.mean_horizontal_speed) == pytest.approx(0.8, abs=1e-4)
+
+
+def test_speed_result_of_another_problem_is_not_reused(kiost):
+    """solve_cycle(speed_result=...) takes the given speed cycle only for the same vehicle
+    parameters, depth band, grid and model; otherwise it solves its own."""
+    q = {"depth": 150.0, "target_speed": kn_to_mps(1.5)}
+    other, _ = solve_cycle(kiost, "speed", {"depth": 250.0}, intervals=40)
+    res, _ = solve_cycle(kiost, "energy", q, intervals=40, speed_result=other)
+    ref, _ = solve_cycle(kiost, "energy", q, intervals=40)
+    assert res.ok and ref.ok
+    assert res.energy == pytest.approx(ref.energy, rel=1e-6)
 
 
 def test_energy_cycle_faster_than_the_dive_alone():
