@@ -1817,6 +1817,21 @@ def run_sensitivity(args) -> dict:
     params = resolve_parameters(model, names, problem.problem_names(), problem.bound_names())
     std = parse_std(args.std, [q.name for q in params])
     sol = problem.solve(problem.p_nominal)
+    check = _verify_cycle(problem, sol)
+    if (check and check["status"] == "verification_failed" and args.method == "collocation"
+            and getattr(args, "degree", None) is None):
+        # as optimize: the default degree's cycle fails the re-simulation check, so the
+        # sensitivities are taken of the fall-back degree's optimum
+        from .ocp import FALLBACK_DEGREE
+
+        args.degree = FALLBACK_DEGREE
+        problem = build_problem(model, args)
+        sol = problem.solve(problem.p_nominal)
+        check = _verify_cycle(problem, sol)
+    if check and check["status"] != "ok":
+        # as optimize: no numbers for a cycle that does not fly as planned
+        raise InfeasibleError(sol["result"].message, {"status": check["status"],
+                                                      "verification": check})
     res = sensitivity(problem, names, sol)
     out: dict[str, object] = {
         "status": "ok", "problem": problem.name,
@@ -1835,6 +1850,8 @@ def run_sensitivity(args) -> dict:
     }
     if res.one_sided:
         out["one_sided"] = res.one_sided
+    if check:
+        out["verification"] = check
     if args.fd_check:
         J_fd = finite_differences(problem, res, warm_from=sol, tight=True)
         rel = relative_error(res.central(), J_fd, np.array(list(res.outputs.values())),
@@ -1854,6 +1871,20 @@ def run_sensitivity(args) -> dict:
     if prepare_out(args.out):
         out["files"] = write_files(res, args.out)
     return out
+
+
+def _verify_cycle(problem, sol: dict) -> dict | None:
+    """The CVODES re-simulation check of a cycle optimum (None for a glide or a failed solve):
+    status, final position error [m], largest constraint violation and the degree."""
+    if not isinstance(problem, CycleProblem) or not sol["ok"]:
+        return None
+    res = sol["result"]
+    npar = len(problem.model.params)
+    pfull = problem.p_nominal
+    problem.opt.verify(res, pfull[:npar], pfull[npar:])
+    return {"status": res.status, "resim_final_error": res.resim_final_error,
+            "max_constraint_violation": res.max_constraint_violation,
+            "collocation_degree": getattr(problem.opt.method, "degree", None)}
 
 
 def ranking(res: SensitivityResult, output: str | None = None) -> list[dict]:

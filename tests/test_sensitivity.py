@@ -248,6 +248,24 @@ def test_cycle_options_reach_the_sensitivity_problem(kiost):
                                     "9", "--intervals", "20"]))
 
 
+def test_cycle_sensitivity_checks_its_optimum_and_falls_back(monkeypatch):
+    """As optimize, the CLI re-simulates the nominal cycle (CVODES) and, when the default
+    degree's cycle fails the check, takes the sensitivities at FALLBACK_DEGREE: forced here
+    with degree 1 as the default on a coarse grid (20 intervals, 400 m: off by about 19 m at
+    degree 1, 5 cm at degree 3). A degree given that fails the check gives no numbers."""
+    import glider_ocp.ocp as ocp
+
+    monkeypatch.setattr(ocp, "COLLOCATION_DEGREE", 1)
+    argv = ["--problem", "cycle", "--depth", "400", "--intervals", "20", "--params", "K_D0"]
+    out = run_sensitivity(_args(argv))
+    check = out["verification"]
+    assert check["status"] == "ok" and check["collocation_degree"] == ocp.FALLBACK_DEGREE
+    assert check["resim_final_error"] < 1.0
+    with pytest.raises(InfeasibleError, match="re-simulation with CVODES misses") as exc:
+        run_sensitivity(_args([*argv, "--degree", "1"]))
+    assert exc.value.result["verification"]["resim_final_error"] > 5.0
+
+
 def test_unreachable_target_is_infeasible():
     with pytest.raises(InfeasibleError):
         run_sensitivity(_args(["--target-speed-kn", "9", "--params", "K_D0"]))
