@@ -1238,8 +1238,8 @@ def add_optimize_arguments(parser) -> None:
     parser.add_argument("--degree", type=int, default=None,
                         help="collocation points per interval (Gauss-Legendre, order 2 x "
                              f"degree), 1 to {MAX_DEGREE} (default {COLLOCATION_DEGREE}; "
-                             f"optimize solves again at {FALLBACK_DEGREE} when that cycle fails "
-                             "the re-simulation check; ignored by shooting)")
+                             f"solved again at {FALLBACK_DEGREE} when that cycle fails the "
+                             "re-simulation check; ignored by shooting)")
     parser.add_argument("--guess", choices=GUESSES, default="steady",
                         help="initial guess: straight steady glides, or a simulated cycle of "
                              "the sea-trial controller (default steady)")
