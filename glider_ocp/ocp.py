@@ -1273,7 +1273,7 @@ def make_optimizer(model: GliderModel, objective: str, dof: str = "3dof",
     collocation's (:data:`COLLOCATION_DEGREE`; checked whatever the method, although
     shooting has no use for it).
     """
-    if not isinstance(degree, int) or not 1 <= degree <= MAX_DEGREE:
+    if not isinstance(degree, (int, np.integer)) or not 1 <= degree <= MAX_DEGREE:
         raise InputError(f"--degree {degree}: must be an integer from 1 to {MAX_DEGREE}")
     if method == "shooting":
         meth = MultipleShooting(intervals, shooting_substeps(model, intervals, depth_hint))
