@@ -83,6 +83,14 @@ COLLOCATION_DEGREE = 2
 FALLBACK_DEGREE = 3
 MAX_DEGREE = 6
 
+
+def check_degree(degree) -> int:
+    """The collocation degree, or :class:`InputError` naming the allowed range."""
+    if isinstance(degree, bool) or not isinstance(degree, (int, np.integer)) \
+            or not 1 <= degree <= MAX_DEGREE:
+        raise InputError(f"--degree {degree}: must be an integer from 1 to {MAX_DEGREE}")
+    return int(degree)
+
 #: Actuator states of the OCP (the rudder is held at zero: the cycle is flown straight).
 OCP_ACTUATOR_STATES = VarSet([
     Var("rp1", "m", scale=0.05, description="moving-mass position, forward positive"),
@@ -318,9 +326,7 @@ class Collocation:
                  scheme: str = "legendre"):
         if intervals < 10 or intervals % 2:
             raise InputError(f"--intervals {intervals}: must be an even number >= 10")
-        if not 1 <= degree <= MAX_DEGREE:
-            raise InputError(f"--degree {degree}: must be an integer from 1 to {MAX_DEGREE}")
-        self.intervals, self.degree, self.scheme = int(intervals), int(degree), scheme
+        self.intervals, self.degree, self.scheme = int(intervals), check_degree(degree), scheme
         tau = [0.0, *ca.collocation_points(self.degree, scheme)]
         self.tau = np.array(tau)
         n = len(tau)
@@ -1266,15 +1272,14 @@ def make_optimizer(model: GliderModel, objective: str, dof: str = "3dof",
                    method: str = "collocation", intervals: int = 200,
                    ipopt_options: dict | None = None,
                    depth_hint: float = 250.0,
-                   degree: int = COLLOCATION_DEGREE) -> CycleOptimizer:
+                   degree: int | None = None) -> CycleOptimizer:
     """A built optimizer for one problem, transcription and solver.
 
     ``depth_hint`` [m] only sizes the RK4 substeps of the shooting method; ``degree`` is the
-    collocation's (:data:`COLLOCATION_DEGREE`; checked whatever the method, although
+    collocation's (None: :data:`COLLOCATION_DEGREE`; checked whatever the method, although
     shooting has no use for it).
     """
-    if not isinstance(degree, (int, np.integer)) or not 1 <= degree <= MAX_DEGREE:
-        raise InputError(f"--degree {degree}: must be an integer from 1 to {MAX_DEGREE}")
+    degree = check_degree(COLLOCATION_DEGREE if degree is None else degree)
     if method == "shooting":
         meth = MultipleShooting(intervals, shooting_substeps(model, intervals, depth_hint))
     else:
@@ -1302,7 +1307,6 @@ def solve_cycle(model: GliderModel, objective: str, q_values: dict, dof: str = "
     """
     p = model.p0 if p is None else p
     auto = degree is None and method == "collocation"
-    degree = COLLOCATION_DEGREE if degree is None else degree
 
     def refine(res: CycleResult, opt: CycleOptimizer, q: np.ndarray):
         if not (auto and res.status == "verification_failed"):

@@ -1365,12 +1365,11 @@ class CycleProblem:
     def __init__(self, model: GliderModel, optimizer=None, q: np.ndarray | None = None,
                  objective: str = "speed", intervals: int = 200, method: str = "collocation",
                  dof: str = "3dof", degree: int | None = None):
-        from .ocp import COLLOCATION_DEGREE, PROBLEM_PARAMS, make_optimizer
+        from .ocp import PROBLEM_PARAMS, make_optimizer
 
         self.model = model
         self.opt = optimizer or make_optimizer(model, objective, dof, method, intervals,
-                                               degree=COLLOCATION_DEGREE if degree is None
-                                               else degree)
+                                               degree=degree)
         self.q = self.opt.problem_values() if q is None else np.asarray(q, float)
         self.qvars = PROBLEM_PARAMS
         self.lbx, self.ubx = self.opt.bounds(model.p0, self.q)
@@ -1782,11 +1781,10 @@ def build_problem(model: GliderModel, args):
         ts = None if args.target_speed_kn is None else args.target_speed_kn * KNOT
         return GlideProblem(model, "min_ballast", target_speed=ts,
                             direction=1.0 if args.direction == "dive" else -1.0)
-    from .ocp import COLLOCATION_DEGREE, RANGE_TIME_BUDGET, make_optimizer
+    from .ocp import RANGE_TIME_BUDGET, make_optimizer
 
-    degree = getattr(args, "degree", None)  # the optimize option: None is the default
     opt = make_optimizer(model, args.objective, args.model, args.method, args.intervals,
-                         degree=COLLOCATION_DEGREE if degree is None else degree)
+                         degree=getattr(args, "degree", None))
     tgt = None if args.target_speed_kn is None else args.target_speed_kn * KNOT
     budget = args.time_budget_s  # as optimize: 1 h for range, else practically none
     if budget is None:
