@@ -82,6 +82,12 @@ COLLOCATION_DEGREE = 2
 #: 500 m and 100 intervals misses by 4.6 m at degree 2, passes at degree 3).
 FALLBACK_DEGREE = 3
 MAX_DEGREE = 6
+#: Intervals of the CLI's cycle problems when ``--intervals`` is not given.
+DEFAULT_INTERVALS = 100
+#: A cycle that still fails the re-simulation check at :data:`FALLBACK_DEGREE` is solved
+#: once more on this many times the intervals, when the grid is not the user's (Seaglider's
+#: sizing for 0.8 kn at 1000 m misses by 3.3 m at 100 intervals: about 80 s an interval).
+GRID_REFINEMENT = 2
 
 
 def check_degree(degree) -> int:
@@ -839,6 +845,25 @@ class CycleOptimizer:
         assert out.size == self._w_sym.numel(), (out.size, self._w_sym.numel(), N)
         return out
 
+    def resample(self, start: CycleResult):
+        """(X, U, T, K) of a solved cycle on this optimizer's grid.
+
+        The same grid passes through; another one (a coarser cycle refined) is interpolated
+        phase by phase: the states linearly at the new nodes, the piecewise-constant controls
+        by the interval that holds each new interval's midpoint.
+        """
+        N, n1 = self._layout["N"], self._layout["n1"]
+        ns = start.X.shape[1] - 1
+        t1 = start.t[ns // 2]
+        T = np.array([t1, start.cycle_time - t1])
+        K = np.array([start.capacity, 0.0])
+        if ns == N:
+            return start.X, start.U, T, K
+        t = time_grid(T, N, n1)
+        X = np.vstack([np.interp(t, start.t, row) for row in start.X])
+        k = np.searchsorted(start.t, 0.5 * (t[1:] + t[:-1]), side="right") - 1
+        return X, start.U[:, np.clip(k, 0, ns - 1)], T, K
+
     def _bounds_function(self, ps: ca.SX, qs: ca.SX, sizing: bool) -> ca.Function:
         """(lbx, ubx) of the scaled decision variables as a function of (p, q).
 
@@ -1026,10 +1051,7 @@ class CycleOptimizer:
                         lam_g0=self._last["lam_g"])
             solver = self._warm_solver
         elif start is not None and start.status in ("ok", "verification_failed"):
-            t1 = start.t[self._layout["n1"]]
-            T = np.array([t1, start.cycle_time - t1])
-            K = np.array([start.capacity, 0.0])
-            args["x0"] = self._pack_guess(start.X, start.U, T, K)
+            args["x0"] = self._pack_guess(*self.resample(start))
             solver = self.nlp
         else:
             make = self.simulation_guess if guess == "simulation" else self.steady_guess
@@ -1239,8 +1261,10 @@ def add_optimize_arguments(parser) -> None:
                         help="longest cycle time [s] (default 3600 for range, else none)")
     parser.add_argument("--model", choices=("3dof", "6dof"), default="3dof")
     parser.add_argument("--method", choices=("shooting", "collocation"), default="collocation")
-    parser.add_argument("--intervals", type=int, default=100,
-                        help="intervals, even, >= 10 (default 100)")
+    parser.add_argument("--intervals", type=int, default=None,
+                        help=f"intervals, even, >= 10 (default {DEFAULT_INTERVALS}; "
+                             f"{GRID_REFINEMENT} x as many when that cycle fails the "
+                             "re-simulation check at every degree)")
     parser.add_argument("--degree", type=int, default=None,
                         help="collocation points per interval (Gauss-Legendre, order 2 x "
                              f"degree), 1 to {MAX_DEGREE} (default {COLLOCATION_DEGREE}; "
@@ -1291,7 +1315,8 @@ def solve_cycle(model: GliderModel, objective: str, q_values: dict, dof: str = "
                 method: str = "collocation", intervals: int = 200,
                 p: np.ndarray | None = None, guess: str = "steady",
                 degree: int | None = None,
-                speed_result: CycleResult | None = None) -> tuple[CycleResult, CycleOptimizer]:
+                speed_result: CycleResult | None = None,
+                refine_grid: bool = False) -> tuple[CycleResult, CycleOptimizer]:
     """Solve one cycle problem; other objectives than speed start from the speed optimum.
 
     The speed-optimal cycle is the robust one to find from straight steady glides; energy,
@@ -1300,26 +1325,43 @@ def solve_cycle(model: GliderModel, objective: str, q_values: dict, dof: str = "
     guess of the speed solve (see :meth:`CycleOptimizer.solve`). ``speed_result``: the
     speed-optimal cycle of the same vehicle, grid and depth band, when already solved (it is
     then not solved again; one solved for other vehicle parameters, another depth band or on
-    another grid or model is ignored). ``degree`` None (collocation):
-    :data:`COLLOCATION_DEGREE`, and when that cycle fails the re-simulation check, once more
-    at :data:`FALLBACK_DEGREE` from it (the returned optimizer is the one of the returned
-    cycle; times and iterations add up).
+    another grid or model is ignored).
+
+    A cycle that fails the re-simulation check is solved again, from it, while there is a
+    finer transcription to try: ``degree`` None (collocation) means
+    :data:`COLLOCATION_DEGREE`, then :data:`FALLBACK_DEGREE`; ``refine_grid`` then allows
+    :data:`GRID_REFINEMENT` times the intervals (the CLI sets it when ``--intervals`` is not
+    given). A degree or grid the caller fixed is kept. The returned optimizer is the one of
+    the returned cycle; times and iterations add up over the attempts.
     """
     p = model.p0 if p is None else p
     auto = degree is None and method == "collocation"
 
     def refine(res: CycleResult, opt: CycleOptimizer, q: np.ndarray):
-        if not (auto and res.status == "verification_failed"):
-            return res, opt
-        fine = make_optimizer(model, opt.problem.objective, dof, method, intervals,
-                              degree=FALLBACK_DEGREE)
-        again = fine.solve(p, q, start=res)
-        total = (again.solve_time + res.solve_time, again.iterations + res.iterations)
-        if again.ok:
-            again.solve_time, again.iterations = total
-            return again, fine
-        res.solve_time, res.iterations = total
-        res.message += f" (at degree {FALLBACK_DEGREE} too: {again.status} {again.message})"
+        tried = [f"{opt.method.intervals} intervals"
+                 + (f" at degree {opt.method.degree}" if method == "collocation" else "")]
+        steps = []
+        if auto:
+            steps.append((intervals, FALLBACK_DEGREE))
+        if refine_grid:
+            steps.append((GRID_REFINEMENT * intervals, FALLBACK_DEGREE if auto else degree))
+        for n, d in steps:
+            if res.status != "verification_failed":
+                break
+            finer = make_optimizer(model, opt.problem.objective, dof, method, n, degree=d)
+            again = finer.solve(p, q, start=res)
+            again.solve_time += res.solve_time
+            again.iterations += res.iterations
+            tried.append(f"{n} intervals" + (f" at degree {d}" if method == "collocation"
+                                             else ""))
+            if again.status in ("ok", "verification_failed"):
+                res, opt = again, finer
+            else:
+                res.solve_time, res.iterations = again.solve_time, again.iterations
+                res.message += f" (on {tried[-1]}: {again.status} {again.message})"
+                break
+        if res.status == "verification_failed" and len(tried) > 1:
+            res.message += f" (tried {', '.join(tried)})"
         return res, opt
 
     speed = make_optimizer(model, "speed", dof, method, intervals, degree=degree)
@@ -1394,11 +1436,13 @@ def run_optimize(args) -> dict:
     tgt = None if args.target_speed_kn is None else kn_to_mps(args.target_speed_kn)
     qv = {"depth": args.depth, "top_depth": args.top_depth, "target_speed": tgt,
           "energy_budget": args.energy_budget_j, "time_budget": args.time_budget_s}
-    res, opt = solve_cycle(model, objective, qv, args.model, args.method, args.intervals,
+    intervals = DEFAULT_INTERVALS if args.intervals is None else args.intervals
+    res, opt = solve_cycle(model, objective, qv, args.model, args.method, intervals,
                            guess=getattr(args, "guess", "steady"),
-                           degree=getattr(args, "degree", None))
+                           degree=getattr(args, "degree", None),
+                           refine_grid=args.intervals is None)
     out = res.to_dict()
-    out.update({"method": args.method, "intervals": args.intervals})
+    out.update({"method": args.method, "intervals": opt.method.intervals})
     if args.method == "collocation":
         out["collocation_degree"] = opt.method.degree
     if not res.ok:

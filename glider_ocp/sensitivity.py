@@ -1781,9 +1781,10 @@ def build_problem(model: GliderModel, args):
         ts = None if args.target_speed_kn is None else args.target_speed_kn * KNOT
         return GlideProblem(model, "min_ballast", target_speed=ts,
                             direction=1.0 if args.direction == "dive" else -1.0)
-    from .ocp import RANGE_TIME_BUDGET, make_optimizer
+    from .ocp import DEFAULT_INTERVALS, RANGE_TIME_BUDGET, make_optimizer
 
-    opt = make_optimizer(model, args.objective, args.model, args.method, args.intervals,
+    intervals = DEFAULT_INTERVALS if args.intervals is None else args.intervals
+    opt = make_optimizer(model, args.objective, args.model, args.method, intervals,
                          degree=getattr(args, "degree", None))
     tgt = None if args.target_speed_kn is None else args.target_speed_kn * KNOT
     budget = args.time_budget_s  # as optimize: 1 h for range, else practically none
@@ -1816,13 +1817,21 @@ def run_sensitivity(args) -> dict:
     std = parse_std(args.std, [q.name for q in params])
     sol = problem.solve(problem.p_nominal)
     check = _verify_cycle(problem, sol)
-    if (check and check["status"] == "verification_failed" and args.method == "collocation"
-            and getattr(args, "degree", None) is None):
-        # as optimize: the default degree's cycle fails the re-simulation check, so the
-        # sensitivities are taken of the fall-back degree's optimum
-        from .ocp import FALLBACK_DEGREE
+    # as optimize: a cycle that fails the re-simulation check on the default transcription
+    # is solved again at the fall-back degree, then on the finer grid, where the user left
+    # them free; the sensitivities are taken of the first optimum that passes
+    from .ocp import DEFAULT_INTERVALS, FALLBACK_DEGREE, GRID_REFINEMENT
 
-        args.degree = FALLBACK_DEGREE
+    steps = []
+    if args.method == "collocation" and getattr(args, "degree", None) is None:
+        steps.append({"degree": FALLBACK_DEGREE})
+    if getattr(args, "intervals", None) is None:
+        steps.append({"intervals": GRID_REFINEMENT * DEFAULT_INTERVALS})
+    for step in steps:
+        if not (check and check["status"] == "verification_failed"):
+            break
+        for key, value in step.items():
+            setattr(args, key, value)
         problem = build_problem(model, args)
         sol = problem.solve(problem.p_nominal)
         check = _verify_cycle(problem, sol)
@@ -1882,7 +1891,8 @@ def _verify_cycle(problem, sol: dict) -> dict | None:
     problem.opt.verify(res, pfull[:npar], pfull[npar:])
     return {"status": res.status, "resim_final_error": res.resim_final_error,
             "max_constraint_violation": res.max_constraint_violation,
-            "collocation_degree": getattr(problem.opt.method, "degree", None)}
+            "collocation_degree": getattr(problem.opt.method, "degree", None),
+            "intervals": problem.opt.method.intervals}
 
 
 def ranking(res: SensitivityResult, output: str | None = None) -> list[dict]:

@@ -145,6 +145,38 @@ def test_failed_check_is_solved_again_at_a_higher_degree(monkeypatch):
     assert mps_to_kn(e.mean_horizontal_speed) == pytest.approx(0.8, abs=1e-4)
 
 
+def test_failed_check_is_solved_again_on_a_finer_grid(kiost, capsys, monkeypatch):
+    """KIOST's 400 m cycle on 10 intervals at degree 2 misses the CVODES re-simulation by
+    about 6 m. With the grid left free it is solved again on GRID_REFINEMENT x 10 intervals,
+    from the coarse cycle, and gives the cycle a cold solve on that grid finds; a grid the
+    caller fixed is kept; when every attempt fails, the message names them."""
+    import glider_ocp.ocp as ocp
+
+    q = {"depth": 400.0}
+    coarse, _ = solve_cycle(kiost, "speed", q, intervals=10, degree=2)
+    assert coarse.status == "verification_failed" and coarse.resim_final_error > 3.0
+    res, opt = solve_cycle(kiost, "speed", q, intervals=10, degree=2, refine_grid=True)
+    assert res.ok, res.message
+    assert opt.method.intervals == 20 and opt.method.degree == 2
+    assert res.iterations > coarse.iterations and res.resim_final_error < 1.0
+    cold = make_optimizer(kiost, "speed", intervals=20, degree=2)
+    ref = cold.solve(q=cold.problem_values(depth=400.0))
+    assert ref.ok
+    assert res.mean_horizontal_speed == pytest.approx(ref.mean_horizontal_speed, rel=1e-6)
+    bad, _ = solve_cycle(kiost, "speed", q, intervals=20, degree=1, refine_grid=True)
+    assert bad.status == "verification_failed"
+    assert "tried 20 intervals at degree 1, 40 intervals at degree 1" in bad.message
+    # the CLI: without --intervals the grid is free, and the JSON names the one solved
+    monkeypatch.setattr(ocp, "DEFAULT_INTERVALS", 10)
+    code = main(["optimize", "--depth", "400", "--degree", "2", "--json"])
+    out = json.loads(capsys.readouterr()[0])
+    assert code == 0 and out["intervals"] == 20 and out["status"] == "ok"
+    code = main(["optimize", "--depth", "400", "--degree", "2", "--intervals", "10",
+                 "--json"])
+    out = json.loads(capsys.readouterr()[0])
+    assert code == 3 and out["intervals"] == 10 and out["status"] == "verification_failed"
+
+
 def test_speed_result_of_another_problem_is_not_reused(kiost):
     """solve_cycle(speed_result=...) takes the given speed cycle only for the same vehicle
     parameters, depth band, grid and model; otherwise it solves its own."""

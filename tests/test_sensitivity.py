@@ -266,6 +266,20 @@ def test_cycle_sensitivity_checks_its_optimum_and_falls_back(monkeypatch):
     assert exc.value.result["verification"]["resim_final_error"] > 5.0
 
 
+def test_cycle_sensitivity_refines_a_free_grid(monkeypatch):
+    """Without --intervals, a cycle that fails the check on the default grid is solved on
+    GRID_REFINEMENT x as many intervals (KIOST, 400 m, degree 2: off by about 6 m on 10
+    intervals, within 1 m on 20), and the verification names that grid."""
+    import glider_ocp.ocp as ocp
+
+    monkeypatch.setattr(ocp, "DEFAULT_INTERVALS", 10)
+    out = run_sensitivity(_args(["--problem", "cycle", "--depth", "400", "--degree", "2",
+                                 "--params", "K_D0"]))
+    check = out["verification"]
+    assert check["status"] == "ok" and check["intervals"] == 20
+    assert check["collocation_degree"] == 2 and check["resim_final_error"] < 1.0
+
+
 def test_unreachable_target_is_infeasible():
     with pytest.raises(InfeasibleError):
         run_sensitivity(_args(["--target-speed-kn", "9", "--params", "K_D0"]))
