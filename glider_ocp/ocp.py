@@ -65,6 +65,8 @@ COLD_OPTIONS = {"ipopt.mu_strategy": "adaptive",
 FALLBACK_OPTIONS = {"ipopt.mu_strategy": "monotone", "ipopt.mumps_scaling": 77}
 #: Default cycle-time budget of the range objective [s].
 RANGE_TIME_BUDGET = 3600.0
+#: The time budget of the other objectives unless given [s]: practically none.
+NO_TIME_BUDGET = 1e5
 #: An energy cycle is attempted up to this factor of the fastest cycle's mean speed.
 FASTEST_MARGIN = 1.02
 #: Sizing keeps the cycle within this factor of the fastest cycle's time.
@@ -914,7 +916,7 @@ class CycleOptimizer:
 
     def problem_values(self, depth: float = 250.0, top_depth: float = 3.0,
                        target_speed: float | None = None, energy_budget: float = 2e4,
-                       time_budget: float = 1e5) -> np.ndarray:
+                       time_budget: float = NO_TIME_BUDGET) -> np.ndarray:
         """The problem-parameter vector (SI)."""
         model = self.problem.model
         if target_speed is None:
@@ -1213,6 +1215,24 @@ def diagnose_cycle(problem: CycleProblem, res: CycleResult, p: np.ndarray, q: np
             "the inflections cost more time than the straight legs can make up")
         return (f"a mean horizontal speed of {mps_to_kn(tgt):.2f} kn is out of reach: {why}"
                 f"{reach} (steady glide at best: {steady_best:.2f} kn)")
+    tb, eb = qv["time_budget"], qv["energy_budget"]
+    if best is not None and best.ok:
+        # the budgets: the fastest cycle without them is a schedule known to fly; it fits
+        # any budgets at least as large as its own time and energy
+        need = []
+        if best.cycle_time > tb:
+            need.append(f"--time-budget-s {math.ceil(best.cycle_time)}")
+        if problem.objective == "range" and best.energy > eb:
+            need.append(f"--energy-budget-j {math.ceil(best.energy)}")
+        if need:
+            budgets = [f"{tb:.0f} s"] + ([f"{eb:.0f} J"] if problem.objective == "range"
+                                         else [])
+            return (f"no {problem.objective} cycle to {qv['depth']:g} m within "
+                    f"{' and '.join(budgets)}: the fastest cycle "
+                    f"({mps_to_kn(best.mean_horizontal_speed):.2f} kn) takes "
+                    f"{best.cycle_time:.0f} s and uses {best.energy:.0f} J of pump energy, so "
+                    f"it flies with {' and '.join(need)} (a slower cycle may need less "
+                    "energy; a shallower --depth needs less of both)")
     hint = ""
     if problem.dof == "6dof" and res.status in ("solver_failed", "infeasible"):
         # the uncontrolled lateral modes make the 6-DOF KKT system ill-conditioned (measured
@@ -1379,16 +1399,32 @@ def solve_cycle(model: GliderModel, objective: str, q_values: dict, dof: str = "
                        "the turns cost more")
         return res, speed
     band = [PROBLEM_PARAMS.index("depth"), PROBLEM_PARAMS.index("top_depth")]
+    i_tb = PROBLEM_PARAMS.index("time_budget")
+    budget = q[i_tb] < NO_TIME_BUDGET
+    q_free = q.copy()
+    q_free[i_tb] = NO_TIME_BUDGET
     if (speed_result is not None and speed_result.ok and objective != "speed"
             and speed_result.X.shape == (len(speed.problem.states), intervals + 1)
             and speed_result.p is not None and np.array_equal(speed_result.p, p)
             and np.array_equal(speed_result.q[band], q[band])):
         first = speed_result
     else:
-        first = speed.solve(p, q, verify=objective == "speed", guess=guess)
+        # the fastest cycle first, without a time budget; it is also the answer within one
+        # that it keeps, and otherwise the reference of the diagnosis
+        first = speed.solve(p, q_free if budget else q, verify=objective == "speed",
+                            guess=guess)
+    fastest = first
+    if budget and first.ok and first.cycle_time > q[i_tb]:
+        first = speed.solve(p, q, verify=objective == "speed", start=fastest)
+    if (objective == "speed" and first.status in ("infeasible", "solver_failed")) or (
+            objective == "range" and first.status == "infeasible"):
+        # range adds the energy budget to the speed problem's constraints: it fails too
+        res = first if objective == "speed" else CycleResult(
+            first.status, objective, solve_time=first.solve_time, iterations=first.iterations)
+        res.message = diagnose_cycle(CycleProblem(model, objective, dof), first, p, q,
+                                     best=fastest if fastest is not first else None)
+        return res, speed
     if objective == "speed":
-        if first.status in ("infeasible", "solver_failed"):
-            first.message = diagnose_cycle(speed.problem, first, p, q)
         return refine(first, speed, q)
     if objective == "energy" and first.ok and tgt > FASTEST_MARGIN * first.mean_horizontal_speed:
         # beyond the fastest cycle's mean (a local optimum, hence the margin) the energy
@@ -1420,7 +1456,8 @@ def run_optimize(args) -> dict:
     if args.time_budget_s is None:
         # distance per cycle grows without bound in time (ever shallower glides): range needs
         # a finite cycle time; the others do not
-        args.time_budget_s = {"range": RANGE_TIME_BUDGET, "sizing": None}.get(objective, 1e5)
+        args.time_budget_s = {"range": RANGE_TIME_BUDGET,
+                              "sizing": None}.get(objective, NO_TIME_BUDGET)
     for name, val in (("--depth", args.depth), ("--energy-budget-j", args.energy_budget_j),
                       ("--time-budget-s", args.time_budget_s), ("--top-depth", args.top_depth)):
         if val is not None and not math.isfinite(val):

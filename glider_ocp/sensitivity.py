@@ -1781,7 +1781,7 @@ def build_problem(model: GliderModel, args):
         ts = None if args.target_speed_kn is None else args.target_speed_kn * KNOT
         return GlideProblem(model, "min_ballast", target_speed=ts,
                             direction=1.0 if args.direction == "dive" else -1.0)
-    from .ocp import DEFAULT_INTERVALS, RANGE_TIME_BUDGET, make_optimizer
+    from .ocp import DEFAULT_INTERVALS, NO_TIME_BUDGET, RANGE_TIME_BUDGET, make_optimizer
 
     intervals = DEFAULT_INTERVALS if args.intervals is None else args.intervals
     opt = make_optimizer(model, args.objective, args.model, args.method, intervals,
@@ -1789,7 +1789,7 @@ def build_problem(model: GliderModel, args):
     tgt = None if args.target_speed_kn is None else args.target_speed_kn * KNOT
     budget = args.time_budget_s  # as optimize: 1 h for range, else practically none
     if budget is None:
-        budget = RANGE_TIME_BUDGET if args.objective == "range" else 1e5
+        budget = RANGE_TIME_BUDGET if args.objective == "range" else NO_TIME_BUDGET
     q = opt.problem_values(args.depth, args.top_depth, tgt, args.energy_budget_j, budget)
     return CycleProblem(model, opt, q)
 

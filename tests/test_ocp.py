@@ -177,6 +177,23 @@ def test_failed_check_is_solved_again_on_a_finer_grid(kiost, capsys, monkeypatch
     assert code == 3 and out["intervals"] == 10 and out["status"] == "verification_failed"
 
 
+def test_time_budget_no_cycle_keeps_is_diagnosed(kiost):
+    """A range (or speed) request whose time budget no cycle keeps gives the fastest cycle
+    without the budget as the schedule known to fly, with the budgets it needs; within a
+    budget the fastest cycle keeps, the answer is that cycle."""
+    q = {"depth": 250.0, "energy_budget": 1e4}
+    ref, _ = solve_cycle(kiost, "speed", {"depth": 250.0}, intervals=20)
+    assert ref.ok and ref.cycle_time > 400.0
+    for objective in ("range", "speed"):
+        res, _ = solve_cycle(kiost, objective, {**q, "time_budget": 400.0}, intervals=20)
+        assert res.status == "infeasible"
+        assert f"--time-budget-s {math.ceil(ref.cycle_time)}" in res.message, res.message
+        assert f"takes {ref.cycle_time:.0f} s" in res.message
+    kept, _ = solve_cycle(kiost, "speed", {"depth": 250.0, "time_budget": 2 * ref.cycle_time},
+                          intervals=20)
+    assert kept.ok and kept.cycle_time == pytest.approx(ref.cycle_time, rel=1e-9)
+
+
 def test_speed_result_of_another_problem_is_not_reused(kiost):
     """solve_cycle(speed_result=...) takes the given speed cycle only for the same vehicle
     parameters, depth band, grid and model; otherwise it solves its own."""
