@@ -1376,10 +1376,9 @@ def solve_cycle(model: GliderModel, objective: str, q_values: dict, dof: str = "
                                              else ""))
             if again.status in ("ok", "verification_failed"):
                 res, opt = again, finer
-            else:
+            else:  # the next step starts from the last cycle that flew, as this one did
                 res.solve_time, res.iterations = again.solve_time, again.iterations
                 res.message += f" (on {tried[-1]}: {again.status} {again.message})"
-                break
         if res.status == "verification_failed" and len(tried) > 1:
             res.message += f" (tried {', '.join(tried)})"
         return res, opt
