@@ -1216,7 +1216,7 @@ def diagnose_cycle(problem: CycleProblem, res: CycleResult, p: np.ndarray, q: np
         return (f"a mean horizontal speed of {mps_to_kn(tgt):.2f} kn is out of reach: {why}"
                 f"{reach} (steady glide at best: {steady_best:.2f} kn)")
     tb, eb = qv["time_budget"], qv["energy_budget"]
-    if best is not None and best.ok:
+    if best is not None and best.ok and res.status == "infeasible":
         # the budgets: the fastest cycle without them is a schedule known to fly; it fits
         # any budgets at least as large as its own time and energy
         need = []
@@ -1227,7 +1227,7 @@ def diagnose_cycle(problem: CycleProblem, res: CycleResult, p: np.ndarray, q: np
         if need:
             budgets = [f"{tb:.0f} s"] + ([f"{eb:.0f} J"] if problem.objective == "range"
                                          else [])
-            return (f"no {problem.objective} cycle to {qv['depth']:g} m within "
+            return (f"no {problem.objective} cycle to {qv['depth']:g} m found within "
                     f"{' and '.join(budgets)}: the fastest cycle "
                     f"({mps_to_kn(best.mean_horizontal_speed):.2f} kn) takes "
                     f"{best.cycle_time:.0f} s and uses {best.energy:.0f} J of pump energy, so "
@@ -1283,8 +1283,8 @@ def add_optimize_arguments(parser) -> None:
     parser.add_argument("--method", choices=("shooting", "collocation"), default="collocation")
     parser.add_argument("--intervals", type=int, default=None,
                         help=f"intervals, even, >= 10 (default {DEFAULT_INTERVALS}; "
-                             f"{GRID_REFINEMENT} x as many when that cycle fails the "
-                             "re-simulation check at every degree)")
+                             f"solved again on {GRID_REFINEMENT} x as many when the cycle "
+                             "still fails the re-simulation check)")
     parser.add_argument("--degree", type=int, default=None,
                         help="collocation points per interval (Gauss-Legendre, order 2 x "
                              f"degree), 1 to {MAX_DEGREE} (default {COLLOCATION_DEGREE}; "
@@ -1408,20 +1408,31 @@ def solve_cycle(model: GliderModel, objective: str, q_values: dict, dof: str = "
             and np.array_equal(speed_result.q[band], q[band])):
         first = speed_result
     else:
-        # the fastest cycle first, without a time budget; it is also the answer within one
-        # that it keeps, and otherwise the reference of the diagnosis
-        first = speed.solve(p, q_free if budget else q, verify=objective == "speed",
-                            guess=guess)
+        # the fastest cycle first, without a time budget: it is also the answer within a
+        # budget that it keeps, and otherwise the reference of the diagnosis (verified only
+        # where it is the answer: against the budget, once it is known to keep it)
+        first = speed.solve(p, q_free if budget else q,
+                            verify=objective == "speed" and not budget, guess=guess)
     fastest = first
-    if budget and first.ok and first.cycle_time > q[i_tb]:
-        first = speed.solve(p, q, verify=objective == "speed", start=fastest)
+    if budget and first.ok:
+        if first.cycle_time > q[i_tb]:
+            first = speed.solve(p, q, verify=objective == "speed", start=fastest)
+            if fastest is not speed_result:  # the attempts of this call add up
+                first.solve_time += fastest.solve_time
+                first.iterations += fastest.iterations
+        elif objective == "speed":
+            speed.verify(first, p, q)
     if (objective == "speed" and first.status in ("infeasible", "solver_failed")) or (
             objective == "range" and first.status == "infeasible"):
         # range adds the energy budget to the speed problem's constraints: it fails too
         res = first if objective == "speed" else CycleResult(
             first.status, objective, solve_time=first.solve_time, iterations=first.iterations)
+        best = None
+        if fastest is not first and fastest.ok:
+            speed.verify(fastest, p, q_free)  # the message says it flies: check that
+            best = fastest if fastest.ok else None
         res.message = diagnose_cycle(CycleProblem(model, objective, dof), first, p, q,
-                                     best=fastest if fastest is not first else None)
+                                     best=best)
         return res, speed
     if objective == "speed":
         return refine(first, speed, q)

@@ -177,6 +177,27 @@ def test_failed_check_is_solved_again_on_a_finer_grid(kiost, capsys, monkeypatch
     assert code == 3 and out["intervals"] == 10 and out["status"] == "verification_failed"
 
 
+def test_a_failed_refinement_step_does_not_end_the_chain(kiost, monkeypatch):
+    """When the fall-back degree's solve fails outright (forced here), the finer grid still
+    starts from the last cycle that flew, and the attempts' iterations add up."""
+    import glider_ocp.ocp as ocp
+
+    real = ocp.CycleOptimizer.solve
+
+    def solve(self, *args, **kwargs):
+        if self.method.intervals == 10 and self.method.degree == ocp.FALLBACK_DEGREE:
+            return ocp.CycleResult("solver_failed", self.problem.objective, message="forced",
+                                   iterations=7)
+        return real(self, *args, **kwargs)
+
+    monkeypatch.setattr(ocp.CycleOptimizer, "solve", solve)
+    coarse, _ = solve_cycle(kiost, "speed", {"depth": 400.0}, intervals=10)
+    assert coarse.status == "verification_failed" and "forced" in coarse.message
+    res, opt = solve_cycle(kiost, "speed", {"depth": 400.0}, intervals=10, refine_grid=True)
+    assert res.ok, res.message
+    assert opt.method.intervals == 20 and res.iterations > coarse.iterations
+
+
 def test_time_budget_no_cycle_keeps_is_diagnosed(kiost):
     """A range (or speed) request whose time budget no cycle keeps gives the fastest cycle
     without the budget as the schedule known to fly, with the budgets it needs; within a
@@ -192,6 +213,14 @@ def test_time_budget_no_cycle_keeps_is_diagnosed(kiost):
     kept, _ = solve_cycle(kiost, "speed", {"depth": 250.0, "time_budget": 2 * ref.cycle_time},
                           intervals=20)
     assert kept.ok and kept.cycle_time == pytest.approx(ref.cycle_time, rel=1e-9)
+    # the fastest cycle breaks the budget (and, on 10 intervals at 400 m, the re-simulation
+    # check too): the answer is the cycle within the budget, both solves counted
+    free, _ = solve_cycle(kiost, "speed", {"depth": 400.0}, intervals=10, degree=2)
+    assert free.status == "verification_failed" and free.cycle_time > 1454.0
+    res, _ = solve_cycle(kiost, "speed", {"depth": 400.0, "time_budget": 1454.0},
+                         intervals=10, degree=2)
+    assert res.X.size and res.cycle_time <= 1454.0 * (1 + 1e-6)
+    assert res.iterations > free.iterations
 
 
 def test_speed_result_of_another_problem_is_not_reused(kiost):
