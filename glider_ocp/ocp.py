@@ -57,12 +57,18 @@ IPOPT_OPTIONS = {"print_time": False, "error_on_fail": False, "show_eval_warning
 #: MUMPS runs unscaled (``mumps_scaling`` 0; with its default scaling the 6-DOF cycle at
 #: 200 intervals does not converge in minutes), which makes each factorisation slow when
 #: the iterates diverge: a cold solve that has not converged within 80 iterations or 30 s
-#: is repeated with the monotone update and MUMPS's default scaling
+#: is repeated with the monotone update and MUMPS's diagonal scaling
 #: (:data:`FALLBACK_OPTIONS`) before it counts as failed.
 COLD_OPTIONS = {"ipopt.mu_strategy": "adaptive",
                 "ipopt.adaptive_mu_globalization": "never-monotone-mode",
                 "ipopt.max_iter": 80, "ipopt.max_wall_time": 30.0}
-FALLBACK_OPTIONS = {"ipopt.mu_strategy": "monotone", "ipopt.mumps_scaling": 77}
+#: The fall-back's scaling is the warm solver's (``mumps_scaling`` 1): with MUMPS's default
+#: (77) a factorisation of the 6-DOF cycle at 200 intervals does not finish in minutes (the
+#: 6-DOF sizing for 1.65 kn at 400 m hung there; with 1 it solves in 79 iterations, 11 s),
+#: and on the 24 3-DOF cycles of the built-in vehicles (four objectives, two depths each)
+#: both give the same answers. The wall-time cap stops a fall-back that goes nowhere.
+FALLBACK_OPTIONS = {"ipopt.mu_strategy": "monotone", "ipopt.mumps_scaling": 1,
+                    "ipopt.max_wall_time": 120.0}
 #: Default cycle-time budget of the range objective [s].
 RANGE_TIME_BUDGET = 3600.0
 #: The time budget of the other objectives unless given [s]: practically none.
