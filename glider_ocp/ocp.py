@@ -1206,6 +1206,18 @@ def diagnose_cycle(problem: CycleProblem, res: CycleResult, p: np.ndarray, q: np
     tgt = qv["target_speed"]
     speeds = [g.horizontal_speed for g in best_steady_glides(sg, p)]
     steady_best = mps_to_kn(max(speeds)) if speeds else math.nan
+    hint = ""
+    if problem.dof == "6dof" and res.status in ("solver_failed", "infeasible"):
+        # the uncontrolled lateral modes make the 6-DOF KKT system ill-conditioned (measured
+        # on the default cycle: 100, 160 and 200 intervals solve)
+        hint = ("; the 6-DOF cycle is the harder problem: try --model 3dof, or --intervals "
+                "100 (the default) if you changed it")
+    if problem.objective in ("energy", "sizing") and res.status == "solver_failed":
+        # not shown infeasible: say what the steady glide says of the target, claim no more
+        st = sg.min_ballast(tgt, 1.0, p)
+        steady = ("steady dives do reach it" if st.ok else f"steady glides: {st.message}")
+        return (f"the {problem.objective} cycle did not converge ({res.message}), so it is not "
+                f"known whether {mps_to_kn(tgt):.2f} kn can be held ({steady}){hint}")
     if problem.objective in ("energy", "sizing"):
         if problem.objective == "sizing":
             return (f"no bladder capacity holds {mps_to_kn(tgt):.2f} kn on the straight legs "
@@ -1239,11 +1251,6 @@ def diagnose_cycle(problem: CycleProblem, res: CycleResult, p: np.ndarray, q: np
                     f"{best.cycle_time:.0f} s and uses {best.energy:.0f} J of pump energy, so "
                     f"it flies with {' and '.join(need)} (a slower cycle may need less "
                     "energy; a shallower --depth needs less of both)")
-    hint = ""
-    if problem.dof == "6dof" and res.status in ("solver_failed", "infeasible"):
-        # the uncontrolled lateral modes make the 6-DOF KKT system ill-conditioned (measured
-        # on the default cycle: 100, 160 and 200 intervals solve)
-        hint = "; the 6-DOF cycle solves reliably with --intervals 100 (the default)"
     return (f"{problem.objective} cycle not found ({res.message}); the steady glide reaches "
             f"{steady_best:.2f} kn within the limits{hint}")
 

@@ -223,6 +223,23 @@ def test_time_budget_no_cycle_keeps_is_diagnosed(kiost):
     assert res.iterations > free.iterations
 
 
+@pytest.mark.parametrize("objective", ["sizing", "energy"])
+def test_a_solve_that_does_not_converge_is_not_called_infeasible(objective):
+    """A sizing or energy solve that fails without IPOPT finding the problem infeasible is
+    reported as not converged, with what the steady glide says of the target (here it is
+    reachable: 0.8 kn against Seaglider's 0.90 kn), never as "no capacity holds it"."""
+    from glider_ocp.ocp import CycleResult, diagnose_cycle
+
+    sg542 = GliderModel(load_vehicle("seaglider_sg542"))
+    q = make_optimizer(sg542, "speed", intervals=10).problem_values(
+        depth=1000.0, target_speed=kn_to_mps(0.8))
+    failed = CycleResult("solver_failed", objective, message="Maximum_Iterations_Exceeded")
+    msg = diagnose_cycle(CycleProblem(sg542, objective, "6dof"), failed, sg542.p0, q)
+    assert "did not converge (Maximum_Iterations_Exceeded)" in msg
+    assert "steady dives do reach it" in msg and "--model 3dof" in msg
+    assert "out of reach" not in msg and "no bladder capacity" not in msg
+
+
 def test_speed_result_of_another_problem_is_not_reused(kiost):
     """solve_cycle(speed_result=...) takes the given speed cycle only for the same vehicle
     parameters, depth band, grid and model; otherwise it solves its own."""
