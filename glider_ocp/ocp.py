@@ -1212,23 +1212,42 @@ def diagnose_cycle(problem: CycleProblem, res: CycleResult, p: np.ndarray, q: np
         # on the default cycle: 100, 160 and 200 intervals solve)
         hint = ("; the 6-DOF cycle is the harder problem: try --model 3dof, or --intervals "
                 "100 (the default) if you changed it")
-    if problem.objective in ("energy", "sizing") and res.status == "solver_failed":
-        # not shown infeasible: say what the steady glide says of the target, claim no more
-        st = sg.min_ballast(tgt, 1.0, p)
-        steady = ("steady dives do reach it" if st.ok else f"steady glides: {st.message}")
-        return (f"the {problem.objective} cycle did not converge ({res.message}), so it is not "
-                f"known whether {mps_to_kn(tgt):.2f} kn can be held ({steady}){hint}")
-    if problem.objective in ("energy", "sizing"):
-        if problem.objective == "sizing":
-            return (f"no bladder capacity holds {mps_to_kn(tgt):.2f} kn on the straight legs "
-                    f"within the pitch, angle-of-attack and moving-mass limits: "
-                    f"{sg.diagnose_target(tgt, 1.0, p)}")
+    reach = ""
+    if best is not None and best.ok:
+        reach = (f"; the fastest cycle reaches a mean of "
+                 f"{mps_to_kn(best.mean_horizontal_speed):.2f} kn: ask for at most that, "
+                 "or lift the pitch or ballast limits")
+    if problem.objective == "sizing":
+        # the steady dive with the capacity free (it is what sizing chooses)
+        free = np.array(p, float)
+        free[model.params.index("ballast_capacity")] *= 100.0
+        dive = sg.min_ballast(tgt, 1.0, free)
+        if dive.ok:
+            rho = model.numeric(p).rho
+            steady = (f"a steady dive holds it with {abs(dive.x['m0']):.3g} kg "
+                      f"({m3_to_l(abs(dive.x['m0']) / rho):.3g} L) of ballast")
+        else:
+            steady = f"steady dives: {dive.message}"
+        if res.status == "solver_failed" or dive.ok:
+            # not shown infeasible, or not for want of capacity: claim no more than known
+            return (f"no sizing cycle found ({res.message}) although {steady}; the cycle is "
+                    f"held within {qv['time_budget']:.0f} s (by default {SIZING_TIME_FACTOR:g} "
+                    f"x the fastest cycle's time; a longer --time-budget-s may help){hint}")
+        return (f"no bladder capacity holds {mps_to_kn(tgt):.2f} kn on the straight legs "
+                f"within the pitch, angle-of-attack and moving-mass limits: "
+                f"{sg.diagnose_target(tgt, 1.0, p)}")
+    if problem.objective == "energy" and res.status == "solver_failed":
+        # not shown infeasible: say what the steady glides say of the target, claim no more
+        st = [sg.min_ballast(tgt, d, p, diagnose=False).ok for d in (1.0, -1.0)]
+        steady = ("steady dives and climbs both reach it" if all(st) else
+                  "a steady climb reaches it, a dive does not" if st[1] else
+                  "a steady dive reaches it, a climb does not" if st[0] else
+                  "neither a steady dive nor a climb reaches it")
+        return (f"the energy cycle did not converge ({res.message}), so it is not known "
+                f"whether a mean of {mps_to_kn(tgt):.2f} kn can be held ({steady}){reach}"
+                f"{hint}")
+    if problem.objective == "energy":
         msg = sg.min_ballast(tgt, 1.0, p)
-        reach = ""
-        if best is not None and best.ok:
-            reach = (f"; the fastest cycle reaches a mean of "
-                     f"{mps_to_kn(best.mean_horizontal_speed):.2f} kn: ask for at most that, "
-                     "or lift the pitch or ballast limits")
         why = msg.message if not msg.ok else (
             "the inflections cost more time than the straight legs can make up")
         return (f"a mean horizontal speed of {mps_to_kn(tgt):.2f} kn is out of reach: {why}"

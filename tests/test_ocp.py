@@ -235,9 +235,18 @@ def test_a_solve_that_does_not_converge_is_not_called_infeasible(objective):
         depth=1000.0, target_speed=kn_to_mps(0.8))
     failed = CycleResult("solver_failed", objective, message="Maximum_Iterations_Exceeded")
     msg = diagnose_cycle(CycleProblem(sg542, objective, "6dof"), failed, sg542.p0, q)
-    assert "did not converge (Maximum_Iterations_Exceeded)" in msg
-    assert "steady dives do reach it" in msg and "--model 3dof" in msg
+    assert "(Maximum_Iterations_Exceeded)" in msg and "--model 3dof" in msg
     assert "out of reach" not in msg and "no bladder capacity" not in msg
+    if objective == "energy":
+        assert "did not converge" in msg and "steady dives and climbs both reach it" in msg
+    else:  # with the capacity free, as sizing has it: the steady dive's ballast
+        dive = SteadyGlide(sg542).min_ballast(kn_to_mps(0.8), 1.0)
+        assert dive.ok
+        assert f"a steady dive holds it with {abs(dive.x['m0']):.3g} kg" in msg
+    # a sizing that IPOPT finds infeasible for a speed a steady dive holds: not "no capacity"
+    infeasible = CycleResult("infeasible", "sizing", message="Infeasible_Problem_Detected")
+    msg = diagnose_cycle(CycleProblem(sg542, "sizing"), infeasible, sg542.p0, q)
+    assert "no sizing cycle found" in msg and "--time-budget-s" in msg
 
 
 def test_speed_result_of_another_problem_is_not_reused(kiost):
