@@ -1363,6 +1363,19 @@ def make_optimizer(model: GliderModel, objective: str, dof: str = "3dof",
     return CycleOptimizer(CycleProblem(model, objective, dof), meth, ipopt_options)
 
 
+def refinement_steps(method: str, intervals: int, degree: int | None,
+                     refine_grid: bool) -> list[tuple[int, int | None]]:
+    """The finer transcriptions, (intervals, degree), to try in turn on a cycle that fails
+    the re-simulation check: :data:`FALLBACK_DEGREE` when the collocation degree is the
+    default (``degree`` None), then :data:`GRID_REFINEMENT` x the intervals when the grid is
+    free (``refine_grid``). What the caller fixed is kept."""
+    auto = degree is None and method == "collocation"
+    steps = [(intervals, FALLBACK_DEGREE)] if auto else []
+    if refine_grid:
+        steps.append((GRID_REFINEMENT * intervals, FALLBACK_DEGREE if auto else degree))
+    return steps
+
+
 def solve_cycle(model: GliderModel, objective: str, q_values: dict, dof: str = "3dof",
                 method: str = "collocation", intervals: int = 200,
                 p: np.ndarray | None = None, guess: str = "steady",
@@ -1387,25 +1400,21 @@ def solve_cycle(model: GliderModel, objective: str, q_values: dict, dof: str = "
     the returned cycle; times and iterations add up over the attempts.
     """
     p = model.p0 if p is None else p
-    auto = degree is None and method == "collocation"
 
     def refine(res: CycleResult, opt: CycleOptimizer, q: np.ndarray):
-        tried = [f"{opt.method.intervals} intervals"
-                 + (f" at degree {opt.method.degree}" if method == "collocation" else "")]
-        steps = []
-        if auto:
-            steps.append((intervals, FALLBACK_DEGREE))
-        if refine_grid:
-            steps.append((GRID_REFINEMENT * intervals, FALLBACK_DEGREE if auto else degree))
-        for n, d in steps:
+        def grid(o: CycleOptimizer) -> str:
+            return f"{o.method.intervals} intervals" + (
+                f" at degree {o.method.degree}" if method == "collocation" else "")
+
+        tried = [grid(opt)]
+        for n, d in refinement_steps(method, intervals, degree, refine_grid):
             if res.status != "verification_failed":
                 break
             finer = make_optimizer(model, opt.problem.objective, dof, method, n, degree=d)
             again = finer.solve(p, q, start=res)
             again.solve_time += res.solve_time
             again.iterations += res.iterations
-            tried.append(f"{n} intervals" + (f" at degree {d}" if method == "collocation"
-                                             else ""))
+            tried.append(grid(finer))
             if again.status in ("ok", "verification_failed"):
                 res, opt = again, finer
             else:  # the next step starts from the last cycle that flew, as this one did

@@ -1820,18 +1820,14 @@ def run_sensitivity(args) -> dict:
     # as optimize: a cycle that fails the re-simulation check on the default transcription
     # is solved again at the fall-back degree, then on the finer grid, where the user left
     # them free; the sensitivities are taken of the first optimum that passes
-    from .ocp import DEFAULT_INTERVALS, FALLBACK_DEGREE, GRID_REFINEMENT
+    from .ocp import DEFAULT_INTERVALS, refinement_steps
 
-    steps = []
-    if args.method == "collocation" and getattr(args, "degree", None) is None:
-        steps.append({"degree": FALLBACK_DEGREE})
-    if getattr(args, "intervals", None) is None:
-        steps.append({"intervals": GRID_REFINEMENT * DEFAULT_INTERVALS})
-    for step in steps:
+    free_grid = getattr(args, "intervals", None) is None
+    base = DEFAULT_INTERVALS if free_grid else args.intervals
+    for n, d in refinement_steps(args.method, base, getattr(args, "degree", None), free_grid):
         if not (check and check["status"] == "verification_failed"):
             break
-        for key, value in step.items():
-            setattr(args, key, value)
+        args.intervals, args.degree = n, d
         problem = build_problem(model, args)
         sol = problem.solve(problem.p_nominal)
         check = _verify_cycle(problem, sol)
