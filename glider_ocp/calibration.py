@@ -1057,7 +1057,7 @@ def report_section(ctx) -> str:
     record from the depth rate only, its speed against the DVL, and eq. (15) judged on the
     same record. Numbers go to ``ctx.results["validation"]``, the figure to
     ``validation_speed.png``; returns the markdown."""
-    from .plots import new_axes
+    from .app.plots import new_axes
 
     model = GliderModel(load_vehicle("slocum_g2"))
     rec = load_comet_dvl()

@@ -438,7 +438,7 @@ class VehicleExport:
         g = ca.Function(f"glider_steady_{mode}_residual", [z, pp], [res])
         rf = ca.rootfinder(f"glider_steady_{mode}_newton", "fast_newton", g,
                            {"abstol": 1e-13, "max_iter": 50})
-        # the guess of SteadyGlide._guess, with the quadratic equivalents at p
+        # the guess of SteadyGlide.guess, with the quadratic equivalents at p
         K = model.quadratic_function(model.design_speed, ps)
         kd0, kd, kl0, kl = K[0], K[1], K[2], K[3]
         t = ca.tan(xi)
@@ -553,7 +553,7 @@ class VehicleExport:
 
         opt = self.cycle_optimizer
         solver = self._ocp_solver(opt)
-        F = opt._nlp_function
+        F = opt.nlp_function
         nw, npq, ng = F.size1_in(0), F.size1_in(1), F.size1_out(1)
         x0s, ps = ca.MX.sym("x0", nw), ca.MX.sym("p", npq)
         npar = len(self.model.params)

@@ -45,6 +45,28 @@ def rk4_step(f: ca.Function, dt: float, substeps: int = 1) -> ca.Function:
     return ca.Function("rk4", [x, u, p], [xk], ["x", "u", "p"], ["xf"])
 
 
+def lagrange_basis(tau) -> tuple[np.ndarray, np.ndarray]:
+    """The Lagrange basis l_j on the points ``tau`` (tau_0 = 0, then the collocation points).
+
+    Returns ``C`` with C[j, k] = l_j'(tau_k) (the derivative at the points) and ``D`` with
+    D[j] = l_j(1) (the continuity coefficients at the interval's end).
+    """
+    tau = [float(t) for t in tau]
+    n = len(tau)
+    C = np.zeros((n, n))
+    D = np.zeros(n)
+    for j in range(n):
+        basis = np.poly1d([1.0])
+        for r in range(n):
+            if r != j:
+                basis *= np.poly1d([1.0, -tau[r]]) / (tau[j] - tau[r])
+        D[j] = basis(1.0)
+        der = np.polyder(basis)
+        for k in range(n):
+            C[j, k] = der(tau[k])
+    return C, D
+
+
 def collocation_step(f: ca.Function, dt: float, degree: int = 3) -> ca.Function:
     """Implicit Radau IIA collocation step (order 2 degree - 1) solved by Newton's method.
 
@@ -55,15 +77,7 @@ def collocation_step(f: ca.Function, dt: float, degree: int = 3) -> ca.Function:
     _check_dt(dt)
     tau = [0.0, *ca.collocation_points(degree, "radau")]
     n = len(tau)
-    C = np.zeros((n, n))
-    for j in range(n):
-        coeff = np.poly1d([1.0])
-        for r in range(n):
-            if r != j:
-                coeff *= np.poly1d([1.0, -tau[r]]) / (tau[j] - tau[r])
-        der = np.polyder(coeff)
-        for k in range(n):
-            C[j, k] = der(tau[k])
+    C, _ = lagrange_basis(tau)
     nx = f.size1_in(0)
     x = ca.SX.sym("x", nx)
     u = ca.SX.sym("u", f.size1_in(1))
@@ -125,6 +139,18 @@ def compiled(fun: ca.Function) -> ca.Function:
                        opts)
 
 
+def cvodes_integrator(f: ca.Function, dt: float, rtol: float = 1e-10, atol: float = 1e-10,
+                      name: str = "cvodes") -> ca.Function:
+    """CVODES (BDF, Newton) over one interval of ``dt`` of ``xdot = f(x, u, p)``, the control
+    held: a ``casadi.integrator`` with inputs x0, u, p and output xf."""
+    _check_dt(dt)
+    x = ca.MX.sym("x", f.size1_in(0))
+    u = ca.MX.sym("u", f.size1_in(1))
+    p = ca.MX.sym("p", f.size1_in(2))
+    return ca.integrator(name, "cvodes", {"x": x, "u": u, "p": p, "ode": f(x, u, p)}, 0.0, dt,
+                         {"reltol": rtol, "abstol": atol, "max_num_steps": 100000})
+
+
 def cvodes_reference(f: ca.Function, dt: float, n: int, rtol: float = 1e-10,
                      atol: float = 1e-10) -> ca.Function:
     """CVODES (BDF, Newton) over n intervals of dt [s] with the control held per interval.
@@ -133,12 +159,7 @@ def cvodes_reference(f: ca.Function, dt: float, n: int, rtol: float = 1e-10,
     ``casadi.integrator`` call, restarted at the control's jump.
     """
     _check_dt(dt)
-    x = ca.MX.sym("x", f.size1_in(0))
-    u = ca.MX.sym("u", f.size1_in(1))
-    p = ca.MX.sym("p", f.size1_in(2))
-    dae = {"x": x, "u": u, "p": p, "ode": f(x, u, p)}
-    integ = ca.integrator("cvodes_ref", "cvodes", dae, 0.0, dt,
-                          {"reltol": rtol, "abstol": atol, "max_num_steps": 100000})
+    integ = cvodes_integrator(f, dt, rtol, atol, "cvodes_ref")
     xm = ca.MX.sym("x0", f.size1_in(0))
     um = ca.MX.sym("u", f.size1_in(1))
     pm = ca.MX.sym("p", f.size1_in(2))

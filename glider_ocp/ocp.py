@@ -36,7 +36,7 @@ import numpy as np
 from .actuators import ballast_range
 from .dynamics import GliderDynamics
 from .errors import InputError
-from .integrators import rk4_step
+from .integrators import cvodes_integrator, lagrange_basis, rk4_step
 from .model import GliderModel
 from .steady import SteadyGlide
 from .units import KNOT, deg_to_rad, l_to_m3, m3_to_cc, m3_to_l, mps_to_kn, rad_to_deg
@@ -343,18 +343,7 @@ class Collocation:
         self.intervals, self.degree, self.scheme = int(intervals), check_degree(degree), scheme
         tau = [0.0, *ca.collocation_points(self.degree, scheme)]
         self.tau = np.array(tau)
-        n = len(tau)
-        self.C = np.zeros((n, n))
-        self.D = np.zeros(n)
-        for j in range(n):
-            basis = np.poly1d([1.0])
-            for r in range(n):
-                if r != j:
-                    basis *= np.poly1d([1.0, -tau[r]]) / (tau[j] - tau[r])
-            self.D[j] = basis(1.0)
-            der = np.polyder(basis)
-            for r in range(n):
-                self.C[j, r] = der(tau[r])
+        self.C, self.D = lagrange_basis(tau)
         # the Runge-Kutta weights of the scheme: M z = h f - c0 x_k, z = x_k + h M^-1 f
         M = self.C[1:, 1:].T
         self.b = np.linalg.solve(M.T, self.D[1:])
@@ -503,7 +492,7 @@ class CycleOptimizer:
         self.problem = problem
         self.method = method
         self._ipopt_options = ipopt_options or {}
-        self._last: dict | None = None
+        self.last_solution: dict | None = None
         t0 = time.perf_counter()
         self._build()
         self.build_time = time.perf_counter() - t0
@@ -637,14 +626,14 @@ class CycleOptimizer:
                                     np.zeros(n_bnd), np.asarray(extra_lo, float)])
         self.ubg = np.concatenate([np.zeros(n_eq - n_bnd), np.full(n_path, np.inf),
                                     np.zeros(n_bnd), np.asarray(extra_hi, float)])
-        self._layout = {"N": N, "n1": n1, "nx": nx, "nu": nu, "nz": nz, "sizing": sizing}
+        self.layout = {"N": N, "n1": n1, "nx": nx, "nu": nu, "nz": nz, "sizing": sizing}
         #: (lbx, ubx) = bounds_function(p, q): the scaled variables' bounds, symbolic in p, q
         self.bounds_function = self._bounds_function(ps, qs, sizing)
         pq = ca.vertcat(P, Q)
         self._derivatives: dict[str, ca.Function] = {}
         # f and g as one MX function of mapped SX stages: cheap to build and to hand to
         # nlpsol (an expanded SX copy of the whole NLP costs about 1 s per solver built)
-        self._nlp_function = ca.Function("cycle_nlp", [w, pq], [J, g], ["x", "p"], ["f", "g"])
+        self.nlp_function = ca.Function("cycle_nlp", [w, pq], [J, g], ["x", "p"], ["f", "g"])
         # the derivatives are assembled from the stages' (_stage_derivatives): for
         # collocation and for the RK4 substeps of shooting, whose MX Hessian over the whole
         # NLP costs about 2 s per evaluation at 40 intervals
@@ -667,7 +656,7 @@ class CycleOptimizer:
     def nlp_dict(self) -> dict[str, ca.SX | ca.MX]:
         """The NLP as expressions: x (scaled decision variables), p = [vehicle; problem], f, g
         (SX for collocation, MX for shooting); built on first use (sensitivities, C export)."""
-        F = self._nlp_function
+        F = self.nlp_function
         Sym = ca.MX
         if isinstance(self.method, Collocation):
             F, Sym = F.expand(), ca.SX
@@ -688,9 +677,9 @@ class CycleOptimizer:
         summed). This gives the same matrices as AD of the whole expanded NLP (a test
         checks it) and builds in a fraction of its time.
         """
-        pr, meth, L = self.problem, self.method, self._layout
+        pr, meth, L = self.problem, self.method, self.layout
         N, n1, nx, nu, nz = L["N"], L["n1"], L["nx"], L["nu"], L["nz"]
-        F = self._nlp_function
+        F = self.nlp_function
         nw, ng, npar = F.size1_in(0), F.size_out(1)[0], len(pr.params)
         sx, su = pr.states.scale, pr.controls.scale
         zsc = np.tile(sx[meth.collocated(pr)], getattr(meth, "degree", 0))
@@ -808,7 +797,7 @@ class CycleOptimizer:
         """
         opts = {**IPOPT_OPTIONS, **(options or {})} if plugin == "ipopt" else dict(options or {})
         opts.update(self._derivatives)
-        solver = ca.nlpsol(name, plugin, self._nlp_function, opts)
+        solver = ca.nlpsol(name, plugin, self.nlp_function, opts)
         if not self._derivatives:
             self._derivatives = {key: solver.get_function(fname) for key, fname in
                                  (("grad_f", "nlp_grad_f"), ("jac_g", "nlp_jac_g"),
@@ -817,7 +806,7 @@ class CycleOptimizer:
 
     # -- helpers -----------------------------------------------------------------------------
     def _unpack(self, wopt: np.ndarray):
-        L = self._layout
+        L = self.layout
         N, nx, nu, nz = L["N"], L["nx"], L["nu"], L["nz"]
         i = 0
         Xs = wopt[i:i + nx * (N + 1)].reshape((N + 1, nx)).T
@@ -838,16 +827,16 @@ class CycleOptimizer:
 
     def _pack_guess(self, X, U, T, K=None, Z=None) -> np.ndarray:
         pr = self.problem
-        N = self._layout["N"]
+        N = self.layout["N"]
         Xs = X / pr.states.scale[:, None]
         Us = U / pr.controls.scale[:, None]
         parts = [Xs.T.ravel(), Us.T.ravel()]
-        if self._layout["nz"]:
+        if self.layout["nz"]:
             if Z is None:
                 Z = np.tile(Xs[self.method.collocated(pr), :-1], (self.method.degree, 1))
             parts.append(Z.T.ravel())
         parts.append(np.asarray(T) / 1000.0)
-        if self._layout["sizing"]:
+        if self.layout["sizing"]:
             parts.append(np.asarray(K) / np.array([1e-3, 1e-5]))
         out = np.concatenate(parts)
         assert out.size == self._w_sym.numel(), (out.size, self._w_sym.numel(), N)
@@ -860,7 +849,7 @@ class CycleOptimizer:
         phase by phase: the states linearly at the new nodes, the piecewise-constant controls
         by the interval that holds each new interval's midpoint.
         """
-        N, n1 = self._layout["N"], self._layout["n1"]
+        N, n1 = self.layout["N"], self.layout["n1"]
         ns = start.X.shape[1] - 1
         t1 = start.t[ns // 2]
         T = np.array([t1, start.cycle_time - t1])
@@ -879,7 +868,7 @@ class CycleOptimizer:
         :meth:`CycleProblem.box` (all but the bladder volume in sizing, where the capacity
         is a variable and the volume a constraint row).
         """
-        pr, L = self.problem, self._layout
+        pr, L = self.problem, self.layout
         N, nz = L["N"], L["nz"]
         p, prob = pr.params.split(ps), PROBLEM_PARAMS.split(qs)
         box = pr.box(p, ballast_range(p), p.pump_flow, prob)
@@ -946,8 +935,8 @@ class CycleOptimizer:
         model = pr.model
         sg = SteadyGlide(model)
         qv = PROBLEM_PARAMS.unpack(q)
-        N = self._layout["N"]
-        n1 = self._layout["n1"]
+        N = self.layout["N"]
+        n1 = self.layout["n1"]
         if pr.objective in ("energy", "sizing"):
             dive = sg.min_ballast(qv["target_speed"], 1.0, p, diagnose=False)
             if not dive.ok:
@@ -979,7 +968,7 @@ class CycleOptimizer:
                                     dive.horizontal_speed * T1 + climb.horizontal_speed * (t - T1))
         U = np.zeros((len(pr.controls), N))
         K = None
-        if self._layout["sizing"]:
+        if self.layout["sizing"]:
             K = np.array([2 * abs(dive.x["m0"]) / rho, 0.0])
         return X, U, np.array([T1, T2]), K
 
@@ -1013,7 +1002,7 @@ class CycleOptimizer:
         i0, i2 = int(below[0]), int(below[-1])
         i1 = i0 + int(np.argmax(z[i0:i2 + 1]))
         T = np.array([t[i1] - t[i0], t[i2] - t[i1]])
-        N, n1 = self._layout["N"], self._layout["n1"]
+        N, n1 = self.layout["N"], self.layout["n1"]
         tg = t[i0] + time_grid(T, N, n1)
         st = pr.states
         X = np.zeros((len(st), N + 1))
@@ -1031,7 +1020,7 @@ class CycleOptimizer:
         U[OCP_CONTROLS.index("q_pump")] = np.maximum(ddv, 0.0)
         U[OCP_CONTROLS.index("q_valve")] = np.maximum(-ddv, 0.0)
         K = None
-        if self._layout["sizing"]:
+        if self.layout["sizing"]:
             K = np.array([2 * float(np.max(np.abs(X[st.index("dV")]))), 0.0])
         return X, U, T, K
 
@@ -1054,9 +1043,9 @@ class CycleOptimizer:
         lbx, ubx = self.bounds(p, q)
         args = {"p": np.concatenate([p, q]), "lbx": lbx, "ubx": ubx, "lbg": self.lbg,
                 "ubg": self.ubg}
-        if warm and self._last is not None:
-            args.update(x0=self._last["x"], lam_x0=self._last["lam_x"],
-                        lam_g0=self._last["lam_g"])
+        if warm and self.last_solution is not None:
+            args.update(x0=self.last_solution["x"], lam_x0=self.last_solution["lam_x"],
+                        lam_g0=self.last_solution["lam_g"])
             solver = self._warm_solver
         elif start is not None and start.status in ("ok", "verification_failed"):
             args["x0"] = self._pack_guess(*self.resample(start))
@@ -1085,10 +1074,10 @@ class CycleOptimizer:
             res.message = rs
             return res
         wopt = np.array(sol["x"]).ravel()
-        self._last = {"x": wopt, "lam_x": np.array(sol["lam_x"]).ravel(),
+        self.last_solution = {"x": wopt, "lam_x": np.array(sol["lam_x"]).ravel(),
                       "lam_g": np.array(sol["lam_g"]).ravel()}
         X, U, T, K = self._unpack(wopt)
-        N, n1 = self._layout["N"], self._layout["n1"]
+        N, n1 = self.layout["N"], self.layout["n1"]
         res.t = time_grid(T, N, n1)
         res.X, res.U = X, U
         res.cycle_time = float(T.sum())
@@ -1096,7 +1085,7 @@ class CycleOptimizer:
         res.energy = float(X[pr.states.index("energy"), -1])
         res.objective_value = float(sol["f"])
         res.w_opt = wopt
-        res.dual = {"lam_g": self._last["lam_g"], "lam_x": self._last["lam_x"]}
+        res.dual = {"lam_g": self.last_solution["lam_g"], "lam_x": self.last_solution["lam_x"]}
         if K is not None:
             res.capacity = float(K[0])
             res.pump_flow = float(np.max(U[OCP_CONTROLS.index("q_pump")]))
@@ -1137,14 +1126,8 @@ class CycleOptimizer:
     # -- verification ------------------------------------------------------------------------
     @cached_property
     def _cvodes(self) -> ca.Function:
-        f = self.problem.f_tau
-        x = ca.MX.sym("x", f.size1_in(0))
-        u = ca.MX.sym("u", f.size1_in(1))
-        pe = ca.MX.sym("pe", f.size1_in(2))
-        integ = ca.integrator("cycle_cvodes", "cvodes", {"x": x, "u": u, "p": pe,
-                                                         "ode": f(x, u, pe)}, 0.0, 1.0,
-                              {"reltol": 1e-10, "abstol": 1e-10, "max_num_steps": 100000})
-        return integ.mapaccum("cycle_resim", self._layout["N"])
+        integ = cvodes_integrator(self.problem.f_tau, 1.0, name="cycle_cvodes")
+        return integ.mapaccum("cycle_resim", self.layout["N"])
 
     @cached_property
     def _path_numeric(self) -> ca.Function:
@@ -1154,7 +1137,7 @@ class CycleOptimizer:
         ps, p = pr.params.sym("p")
         qs, prob = PROBLEM_PARAMS.sym("q")
         cap = ca.SX.sym("cap", 2)
-        lohi = (-0.5 * cap[0], 0.5 * cap[0]) if self._layout["sizing"] else ballast_range(p)
+        lohi = (-0.5 * cap[0], 0.5 * cap[0]) if self.layout["sizing"] else ballast_range(p)
         return ca.Function("path_n", [xs, us, ps, cap, qs],
                            [ca.vertcat(*pr.path(x, u, p, lohi, cap[1], prob))])
 
@@ -1165,7 +1148,7 @@ class CycleOptimizer:
         ``max_constraint_violation``: largest violation of a path constraint on the
         re-simulated nodes, as a fraction of its limit; above 1 % the schedule fails.
         """
-        N = self._layout["N"]
+        N = self.layout["N"]
         dt = np.diff(res.t)
         Pext = np.vstack([np.repeat(p[:, None], N, axis=1), dt[None, :]])
         Xr = np.array(self._cvodes(x0=res.X[:, 0], u=res.U, p=Pext)["xf"])
@@ -1173,7 +1156,7 @@ class CycleOptimizer:
         st = self.problem.states
         err = max(abs(Xr[st.index("x"), -1] - res.X[st.index("x"), -1]),
                   abs(Xr[st.index("z"), -1] - res.X[st.index("z"), -1]))
-        cap = np.array([res.capacity, res.pump_flow if self._layout["sizing"]
+        cap = np.array([res.capacity, res.pump_flow if self.layout["sizing"]
                         else self.problem.model.numeric(p).pump_flow])
         Ul = np.hstack([res.U, res.U[:, -1:]])
         viol = 0.0
@@ -1274,27 +1257,7 @@ def diagnose_cycle(problem: CycleProblem, res: CycleResult, p: np.ndarray, q: np
             f"{steady_best:.2f} kn within the limits{hint}")
 
 
-# -- plots and CLI ------------------------------------------------------------------------------
-def plot_schedule(axes, res: CycleResult):
-    """Depth, pitch, ballast and moving mass, and horizontal speed against time (4 axes)."""
-    c = res.columns()
-    t = c["time_s"]
-    panels = (("depth_m", "depth [m]", True), ("pitch_deg", "pitch [deg]", False),
-              ("ballast_volume_l", "ballast volume [L]", False),
-              ("horizontal_speed_kn", "horizontal speed [kn]", False))
-    for ax, (key, label, invert) in zip(axes, panels, strict=True):
-        ax.plot(t, c[key])
-        ax.set_ylabel(label)
-        ax.grid(alpha=0.3)
-        if invert:
-            ax.invert_yaxis()
-    axes[-1].set_xlabel("time [s]")
-    ax2 = axes[2].twinx()
-    ax2.plot(t, c["moving_mass_m"], color="C1")
-    ax2.set_ylabel("moving mass [m]", color="C1")
-    return axes
-
-
+# -- CLI ------------------------------------------------------------------------------------
 def add_optimize_arguments(parser) -> None:
     """Options of ``glider-ocp optimize``."""
     parser.add_argument("--problem", choices=("cycle", "sizing"), default="cycle",
@@ -1497,9 +1460,9 @@ def solve_cycle(model: GliderModel, objective: str, q_values: dict, dof: str = "
 
 def run_optimize(args) -> dict:
     """``glider-ocp optimize``: solve, verify, write the schedule and plots."""
-    from .cli import prepare_out, save_figure, write_csv
+    from .app.files import prepare_out, save_figure, write_csv
+    from .app.plots import new_axes, plot_schedule
     from .errors import InfeasibleError
-    from .plots import new_axes
     from .units import kn_to_mps
     from .vehicle import load_vehicle
 

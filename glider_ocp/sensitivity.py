@@ -1239,7 +1239,7 @@ class GlideProblem:
         self.sg = SteadyGlide(model)
         self.vars, self.qvars = STEADY_VARS, PROBLEM_PARAMS
         self.scale = STEADY_VARS.scale
-        lo, hi = self.sg._bounds(self.direction)
+        lo, hi = self.sg.bounds(self.direction)
         if mode == "min_ballast":
             ts = model.design_speed if target_speed is None else float(target_speed)
             if not ts > 0:
@@ -1250,7 +1250,7 @@ class GlideProblem:
             if ballast_kg is None or ballast_kg == 0:
                 raise InputError("--ballast-kg 0: a neutral glider does not glide; give m0 != 0")
             self.direction = 1.0 if ballast_kg > 0 else -1.0
-            lo, hi = self.sg._bounds(self.direction)
+            lo, hi = self.sg.bounds(self.direction)
             i = STEADY_VARS.index("m0")
             lo[i] = hi[i] = float(ballast_kg)
             prob = {"w_speed": 1.0, "w_ballast": 0.0, "direction": self.direction,
@@ -1260,7 +1260,7 @@ class GlideProblem:
         self.prob = prob
         self.lbx, self.ubx = lo / self.scale, hi / self.scale
         self.q = PROBLEM_PARAMS.pack(prob)
-        n_lim = len(self.sg._limit_names)
+        n_lim = len(self.sg.limit_names)
         self.lbg = np.zeros(4 + n_lim)
         self.ubg = np.concatenate([np.zeros(4), np.full(n_lim, np.inf)])
         zs = ca.SX.sym("z", len(STEADY_VARS))
@@ -1331,7 +1331,7 @@ class GlideProblem:
         d = self.direction
         m0g = (self.lbx[self.vars.index("m0")] * self.scale[self.vars.index("m0")]
                if self.mode == "best_angle" else 0.5 * d * self.model.vehicle.ballast_capacity_kg)
-        z = self.sg._guess(m0g, -d * math.radians(35), p)
+        z = self.sg.guess(m0g, -d * math.radians(35), p)
         return np.array([z[0], z[1], -d * math.radians(35), z[2], m0g, 0.0]) / self.scale
 
     def outputs(self, x: np.ndarray, pfull: np.ndarray):
@@ -1382,7 +1382,7 @@ class CycleProblem:
         t0 = time.perf_counter()
         self.kkt = KKTSensitivity(self.opt.nlp_dict, self.lbg, self.ubg, solver=self.opt.nlp)
         self.kkt.prepare()  # the mixed derivatives, once per problem
-        L = self.opt._layout
+        L = self.opt.layout
         N, nx, nu, nz = L["N"], L["nx"], L["nu"], L["nz"]
         st = self.opt.problem.states
         self.iT = nx * (N + 1) + nu * N + nz * N
@@ -1466,7 +1466,7 @@ class CycleProblem:
 
     def x_si_scale(self) -> np.ndarray:
         """SI value per scaled NLP variable."""
-        L = self.opt._layout
+        L = self.opt.layout
         pr = self.opt.problem
         N, nz = L["N"], L["nz"]
         parts = [np.tile(pr.states.scale, N + 1), np.tile(pr.controls.scale, N),
@@ -1610,7 +1610,7 @@ def finite_differences(problem, res: SensitivityResult, rel_step: float | None =
                 s = problem.tight_solve(p, warm_from)
             else:
                 if not isinstance(problem, GlideProblem) and warm_from is not None:
-                    problem.opt._last = {k: warm_from[k] for k in ("x", "lam_x", "lam_g")}
+                    problem.opt.last_solution = {k: warm_from[k] for k in ("x", "lam_x", "lam_g")}
                 s = _solve_at(problem, p, shift, x0=x_nom, warm=warm_from is not None)
             if not s["ok"]:
                 raise InfeasibleError(f"finite-difference re-solve for {q.name} failed "
@@ -1656,7 +1656,7 @@ def monte_carlo(problem, res: SensitivityResult, std: dict[str, float], n: int,
             if sh is not None:
                 shift = sh if shift is None else shift + sh
         if not isinstance(problem, GlideProblem) and warm_from is not None:
-            problem.opt._last = {kk: warm_from[kk] for kk in ("x", "lam_x", "lam_g")}
+            problem.opt.last_solution = {kk: warm_from[kk] for kk in ("x", "lam_x", "lam_g")}
         s = _solve_at(problem, p, shift, x0=x_nom, warm=warm_from is not None)
         if s["ok"]:
             Y.append(problem.outputs(s["x"], p)[0])
@@ -1796,7 +1796,7 @@ def build_problem(model: GliderModel, args):
 
 def run_sensitivity(args) -> dict:
     """``glider-ocp sensitivity``: sensitivities, elasticities, propagation, checks, files."""
-    from .cli import prepare_out
+    from .app.files import prepare_out
     from .vehicle import load_vehicle
 
     if args.monte_carlo < 0:
@@ -1905,7 +1905,7 @@ def ranking(res: SensitivityResult, output: str | None = None) -> list[dict]:
 
 def write_files(res: SensitivityResult, out) -> list[str]:
     """``sensitivity_elasticity.csv`` (output x parameter) and ``sensitivity_tornado.png``."""
-    from .cli import atomic_write, save_figure
+    from .app.files import atomic_write, save_figure
 
     path = out / "sensitivity_elasticity.csv"
 
@@ -1924,7 +1924,7 @@ def write_files(res: SensitivityResult, out) -> list[str]:
 def tornado(res: SensitivityResult, output: str | None = None, swing: float = 0.1,
             title: str | None = None):
     """Tornado plot: the output's first-order change for each parameter moved by +-swing."""
-    from .plots import new_axes
+    from .app.plots import new_axes
 
     rows = ranking(res, output)
     out_name = rows[0]["output"] if rows else (output or "")

@@ -18,11 +18,8 @@ carry no controller keys); the CLI sets them (:func:`add_simulate_arguments`).
 
 from __future__ import annotations
 
-import argparse
-import csv
 import math
-from dataclasses import dataclass, field, replace
-from pathlib import Path
+from dataclasses import dataclass, field
 
 import casadi as ca
 import numpy as np
@@ -32,6 +29,7 @@ from .dynamics import OUTPUTS, GliderDynamics
 from .errors import InputError
 from .integrators import compiled, rk4_step
 from .model import GliderModel
+from .results import jsonable
 from .steady import SteadyGlide
 from .units import KNOT, m3_to_l, rad_to_deg
 from .variables import Var, VarSet
@@ -280,35 +278,7 @@ class SimulationResult:
             "saturated_fraction": {k[4:]: float(np.mean(v)) for k, v in c.items()
                                    if k.startswith("sat_")},
         }
-        return _jsonable(out)
-
-    def to_csv(self, path: str | Path) -> Path:
-        """Write the columns as CSV (header = column names with units)."""
-        path = Path(path)
-        names = list(self.columns)
-        data = np.column_stack([self.columns[n] for n in names])
-        try:
-            with open(path, "w", newline="", encoding="utf-8") as fh:
-                w = csv.writer(fh)
-                w.writerow(names)
-                for row in data:
-                    w.writerow([f"{v:.10g}" for v in row])
-        except OSError as exc:
-            raise InputError(f"--out {path}: cannot write: {exc}") from None
-        return path
-
-
-def _jsonable(obj):
-    if isinstance(obj, dict):
-        return {k: _jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, list | tuple):
-        return [_jsonable(v) for v in obj]
-    if isinstance(obj, float | np.floating):
-        v = float(obj)
-        return v if math.isfinite(v) else None
-    if isinstance(obj, np.integer):
-        return int(obj)
-    return obj
+        return jsonable(out)
 
 
 def check_scenario(model: GliderModel, depth: float, pitch_deg: float, dof: str, cycles: int,
@@ -511,108 +481,3 @@ def _columns(dyn: GliderDynamics, Z: np.ndarray, U: np.ndarray, Y: np.ndarray,
                  "sat_rudder_rate"):
         cols[name] = y(name)
     return {k: np.asarray(v, dtype=float).copy() for k, v in cols.items()}
-
-
-# -- plots (the paper's Figs. 13, 14, 16) -------------------------------------------------
-def plot_depth(ax, result: SimulationResult):
-    """Depth [m] against time [s] (paper Fig. 13); returns ``ax``."""
-    c = result.columns
-    ax.plot(c["time_s"], c["depth_m"], lw=1.2)
-    ax.invert_yaxis()
-    ax.set_xlabel("time [s]")
-    ax.set_ylabel("depth [m]")
-    ax.set_title(f"Depth ({result.model})")
-    ax.grid(True, alpha=0.3)
-    return ax
-
-
-def plot_pitch(ax, result: SimulationResult):
-    """Pitch and its target [deg] against time [s] (paper Fig. 14); returns ``ax``."""
-    c = result.columns
-    ax.plot(c["time_s"], c["pitch_deg"], lw=1.2, label="pitch")
-    tgt = result.info.get("pitch_deg", 40.0)
-    ref = np.where(c["phase"] == 1, tgt, np.where(c["phase"] == 0, -tgt, 0.0))
-    ax.plot(c["time_s"], ref, "k--", lw=0.8, label="target")
-    ax.set_xlabel("time [s]")
-    ax.set_ylabel("pitch [deg]")
-    ax.set_title("Pitch")
-    ax.legend(loc="best")
-    ax.grid(True, alpha=0.3)
-    return ax
-
-
-def plot_speed(ax, result: SimulationResult):
-    """Speed [kn]: true through-water and the eq. (15) estimate (paper Fig. 16); returns ax."""
-    c = result.columns
-    ax.plot(c["time_s"], c["speed_mps"] / KNOT, lw=1.2, label="true speed")
-    ax.plot(c["time_s"], c["eq15_speed_mps"] / KNOT, lw=0.8, alpha=0.8,
-            label="eq. (15) from depth and pitch")
-    ax.set_xlabel("time [s]")
-    ax.set_ylabel("speed [kn]")
-    ax.set_title("Speed")
-    ax.legend(loc="best")
-    ax.grid(True, alpha=0.3)
-    return ax
-
-
-def write_outputs(result: SimulationResult, out: Path) -> list[Path]:
-    """Write ``simulation.csv`` and ``depth.png``, ``pitch.png``, ``speed.png`` into ``out``."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    out = Path(out)
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise InputError(f"--out {out}: cannot create: {exc}") from None
-    files = [result.to_csv(out / "simulation.csv")]
-    for name, fn in (("depth", plot_depth), ("pitch", plot_pitch), ("speed", plot_speed)):
-        fig, ax = plt.subplots(figsize=(8, 4))
-        fn(ax, result)
-        fig.tight_layout()
-        path = out / f"{name}.png"
-        fig.savefig(path, dpi=110)
-        plt.close(fig)
-        files.append(path)
-    return files
-
-
-# -- CLI hooks ---------------------------------------------------------------------------------
-def add_simulate_arguments(parser: argparse.ArgumentParser) -> None:
-    """Add the ``simulate`` options to a parser (``--vehicle`` and ``--out`` are the CLI's)."""
-    d = ControllerConfig()
-    parser.add_argument("--depth", type=float, default=250.0,
-                        help="inflection depth [m] (default 250)")
-    parser.add_argument("--pitch-deg", type=float, default=40.0,
-                        help="pitch to hold on dive and climb [deg] (default 40)")
-    parser.add_argument("--model", default="3dof", help="3dof or 6dof (default 3dof)")
-    parser.add_argument("--cycles", type=int, default=1, help="dive/climb cycles (default 1)")
-    parser.add_argument("--dt", type=float, default=0.1, help="RK4 step [s] (default 0.1)")
-    parser.add_argument("--heading-deg", type=float, default=0.0,
-                        help="heading to hold [deg] (6dof; default 0)")
-    parser.add_argument("--ballast-fraction", type=float, default=d.ballast_fraction,
-                        help="fraction of the engine's swing used (default 1)")
-    parser.add_argument("--kp-pitch", type=float, default=d.kp_pitch,
-                        help=f"pitch gain [m/rad] (default {d.kp_pitch:g})")
-    parser.add_argument("--ki-pitch", type=float, default=d.ki_pitch,
-                        help=f"pitch integral gain [m/(rad s)] (default {d.ki_pitch:g})")
-
-
-def run_simulate(args: argparse.Namespace) -> dict:
-    """Run the ``simulate`` command: returns the summary; writes CSV and plots to args.out."""
-    d = ControllerConfig()
-    ctrl = replace(d, heading=math.radians(getattr(args, "heading_deg", 0.0)),
-                   ballast_fraction=getattr(args, "ballast_fraction", d.ballast_fraction),
-                   kp_pitch=getattr(args, "kp_pitch", d.kp_pitch),
-                   ki_pitch=getattr(args, "ki_pitch", d.ki_pitch))
-    veh = load_vehicle(args.vehicle)
-    res = simulate(veh, depth=args.depth, pitch_deg=args.pitch_deg, model=args.model,
-                   cycles=args.cycles, dt=getattr(args, "dt", 0.1), controller=ctrl)
-    summary = res.summary()
-    out = getattr(args, "out", None)
-    if out is not None:
-        files = write_outputs(res, Path(out))
-        summary["files"] = [str(f) for f in files]
-    return summary

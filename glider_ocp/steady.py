@@ -207,7 +207,7 @@ class SteadyGlide:
                          {"x": zs, "p": ca.vertcat(ps, qs), "f": f, "g": g}, opts)
 
     @cached_property
-    def _limit_names(self) -> list[str]:
+    def limit_names(self) -> list[str]:
         _, x, _, p = self._sym
         _, prob = PROBLEM_PARAMS.sym("q")
         return [n for n, _ in self._limits_expr(x, p, prob)]
@@ -246,7 +246,7 @@ class SteadyGlide:
     def _p(self, p: np.ndarray | None) -> np.ndarray:
         return self.model.p0 if p is None else np.asarray(p, dtype=float)
 
-    def _guess(self, m0: float, xi: float, p: np.ndarray) -> np.ndarray:
+    def guess(self, m0: float, xi: float, p: np.ndarray) -> np.ndarray:
         """Initial guess from the quadratic equivalents: alpha from tan(xi) = -D/L."""
         K = self.model.quadratic_coefficients()
         t = math.tan(xi) if abs(math.tan(xi)) > 1e-3 else math.copysign(1e-3, xi)
@@ -275,7 +275,7 @@ class SteadyGlide:
         prob = PROBLEM_PARAMS.pack({"w_speed": 0, "w_ballast": 0, "direction": 1,
                                     "u_target": 0})
         vals = np.array(self._limit_function(STEADY_VARS.pack(res.x), self._p(p), prob)).ravel()
-        return sorted({n for n, v in zip(self._limit_names, vals, strict=True)
+        return sorted({n for n, v in zip(self.limit_names, vals, strict=True)
                        if v < -tol and n != "target_speed"})
 
     # -- square modes ------------------------------------------------------------------------
@@ -305,7 +305,7 @@ class SteadyGlide:
                 lo, hi = STEADY_VARS.lower.copy(), STEADY_VARS.upper.copy()
                 for name, val in (("m0", ballast_kg), ("xi", xi)):
                     lo[STEADY_VARS.index(name)] = hi[STEADY_VARS.index(name)] = val
-                z = self._guess(ballast_kg, xi, p)
+                z = self.guess(ballast_kg, xi, p)
                 x0 = np.array([z[0], z[1], xi, z[2], ballast_kg, 0.0])
                 return self._solve({"w_speed": 0.0, "w_ballast": 0.0, "direction": sign,
                                     "u_target": 0.0}, p, lo, hi, x0)
@@ -329,7 +329,7 @@ class SteadyGlide:
     def _state_newton(self, m0: float, fixed: str, angle: float, p) -> GlideResult:
         sign = 1.0 if m0 > 0 else -1.0
         xi0 = angle if fixed == "xi" else angle - sign * 0.02
-        V, alpha, theta, _ = self._guess(m0, xi0, p)
+        V, alpha, theta, _ = self.guess(m0, xi0, p)
         z0 = np.array([V, alpha / 0.05, theta if fixed == "xi" else xi0, 0.0])
         z, r = self._newton(fixed)(z0, np.concatenate([[m0, angle], p]))
         z = np.array(z).ravel()
@@ -351,9 +351,9 @@ class SteadyGlide:
         if x0 is None:
             d = prob["direction"]
             m0g = 0.5 * d * self.model.vehicle.ballast_capacity_kg
-            z = self._guess(m0g, -d * math.radians(35), p)
+            z = self.guess(m0g, -d * math.radians(35), p)
             x0 = np.array([z[0], z[1], -d * math.radians(35), z[2], m0g, 0.0])
-        n_lim = len(self._limit_names)
+        n_lim = len(self.limit_names)
         lbg = np.concatenate([np.zeros(4), np.zeros(n_lim)])
         ubg = np.concatenate([np.zeros(4), np.full(n_lim, np.inf)])
         pfull = np.concatenate([p, PROBLEM_PARAMS.pack(prob)])
@@ -369,11 +369,11 @@ class SteadyGlide:
         res = self._result(xvec, p, it=it, t=t)
         g = np.array(sol["g"]).ravel()[4:]
         lam = np.array(sol["lam_g"]).ravel()[4:]
-        res.active_limits = sorted({n for n, gv, lv in zip(self._limit_names, g, lam, strict=True)
+        res.active_limits = sorted({n for n, gv, lv in zip(self.limit_names, g, lam, strict=True)
                                     if gv < 1e-6 and abs(lv) > 1e-9})
         return res
 
-    def _bounds(self, direction: float):
+    def bounds(self, direction: float):
         lo, hi = STEADY_VARS.lower.copy(), STEADY_VARS.upper.copy()
         i_xi, i_m0 = STEADY_VARS.index("xi"), STEADY_VARS.index("m0")
         if direction > 0:
@@ -388,7 +388,7 @@ class SteadyGlide:
         if ballast_kg == 0:
             raise InputError("--ballast-kg 0: a neutral glider does not glide; give m0 != 0")
         d = 1.0 if ballast_kg > 0 else -1.0
-        lo, hi = self._bounds(d)
+        lo, hi = self.bounds(d)
         i = STEADY_VARS.index("m0")
         lo[i] = hi[i] = ballast_kg
         res = self._solve({"w_speed": 1.0, "w_ballast": 0.0, "direction": d, "u_target": 0.0},
@@ -407,7 +407,7 @@ class SteadyGlide:
     def max_speed(self, direction: float = 1.0, p: np.ndarray | None = None) -> GlideResult:
         """Fastest horizontal speed over ballast and glide angle within every limit."""
         p = self._p(p)
-        lo, hi = self._bounds(direction)
+        lo, hi = self.bounds(direction)
         return self._solve({"w_speed": 1.0, "w_ballast": 0.0, "direction": direction,
                             "u_target": 0.0}, p, lo, hi)
 
@@ -422,7 +422,7 @@ class SteadyGlide:
         p = self._p(p)
         if not target_speed > 0:
             raise InputError(f"--target-speed-kn {mps_to_kn(target_speed):g}: must be > 0")
-        lo, hi = self._bounds(direction)
+        lo, hi = self.bounds(direction)
         prob = {"w_speed": 0.0, "w_ballast": 1.0, "direction": direction,
                 "u_target": target_speed}
         res = self._solve(prob, p, lo, hi)
@@ -487,7 +487,7 @@ class SteadyGlide:
         shape = m0.shape
         m0, xi = m0.ravel(), xi.ravel()
         n = m0.size
-        guesses = np.array([self._guess(a, b, p) for a, b in zip(m0, xi, strict=True)]).T
+        guesses = np.array([self.guess(a, b, p) for a, b in zip(m0, xi, strict=True)]).T
         guesses[1] /= 0.05
         guesses[3] = 0.0
         if n not in self._maps:

@@ -219,8 +219,8 @@ def test_kernel_derivatives_match_central_differences(slocum):
 
 def test_report_section_validation(tmp_path):
     """The report's validation section: the DVL figure, eq. (15) biases and the PNG."""
+    from glider_ocp.app.report import ReportContext
     from glider_ocp.calibration import report_section
-    from glider_ocp.report import ReportContext
 
     ctx = ReportContext(GliderModel(load_vehicle("kiost_ug400")), tmp_path)
     md = report_section(ctx)

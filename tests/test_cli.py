@@ -8,7 +8,7 @@ import sys
 
 import pytest
 
-from glider_ocp.cli import main
+from glider_ocp.app.cli import main
 
 
 def run(capsys, *argv):
@@ -146,7 +146,7 @@ def test_polar_files(capsys, tmp_path):
 
 def test_console_script_no_traceback():
     """The installed entry point, as a user runs it."""
-    p = subprocess.run([sys.executable, "-m", "glider_ocp.cli", "glide", "--ballast-kg", "x"],
+    p = subprocess.run([sys.executable, "-m", "glider_ocp", "glide", "--ballast-kg", "x"],
                        capture_output=True, text=True)
     assert p.returncode == 2
     assert "Traceback" not in p.stderr and p.stderr.count("\n") == 1

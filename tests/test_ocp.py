@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from glider_ocp import GliderModel, SteadyGlide, load_vehicle
-from glider_ocp.cli import main
+from glider_ocp.app.cli import main
 from glider_ocp.errors import InputError
 from glider_ocp.ocp import (
     Collocation,

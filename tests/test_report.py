@@ -6,7 +6,7 @@ import json
 
 import pytest
 
-from glider_ocp.cli import main
+from glider_ocp.app.cli import main
 
 
 @pytest.fixture(scope="module")

@@ -191,7 +191,7 @@ def test_trajectory_sensitivity_matches_finite_differences(kiost, kiost_glide):
 
 
 def _args(argv):
-    from glider_ocp.cli import _common
+    from glider_ocp.app.commands.common import add_common as _common
 
     parser = argparse.ArgumentParser()
     _common(parser)

@@ -11,12 +11,9 @@ import pytest
 
 from glider_ocp import InputError, load_vehicle
 from glider_ocp.actuators import ActuatorConfig
-from glider_ocp.simulation import (
-    ControllerConfig,
-    add_simulate_arguments,
-    run_simulate,
-    simulate,
-)
+from glider_ocp.app.commands.simulate import add_arguments as add_simulate_arguments
+from glider_ocp.app.commands.simulate import run as run_simulate
+from glider_ocp.simulation import ControllerConfig, simulate
 
 COLUMNS = ("time_s", "x_m", "y_m", "depth_m", "u_mps", "v_mps", "w_mps", "speed_mps",
            "horizontal_speed_mps", "pitch_deg", "roll_deg", "heading_deg", "aoa_deg",

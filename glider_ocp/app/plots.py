@@ -1,9 +1,12 @@
-"""Matplotlib figures. Each function draws on a given ``ax`` and returns it; none shows.
+"""Every plot of the package. Each function draws on a given ``ax`` and returns it; none shows
+or saves (:func:`glider_ocp.app.files.save_figure` writes the PNG).
 
 Axis labels carry the display units (degrees, knots, litres); the data arrive in SI.
 """
 
 from __future__ import annotations
+
+from typing import TYPE_CHECKING
 
 import matplotlib
 
@@ -12,8 +15,12 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
-from .geometry import MyringHull
-from .units import KNOT, LITRE
+from ..geometry import MyringHull
+from ..units import KNOT, LITRE
+
+if TYPE_CHECKING:
+    from ..ocp import CycleResult
+    from ..simulation import SimulationResult
 
 
 def new_axes(nrows: int = 1, ncols: int = 1, size=(6.4, 4.0)):
@@ -21,13 +28,6 @@ def new_axes(nrows: int = 1, ncols: int = 1, size=(6.4, 4.0)):
     fig, axes = plt.subplots(nrows, ncols, figsize=(size[0] * ncols, size[1] * nrows),
                              squeeze=False)
     return fig, axes.ravel() if axes.size > 1 else axes[0, 0]
-
-
-def save(fig, path) -> None:
-    """Write a PNG and close the figure."""
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
 
 
 def plot_hull(ax, hull: MyringHull, label: str = ""):
@@ -111,3 +111,75 @@ def plot_speed_ballast(ax, ballast: np.ndarray, speed: dict[str, np.ndarray], rh
     ax.grid(alpha=0.3)
     ax.legend()
     return ax
+
+
+# -- simulation -------------------------------------------------------------------------------
+# (the paper's Figs. 13, 14, 16)
+def plot_depth(ax, result: SimulationResult):
+    """Depth [m] against time [s] (paper Fig. 13); returns ``ax``."""
+    c = result.columns
+    ax.plot(c["time_s"], c["depth_m"], lw=1.2)
+    ax.invert_yaxis()
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("depth [m]")
+    ax.set_title(f"Depth ({result.model})")
+    ax.grid(True, alpha=0.3)
+    return ax
+
+
+def plot_pitch(ax, result: SimulationResult):
+    """Pitch and its target [deg] against time [s] (paper Fig. 14); returns ``ax``."""
+    c = result.columns
+    ax.plot(c["time_s"], c["pitch_deg"], lw=1.2, label="pitch")
+    tgt = result.info.get("pitch_deg", 40.0)
+    ref = np.where(c["phase"] == 1, tgt, np.where(c["phase"] == 0, -tgt, 0.0))
+    ax.plot(c["time_s"], ref, "k--", lw=0.8, label="target")
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("pitch [deg]")
+    ax.set_title("Pitch")
+    ax.legend(loc="best")
+    ax.grid(True, alpha=0.3)
+    return ax
+
+
+def plot_speed(ax, result: SimulationResult):
+    """Speed [kn]: true through-water and the eq. (15) estimate (paper Fig. 16); returns ax."""
+    c = result.columns
+    ax.plot(c["time_s"], c["speed_mps"] / KNOT, lw=1.2, label="true speed")
+    ax.plot(c["time_s"], c["eq15_speed_mps"] / KNOT, lw=0.8, alpha=0.8,
+            label="eq. (15) from depth and pitch")
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("speed [kn]")
+    ax.set_title("Speed")
+    ax.legend(loc="best")
+    ax.grid(True, alpha=0.3)
+    return ax
+
+
+# -- optimal cycles ---------------------------------------------------------------------------
+def plot_schedule(axes, res: CycleResult):
+    """Depth, pitch, ballast and moving mass, and horizontal speed against time (4 axes)."""
+    c = res.columns()
+    t = c["time_s"]
+    panels = (("depth_m", "depth [m]", True), ("pitch_deg", "pitch [deg]", False),
+              ("ballast_volume_l", "ballast volume [L]", False),
+              ("horizontal_speed_kn", "horizontal speed [kn]", False))
+    for ax, (key, label, invert) in zip(axes, panels, strict=True):
+        ax.plot(t, c[key])
+        ax.set_ylabel(label)
+        ax.grid(alpha=0.3)
+        if invert:
+            ax.invert_yaxis()
+    axes[-1].set_xlabel("time [s]")
+    ax2 = axes[2].twinx()
+    ax2.plot(t, c["moving_mass_m"], color="C1")
+    ax2.set_ylabel("moving mass [m]", color="C1")
+    return axes
+
+
+# -- sensitivities ----------------------------------------------------------------------------
+# (plots of glider_ocp.sensitivity results)
+
+
+# -- calibration and speed --------------------------------------------------------------------
+# (plots of glider_ocp.calibration results)

@@ -1,0 +1,100 @@
+"""Command-line interface: ``glider-ocp COMMAND [--vehicle NAME|PATH] [--json] [--out DIR]``.
+
+Exit status 0 on success, 2 on bad input (one line on stderr naming the field, the value and
+what is allowed), 3 when the request is infeasible or a solver fails (the diagnosis on
+stderr and in the JSON ``status`` and ``message``). ``--json`` prints exactly one JSON object.
+Files are written into ``--out`` only after the inputs have been checked, each one through a
+temporary name (:mod:`glider_ocp.app.files`), so a failed run leaves nothing half-written.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from collections.abc import Sequence
+
+from ..errors import GliderError, InfeasibleError, InputError
+from .commands import command_modules
+from .commands.common import add_common
+from .files import dumps
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with a one-line error and exit status 2."""
+
+    def error(self, message: str):  # pragma: no cover - exercised through the CLI tests
+        raise InputError(message)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of every command (:data:`~.commands.COMMANDS`)."""
+    parser = _Parser(prog="glider-ocp", description=__doc__.split("\n")[0])
+    parser.add_argument("--version", action="version", version=_version())
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    sub.required = True
+    for mod in command_modules():
+        p = sub.add_parser(mod.NAME, help=mod.HELP)
+        add_common(p, out_default=getattr(mod, "OUT_DEFAULT", None))
+        mod.add_arguments(p)
+        p.set_defaults(func=mod.run)
+    return parser
+
+
+def _version() -> str:
+    from .. import __version__
+
+    return __version__
+
+
+def _human(obj: dict, indent: str = "") -> str:
+    lines = []
+    for k, v in obj.items():
+        if k in ("values",):
+            continue
+        if isinstance(v, dict):
+            lines.append(f"{indent}{k}:")
+            lines.append(_human(v, indent + "  "))
+        elif isinstance(v, float):
+            lines.append(f"{indent}{k}: {v:.6g}")
+        elif isinstance(v, list) and v and all(isinstance(x, float) for x in v):
+            lines.append(f"{indent}{k}: [{', '.join(f'{x:.6g}' for x in v)}]")
+        else:
+            lines.append(f"{indent}{k}: {v}")
+    return "\n".join(lines)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``glider-ocp`` console script; returns the exit status."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    want_json = "--json" in argv
+    try:
+        args = build_parser().parse_args(argv)
+        out = args.func(args)
+    except InfeasibleError as exc:
+        payload = exc.result if isinstance(exc.result, dict) else {}
+        payload = {**payload, "status": payload.get("status", "infeasible"),
+                   "message": str(exc)}
+        if payload["status"] == "ok":
+            payload["status"] = "infeasible"
+        print(f"glider-ocp: {exc}", file=sys.stderr)
+        if want_json:
+            print(dumps(payload))
+        return exc.exit_code
+    except GliderError as exc:
+        print(f"glider-ocp: {exc}", file=sys.stderr)
+        if want_json:
+            print(dumps({"status": "bad_input", "message": str(exc)}))
+        return exc.exit_code
+    except KeyboardInterrupt:  # pragma: no cover
+        return 130
+    try:
+        print(dumps(out) if want_json else _human(out))
+        sys.stdout.flush()
+    except BrokenPipeError:  # e.g. piped into head: not an error of ours
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    raise SystemExit(main())

@@ -1,0 +1,39 @@
+"""What every command shares: the global options, number parsing, the vehicle's model."""
+
+from __future__ import annotations
+
+import argparse
+import math
+from collections.abc import Callable
+from pathlib import Path
+
+from ...model import GliderModel
+from ...vehicle import DEFAULT_VEHICLE, load_vehicle
+
+
+def finite(name: str, positive: bool = False) -> Callable[[str], float]:
+    """An argparse type: a finite float (``> 0`` with ``positive``), errors naming ``name``."""
+    def conv(text: str) -> float:
+        try:
+            x = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{name} {text!r}: must be a number") from None
+        if not math.isfinite(x) or (positive and x <= 0):
+            raise argparse.ArgumentTypeError(
+                f"{name} {text}: must be a finite number{' > 0' if positive else ''}")
+        return x
+    return conv
+
+
+def add_common(p: argparse.ArgumentParser, out_default: str | None = None) -> None:
+    """``--vehicle``, ``--json`` and ``--out`` (every command has them)."""
+    p.add_argument("--vehicle", default=DEFAULT_VEHICLE,
+                   help=f"built-in vehicle name or .toml path (default {DEFAULT_VEHICLE})")
+    p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    p.add_argument("--out", type=Path, default=None if out_default is None else Path(out_default),
+                   help="output folder" + (f" (default {out_default})" if out_default else ""))
+
+
+def model_of(args: argparse.Namespace) -> GliderModel:
+    """The model of ``--vehicle``."""
+    return GliderModel(load_vehicle(args.vehicle))

@@ -1,0 +1,20 @@
+"""``glider-ocp optimize``: optimal ballast and pitch schedules over cycles."""
+
+from __future__ import annotations
+
+import argparse
+
+NAME = "optimize"
+HELP = "optimal ballast and pitch schedules over cycles"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    from ...ocp import add_optimize_arguments
+
+    add_optimize_arguments(parser)
+
+
+def run(args: argparse.Namespace) -> dict:
+    from ...ocp import run_optimize
+
+    return run_optimize(args)

@@ -1,0 +1,96 @@
+"""``glider-ocp polar``: glide polars as CSV and PNG (the paper's Figs. 5-8)."""
+
+from __future__ import annotations
+
+import argparse
+import math
+from pathlib import Path
+
+import numpy as np
+
+from ...errors import InfeasibleError, InputError
+from ...model import GliderModel
+from ...steady import SteadyGlide
+from ...units import KNOT, deg_to_rad, m3_to_l, rad_to_deg
+from ..files import prepare_out, save_figure, write_csv
+from ..plots import new_axes, plot_speed_ballast, plot_speed_path_angle
+from .common import model_of
+
+NAME = "polar"
+HELP = "glide polars as CSV and PNG (paper Figs. 5-8)"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--points", type=int, default=200, help="points per curve (default 200)")
+
+
+def run(args: argparse.Namespace) -> dict:
+    if args.out is None:
+        raise InputError("polar: --out DIR is required (it writes CSV and PNG)")
+    if args.points < 10:
+        raise InputError(f"--points {args.points}: must be >= 10")
+    model = model_of(args)
+    prepare_out(args.out)
+    return polar_files(model, args.out, n=args.points)
+
+
+def polar_files(model: GliderModel, out: Path, n: int = 200) -> dict:
+    """Glide polars as CSV and PNG: against glide angle at four ballasts, and against ballast.
+
+    Columns: ballast_kg, ballast_volume_l, glide_angle_deg, pitch_deg, aoa_deg, speed_mps,
+    horizontal_speed_mps, horizontal_speed_kn, vertical_speed_mps, moving_mass_offset_m,
+    admissible (1 within every vehicle limit).
+    """
+    sg = SteadyGlide(model)
+    rho = model.values["rho"]
+    hi = model.vehicle.ballast_limits[1]
+    xi = -np.deg2rad(np.linspace(10, 85, n))
+    ballasts = hi * np.array([0.25, 0.5, 0.75, 1.0])
+    cols: dict[str, list] = {k: [] for k in (
+        "ballast_kg", "ballast_volume_l", "glide_angle_deg", "pitch_deg", "aoa_deg",
+        "speed_mps", "horizontal_speed_mps", "horizontal_speed_kn", "vertical_speed_mps",
+        "moving_mass_offset_m", "admissible")}
+    fig, ax = new_axes()
+    for b in ballasts:
+        pol = sg.polar(float(b), xi)
+        if b == hi:
+            plot_speed_path_angle(ax, pol, f"({b:.2f} kg)")
+        cols["ballast_kg"] += list(pol["ballast_kg"])
+        cols["ballast_volume_l"] += list(m3_to_l(pol["ballast_kg"] / rho))
+        cols["glide_angle_deg"] += list(np.rad2deg(pol["glide_angle"]))
+        cols["pitch_deg"] += list(np.rad2deg(pol["theta"]))
+        cols["aoa_deg"] += list(np.rad2deg(pol["alpha"]))
+        cols["speed_mps"] += list(pol["V"])
+        cols["horizontal_speed_mps"] += list(pol["horizontal_speed"])
+        cols["horizontal_speed_kn"] += list(pol["horizontal_speed"] / KNOT)
+        cols["vertical_speed_mps"] += list(pol["vertical_speed"])
+        cols["moving_mass_offset_m"] += list(pol["rp1"])
+        cols["admissible"] += list(pol["admissible"].astype(float))
+    write_csv(out / "polar_glide_angle.csv", cols)
+    save_figure(fig, out / "polar_glide_angle.png")
+    # against ballast at a fixed glide angle of 35 deg, and the best angle per ballast
+    bal = np.linspace(0.02 * hi, hi, n)
+    pol = sg.polar(bal, -deg_to_rad(35.26))
+    best = [sg.best_angle(float(b)) for b in bal[:: max(1, n // 40)]]
+    fig, ax = new_axes()
+    plot_speed_ballast(ax, bal, {"at 35.26 deg": pol["horizontal_speed"]}, rho,
+                       model.design_speed)
+    ax.plot(m3_to_l(np.array([r.x.get("m0", np.nan) for r in best]) / rho),
+            [r.horizontal_speed / KNOT if r.ok else np.nan for r in best], "o", ms=3,
+            label="best angle")
+    ax.legend()
+    write_csv(out / "polar_ballast.csv", {
+        "ballast_kg": bal, "ballast_volume_l": m3_to_l(bal / rho),
+        "glide_angle_deg": np.rad2deg(pol["glide_angle"]), "pitch_deg": np.rad2deg(pol["theta"]),
+        "aoa_deg": np.rad2deg(pol["alpha"]), "speed_mps": pol["V"],
+        "horizontal_speed_mps": pol["horizontal_speed"],
+        "horizontal_speed_kn": pol["horizontal_speed"] / KNOT,
+        "vertical_speed_mps": pol["vertical_speed"], "moving_mass_offset_m": pol["rp1"],
+        "admissible": pol["admissible"].astype(float)})
+    save_figure(fig, out / "polar_ballast.png")
+    files = [str(out / f) for f in ("polar_glide_angle.csv", "polar_glide_angle.png",
+                                    "polar_ballast.csv", "polar_ballast.png")]
+    if not np.any(pol["admissible"]):
+        raise InfeasibleError("no admissible steady glide on the polar grid")
+    return {"status": "ok", "files": files, "points": int(len(cols["ballast_kg"]) + n),
+            "best_glide_angle_deg": rad_to_deg(sg.max_speed(1.0).x.get("xi", math.nan))}

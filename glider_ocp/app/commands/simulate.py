@@ -1,0 +1,65 @@
+"""``glider-ocp simulate``: the sea-trial scenario flown by the on-board controller."""
+
+from __future__ import annotations
+
+import argparse
+import math
+from dataclasses import replace
+from pathlib import Path
+
+from ...simulation import ControllerConfig, SimulationResult, simulate
+from ...vehicle import load_vehicle
+from ..files import prepare_out, save_figure, write_csv
+from ..plots import new_axes, plot_depth, plot_pitch, plot_speed
+
+NAME = "simulate"
+HELP = "simulate dive-climb cycles"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    d = ControllerConfig()
+    parser.add_argument("--depth", type=float, default=250.0,
+                        help="inflection depth [m] (default 250)")
+    parser.add_argument("--pitch-deg", type=float, default=40.0,
+                        help="pitch to hold on dive and climb [deg] (default 40)")
+    parser.add_argument("--model", default="3dof", help="3dof or 6dof (default 3dof)")
+    parser.add_argument("--cycles", type=int, default=1, help="dive/climb cycles (default 1)")
+    parser.add_argument("--dt", type=float, default=0.1, help="RK4 step [s] (default 0.1)")
+    parser.add_argument("--heading-deg", type=float, default=0.0,
+                        help="heading to hold [deg] (6dof; default 0)")
+    parser.add_argument("--ballast-fraction", type=float, default=d.ballast_fraction,
+                        help="fraction of the engine's swing used (default 1)")
+    parser.add_argument("--kp-pitch", type=float, default=d.kp_pitch,
+                        help=f"pitch gain [m/rad] (default {d.kp_pitch:g})")
+    parser.add_argument("--ki-pitch", type=float, default=d.ki_pitch,
+                        help=f"pitch integral gain [m/(rad s)] (default {d.ki_pitch:g})")
+
+
+def run(args: argparse.Namespace) -> dict:
+    """The summary; with ``--out``, writes the CSV and the plots."""
+    d = ControllerConfig()
+    ctrl = replace(d, heading=math.radians(getattr(args, "heading_deg", 0.0)),
+                   ballast_fraction=getattr(args, "ballast_fraction", d.ballast_fraction),
+                   kp_pitch=getattr(args, "kp_pitch", d.kp_pitch),
+                   ki_pitch=getattr(args, "ki_pitch", d.ki_pitch))
+    veh = load_vehicle(args.vehicle)
+    res = simulate(veh, depth=args.depth, pitch_deg=args.pitch_deg, model=args.model,
+                   cycles=args.cycles, dt=getattr(args, "dt", 0.1), controller=ctrl)
+    summary = res.summary()
+    out = getattr(args, "out", None)
+    if out is not None:
+        summary["files"] = [str(f) for f in write_outputs(res, Path(out))]
+    return summary
+
+
+def write_outputs(result: SimulationResult, out: Path) -> list[Path]:
+    """Write ``simulation.csv`` and ``depth.png``, ``pitch.png``, ``speed.png`` into ``out``."""
+    out = prepare_out(out)
+    files = [out / "simulation.csv"]
+    write_csv(files[0], result.columns)
+    for name, fn in (("depth", plot_depth), ("pitch", plot_pitch), ("speed", plot_speed)):
+        fig, ax = new_axes(size=(8, 4))
+        fn(ax, result)
+        files.append(out / f"{name}.png")
+        save_figure(fig, files[-1])
+    return files

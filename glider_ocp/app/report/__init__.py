@@ -1,0 +1,42 @@
+"""The main job: the full design analysis of a vehicle as markdown, PNG figures and JSON.
+
+:func:`write_report` runs every section in :data:`SECTIONS`; each section takes a
+:class:`~.context.ReportContext` and returns its markdown, its figures and its numbers, so
+that later capabilities add a section (a module here) without touching the others.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from ...model import GliderModel
+from ..files import write_json, write_text
+from . import calibration, codegen, cycle, dynamics, glide, sensitivity
+from .context import PAPER_CD, PAPER_DRAG_POINT, ReportContext, Section, drag_reading
+
+__all__ = ["PAPER_CD", "PAPER_DRAG_POINT", "SECTIONS", "ReportContext", "Section",
+           "drag_reading", "write_report"]
+
+#: The report's sections, in order.
+SECTIONS: list[Section] = [glide.section_hull, glide.section_coefficients, glide.section_glide,
+                           glide.section_differences, dynamics.section_dynamics,
+                           cycle.section_cycle, sensitivity.section, calibration.section,
+                           codegen.section]
+
+
+def write_report(model: GliderModel, out: Path) -> dict:
+    """Run every section, write ``report.md``, the PNGs and ``results.json`` into ``out``."""
+    ctx = ReportContext(model, Path(out))
+    parts = [f"# glider_ocp design report: {model.vehicle.name}\n\n{model.vehicle.description}\n"]
+    for section in SECTIONS:
+        parts.append(section(ctx))
+    write_text(ctx.out / "report.md", "\n".join(parts))
+    ctx.results["status"] = "ok"
+    write_json(ctx.out / "results.json", ctx.results)
+    return {"status": "ok", "report": str(ctx.out / "report.md"),
+            "results": str(ctx.out / "results.json"), "figures": ctx.files,
+            "ballast_for_target_kg": {
+                name: (r["ballast_kg"] if r.get("status") == "ok" else r.get("message"))
+                for name, r in ((k.split(": ", 1)[1], v)
+                                for k, v in ctx.results["glide"].items()
+                                if k.startswith("ballast_for_target:"))}}

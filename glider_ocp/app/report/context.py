@@ -1,0 +1,67 @@
+"""What the report's sections share: the model, its solvers, the output folder."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from functools import cached_property
+from pathlib import Path
+
+import numpy as np
+
+from ...geometry import MyringHull
+from ...model import GliderModel
+from ...steady import SteadyGlide
+from ..files import save_figure
+
+#: The paper's stated mean drag coefficient, read on the frontal area (REFERENCES sec. 1).
+PAPER_CD = 0.29
+#: The paper's drag point: 5.4 N at 1.0 m/s (Fig. 2).
+PAPER_DRAG_POINT = (1.0, 5.4)
+_DRAG_PARAM = {"quadratic": "K_D0", "merckelbach": "Cd0", "seaglider": "b"}
+
+
+def drag_reading(model: GliderModel, K_D0: float) -> np.ndarray:
+    """Parameter vector whose zero-lift drag at the design speed is K_D0 V^2 [kg/m].
+
+    Scales the family's parasitic-drag parameter (K_D0, Cd0 or b) and nothing else.
+    """
+    name = _DRAG_PARAM[model.vehicle.family]
+    now = model.quadratic_coefficients()["K_D0"]
+    return model.pvec(**{name: model.values[name] * K_D0 / now})
+
+
+@dataclass
+class ReportContext:
+    """What the sections share: the model, its solvers, the output folder."""
+
+    model: GliderModel
+    out: Path
+    results: dict = field(default_factory=dict)
+    files: list[str] = field(default_factory=list)
+
+    @cached_property
+    def steady(self) -> SteadyGlide:
+        return SteadyGlide(self.model)
+
+    @cached_property
+    def hull(self) -> MyringHull:
+        return MyringHull.from_vehicle(self.model.vehicle)
+
+    @cached_property
+    def readings(self) -> dict[str, np.ndarray]:
+        """The vehicle's own drag, and the paper's Cd 0.29 on the frontal area."""
+        rho = self.model.values["rho"]
+        k_cd = 0.5 * rho * PAPER_CD * float(self.hull.frontal_area())
+        own = self.model.quadratic_coefficients()["K_D0"]
+        return {f"K_D0 = {own:.3g} kg/m (file)": self.model.p0,
+                f"K_D0 = {k_cd:.3g} kg/m (Cd 0.29 frontal)": drag_reading(self.model, k_cd)}
+
+    def figure(self, name: str, fig) -> str:
+        """Save ``fig`` as ``name`` in the report folder; returns the name for the markdown."""
+        save_figure(fig, self.out / name)
+        self.files.append(str(self.out / name))
+        return name
+
+
+Section = Callable[[ReportContext], str]

@@ -1,0 +1,68 @@
+"""Report section of the optimal cycle and the bladder sizing."""
+
+from __future__ import annotations
+
+import math
+
+from ...steady import SteadyGlide
+from ...units import m3_to_l, mps_to_kn
+from ..plots import new_axes
+from .context import ReportContext
+
+
+def section_cycle(ctx: ReportContext) -> str:
+    """The speed-optimal cycle beside the controller's, and the 2 kn sizing."""
+    from ...ocp import solve_cycle
+    from ..plots import plot_schedule
+
+    m = ctx.model
+    depth = min(250.0, 0.9 * m.values["depth_rating"])
+    res, opt = solve_cycle(m, "speed", {"depth": depth}, intervals=100)
+    out: dict[str, object] = {"speed": res.to_dict()}
+    text = "## Optimal cycle\n\n"
+    if res.ok:
+        fig, axes = new_axes(4, 1, size=(8, 2.2))
+        plot_schedule(axes, res)
+        img = ctx.figure("optimal_cycle.png", fig)
+        d = res.to_dict()
+        sim = ctx.results.get("dynamics", {})
+        text += (f"Fastest periodic cycle between 3 m and {depth:.0f} m (3-DOF, collocation, "
+                 f"100 intervals, degree {opt.method.degree}, verified by CVODES to "
+                 f"{d['resim_final_error']:.1e} m): "
+                 f"{d['cycle_time_s']:.0f} s, {d['horizontal_distance_m']:.0f} m, a mean of "
+                 f"{d['mean_horizontal_speed_kn']:.2f} kn horizontal, "
+                 f"{d['energy_j']:.0f} J of pump energy")
+        if sim:
+            text += (f"; the on-board controller's cycle makes "
+                     f"{sim.get('mean_horizontal_speed_kn', math.nan):.2f} kn in "
+                     f"{sim.get('cycle_time_s', math.nan):.0f} s")
+        text += f".\n\n![optimal cycle]({img})\n\n"
+    else:
+        text += f"No optimal cycle: {res.message}\n\n"
+    # the paper's design question with the dynamics: the least bladder for the design speed
+    tgt = m.design_speed
+    siz, _ = solve_cycle(m, "sizing", {"depth": depth, "target_speed": tgt}, intervals=100,
+                         speed_result=res)
+    out["sizing"] = siz.to_dict()
+    text += f"### Sizing for {mps_to_kn(tgt):.1f} kn\n\n"
+    if siz.ok:
+        steady = SteadyGlide(m).min_ballast(tgt, diagnose=False)
+        twice = (f" (twice the steady glide's {m3_to_l(steady.x['m0'] / m.values['rho']):.2f} L "
+                 f"for that speed: {2 * m3_to_l(steady.x['m0'] / m.values['rho']):.2f} L)"
+                 if steady.ok else "")
+        have = m3_to_l(m.values["ballast_capacity"])
+        text += (f"The smallest bladder with which the cycle holds {mps_to_kn(tgt):.1f} kn "
+                 f"horizontal on its straight legs (the middle half of the depth band), within "
+                 f"the pitch, angle-of-attack, moving-mass and pump limits and verified by "
+                 f"CVODES: **{siz.to_dict()['bladder_capacity_l']:.2f} L**{twice}, with at "
+                 f"most {siz.to_dict()['pump_flow_ccs']:.1f} cc/s of pump flow (the capacity "
+                 f"is the bladder's whole swing, heavy to light); this vehicle's spans "
+                 f"{have:.2f} L. The sized cycle takes {siz.cycle_time:.0f} s "
+                 f"(`glider-ocp optimize --problem sizing --depth {depth:g} "
+                 f"--target-speed-kn {mps_to_kn(tgt):.1f}`).\n\n")
+    else:
+        text += f"No sizing: {siz.message}\n\n"
+    ctx.results["cycle"] = out
+    return text
+
+
