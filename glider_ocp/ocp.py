@@ -1258,10 +1258,13 @@ def diagnose_cycle(problem: CycleProblem, res: CycleResult, p: np.ndarray, q: np
 
 
 # -- CLI ------------------------------------------------------------------------------------
-def add_optimize_arguments(parser) -> None:
-    """Options of ``glider-ocp optimize``."""
-    parser.add_argument("--problem", choices=("cycle", "sizing"), default="cycle",
-                        help="cycle: best schedule; sizing: least bladder for the target speed")
+def add_optimize_arguments(parser, with_problem: bool = True) -> None:
+    """Options of ``glider-ocp optimize`` (without ``--problem``: the cycle's options, which
+    ``sensitivity`` shares)."""
+    if with_problem:
+        parser.add_argument("--problem", choices=("cycle", "sizing"), default="cycle",
+                            help="cycle: best schedule; sizing: least bladder for the target "
+                                 "speed")
     parser.add_argument("--objective", choices=("speed", "energy", "range"), default="speed",
                         help="for --problem cycle (default speed)")
     parser.add_argument("--depth", type=float, default=250.0, help="bottom of the cycle [m]")

@@ -1730,12 +1730,7 @@ def add_sensitivity_arguments(parser) -> None:
     parser.add_argument("--direction", choices=("dive", "climb"), default="dive",
                         help="glide with --target-speed-kn (default dive)")
     # the cycle's options, as in optimize (its --problem replaced by ours)
-    sub = type(parser)(add_help=False)
-    add_optimize_arguments(sub)
-    for act in sub._actions:
-        if act.dest in ("problem", "help"):
-            continue
-        parser._add_action(act)
+    add_optimize_arguments(parser, with_problem=False)
     parser.add_argument("--params", default=None,
                         help="comma-separated parameter names (default: a standard set)")
     parser.add_argument("--std", default=None,
