@@ -55,6 +55,8 @@ from .actuators import ACTUATOR_CONTROLS, ACTUATOR_STATES, ActuatorConfig, actua
 from .errors import InputError
 from .hydro import wing_lift_slope
 from .model import GliderModel
+from .statics import hull_volume as hull_volume_law
+from .statics import hydrostatic_pressure
 from .steady import GlideResult
 from .variables import Var, VarSet
 
@@ -110,7 +112,8 @@ def mass_properties(p: SimpleNamespace, rp1, dV, depth=0.0) -> SimpleNamespace:
     ``bladder_x``); m r_g = (m - m_p) (x_f, 0, z_f) + m_p (rp1, 0, z_p);
     I(rp1) = I_file + m_p rp1^2 (e_y e_y^T + e_z e_z^T) - m_p rp1 z_p (e_x e_z^T + e_z e_x^T)
     (parallel axis: the file's inertia is about the CB with the moving mass at x = 0);
-    V_h = (m / rho)(1 - eps rho g z) (trimmed neutral at dV = 0, hull compressibility eps),
+    V_h = (m / rho)(1 - eps rho g z) (trimmed neutral at dV = 0, hull compressibility eps;
+    :func:`glider_ocp.statics.hull_volume` at the hydrostatic pressure),
     V = V_h + dV, x_B = bladder_x dV / V.
 
     Returns
@@ -128,7 +131,8 @@ def mass_properties(p: SimpleNamespace, rp1, dV, depth=0.0) -> SimpleNamespace:
     ixz = -mp * rp1 * p.moving_mass_z
     inertia = ca.vertcat(ca.horzcat(p.inertia_xx, 0, ixz), ca.horzcat(0, iyy, 0),
                          ca.horzcat(ixz, 0, izz))
-    hull_volume = m / p.rho * (1 - p.hull_compressibility * p.rho * p.g * ca.fmax(depth, 0.0))
+    hull_volume = hull_volume_law(m / p.rho, p.hull_compressibility,
+                                  hydrostatic_pressure(p.rho, p.g, depth))
     volume = hull_volume + dV
     return SimpleNamespace(m=m, rg=ca.vertcat(xg, 0, zg), xg=xg, zg=zg, inertia=inertia,
                            iyy=iyy, hull_volume=hull_volume, volume=volume,

@@ -8,6 +8,7 @@ parameter.
 
 from __future__ import annotations
 
+import math
 from functools import cached_property
 from types import SimpleNamespace
 
@@ -17,6 +18,50 @@ import numpy as np
 from .hydro import QUADRATIC_NAMES, HydroModel, estimate_added_mass, quadratic_equivalent
 from .variables import Var, VarSet
 from .vehicle import FIELDS, Vehicle
+
+# -- the parameter catalogue ------------------------------------------------------------------
+#: SI units of the equivalent quadratic coefficients (Leonard-Graver), in the order of
+#: :data:`~glider_ocp.hydro.QUADRATIC_NAMES`: D = (K_D0 + K_D a^2) V^2, L = (K_L0 + K_L a) V^2,
+#: M = (K_M0 + K_M a) V^2 + K_q q.
+QUADRATIC_UNITS = {"K_D0": "kg/m", "K_D": "kg/m/rad^2", "K_L0": "kg/m", "K_L": "kg/m/rad",
+                   "K_M0": "kg", "K_M": "kg/rad", "K_q": "kg m^2/s"}
+#: For each hydrodynamic family, its parameter that carries the parasitic drag (K_D0), the
+#: induced drag (K_D) and the lift slope (K_L): the one that moves when that K is fitted,
+#: varied or read from a drag measurement.
+FAMILY_CARRIERS = {"quadratic": {"K_D0": "K_D0", "K_D": "K_D", "K_L": "K_L"},
+                   "merckelbach": {"K_D0": "Cd0", "K_D": "Cd1_hull", "K_L": "ah"},
+                   "seaglider": {"K_D0": "b", "K_D": "c", "K_L": "a"}}
+#: Public (``vehicle --json``) names that are an SI parameter in other units:
+#: name -> (SI parameter, SI value per unit, unit).
+SCALED_PARAMETERS = {
+    "mass_kg": ("mass", 1.0, "kg"),
+    "rho_kgm3": ("rho", 1.0, "kg/m^3"),
+    "depth_rating_m": ("depth_rating", 1.0, "m"),
+    "pitch_limit_deg": ("pitch_limit", math.pi / 180, "deg"),
+    "aoa_limit_deg": ("aoa_limit", math.pi / 180, "deg"),
+    "design_speed_mps": ("design_speed", 1.0, "m/s"),
+}
+#: The trim parameters of the buoyancy law a calibration may fit besides the family's
+#: coefficients, with their SI units.
+TRIM_UNITS = {"volume_offset": "m^3", "hull_compressibility": "1/Pa", "mass": "kg"}
+
+
+def si_unit(name: str) -> str:
+    """The SI unit of a parameter name: an SI vehicle parameter, an equivalent K or a trim
+    parameter (``"-"`` for a dimensionless one)."""
+    if name in QUADRATIC_UNITS:
+        return QUADRATIC_UNITS[name]
+    if name in TRIM_UNITS:
+        return TRIM_UNITS[name]
+    for f in FIELDS.values():
+        if f.si_name == name:
+            return f.si_unit
+    raise KeyError(name)
+
+
+def carrier(family: str, K: str) -> str:
+    """The parameter of ``family`` that carries the equivalent coefficient ``K``."""
+    return FAMILY_CARRIERS[family][K]
 
 
 class GliderModel:
@@ -66,6 +111,22 @@ class GliderModel:
                 raise KeyError(k)
             vals[k] = float(v)
         return self.params.pack(vals)
+
+    def lifted(self, p: np.ndarray | None = None, ballast_factor: float = 20.0,
+               pitch: bool = True, moving_mass: bool = True) -> np.ndarray:
+        """``p`` with vehicle limits lifted, to ask what a request would need: the ballast
+        capacity times ``ballast_factor``, the pitch limit at 89 deg (``pitch``), the moving
+        mass free over the hull's length (``moving_mass``)."""
+        q = np.array(self.p0 if p is None else p, dtype=float)
+        names = self.params
+        q[names.index("ballast_capacity")] *= ballast_factor
+        if pitch:
+            q[names.index("pitch_limit")] = math.radians(89.0)
+        if moving_mass:
+            half = 0.5 * q[names.index("length")]
+            q[names.index("moving_mass_travel_min")] = -half
+            q[names.index("moving_mass_travel_max")] = half
+        return q
 
     @cached_property
     def design_speed(self) -> float:

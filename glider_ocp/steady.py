@@ -31,7 +31,9 @@ import casadi as ca
 import numpy as np
 
 from .errors import InputError
+from .hydro import QUADRATIC_NAMES
 from .model import GliderModel
+from .statics import force_balance, steady_guess, steady_residual  # noqa: F401 (merge)
 from .units import m3_to_l, mps_to_kn, rad_to_deg
 from .variables import Var, VarSet
 
@@ -51,31 +53,6 @@ PROBLEM_PARAMS = VarSet([
 ])
 #: Inequality constraints of the NLP, in order, with the limit each one expresses.
 LIMITS = ("target_speed", "pitch_limit", "aoa_limit", "moving_mass_travel", "ballast_capacity")
-
-
-def force_balance(L, D, xi, m0, g):
-    """Steady force balance [kg]: x and z residuals of lift L, drag D [N] on a path at xi.
-
-    x: (-D cos xi - L sin xi) / g = 0 and z: (D sin xi - L cos xi + m0 g) / g = 0, with m0
-    the net buoyancy mass (positive heavy). The one statement of it: the steady glide and the
-    flight-data calibration both use it.
-    """
-    return ((-D * ca.cos(xi) - L * ca.sin(xi)) / g,
-            (D * ca.sin(xi) - L * ca.cos(xi) + m0 * g) / g)
-
-
-def steady_residual(model: GliderModel, x: SimpleNamespace, p: SimpleNamespace):
-    """The four steady-glide equations (kinematics, x and z force, pitch moment)."""
-    L, D, M_h = model.hydro.forces(p, x.V, x.alpha, 0.0)
-    g = p.g
-    v1, v3 = x.V * ca.cos(x.alpha), x.V * ca.sin(x.alpha)
-    m_fixed = p.mass - p.moving_mass
-    munk = (p.added_mass_z - p.added_mass_x) * v1 * v3
-    ct, st = ca.cos(x.theta), ca.sin(x.theta)
-    moment = (M_h + munk - p.moving_mass * g * (x.rp1 * ct + p.moving_mass_z * st)
-              - m_fixed * g * (p.fixed_cg_x * ct + p.fixed_cg_z * st) - x.m0 * g * p.bladder_x * ct)
-    rx, rz = force_balance(L, D, x.xi, x.m0, g)
-    return ca.vertcat(x.theta - x.xi - x.alpha, rx, rz, moment / (p.moving_mass * g * 0.01))
 
 
 @dataclass
@@ -246,15 +223,20 @@ class SteadyGlide:
     def _p(self, p: np.ndarray | None) -> np.ndarray:
         return self.model.p0 if p is None else np.asarray(p, dtype=float)
 
+    @cached_property
+    def _guess_function(self) -> ca.Function:
+        m0, xi = ca.SX.sym("m0"), ca.SX.sym("xi")
+        ps, p = self.model.params.sym("p")
+        K = self.model.quadratic_function(self.model.design_speed, ps)
+        V, alpha, theta = steady_guess(dict(zip(QUADRATIC_NAMES, ca.vertsplit(K), strict=True)),
+                                       xi, m0, p.g)
+        return ca.Function("steady_guess", [m0, xi, ps], [ca.vertcat(V, alpha, theta, 0.0)])
+
     def guess(self, m0: float, xi: float, p: np.ndarray) -> np.ndarray:
-        """Initial guess from the quadratic equivalents: alpha from tan(xi) = -D/L."""
-        K = self.model.quadratic_coefficients()
-        t = math.tan(xi) if abs(math.tan(xi)) > 1e-3 else math.copysign(1e-3, xi)
-        alpha = -(K["K_D0"] + K["K_L0"] * t) / (K["K_L"] * t) if K["K_L"] > 0 else 0.0
-        alpha = float(np.clip(alpha, -0.3, 0.3))
-        kd = K["K_D0"] + K["K_D"] * alpha**2
-        V = math.sqrt(max(abs(m0) * self.model.values["g"] * abs(math.sin(xi)), 1e-6) / kd)
-        return np.array([V, alpha, xi + alpha, 0.0])
+        """Initial guess (V, alpha, theta, rp1 = 0) of the steady glide on path angle xi
+        [rad] with ballast m0 [kg] (:func:`glider_ocp.statics.steady_guess`, with the
+        quadratic equivalents at ``p``)."""
+        return np.array(self._guess_function(m0, xi, self._p(p))).ravel()
 
     def _result(self, xvec: np.ndarray, p: np.ndarray, status="ok", msg="", it=0, t=0.0):
         xd = STEADY_VARS.unpack(xvec)
@@ -441,12 +423,7 @@ class SteadyGlide:
                  if best.ok else "no steady glide is admissible at all")
         # lift the ballast, pitch and moving-mass limits together, then name each one the
         # target needs beyond what the vehicle has
-        q = p.copy()
-        half_l = 0.5 * p[names.index("length")]
-        q[names.index("ballast_capacity")] *= 20
-        q[names.index("pitch_limit")] = math.radians(89.0)
-        q[names.index("moving_mass_travel_min")] = -half_l
-        q[names.index("moving_mass_travel_max")] = half_l
+        q = self.model.lifted(p)
         rho = p[names.index("rho")]
         veh = self.model.vehicle
         have = veh.ballast_limits[1] if direction > 0 else -veh.ballast_limits[0]

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from ...geometry import MyringHull
-from ...model import GliderModel
+from ...model import GliderModel, carrier
 from ...steady import SteadyGlide
 from ..files import save_figure
 
@@ -18,7 +18,6 @@ from ..files import save_figure
 PAPER_CD = 0.29
 #: The paper's drag point: 5.4 N at 1.0 m/s (Fig. 2).
 PAPER_DRAG_POINT = (1.0, 5.4)
-_DRAG_PARAM = {"quadratic": "K_D0", "merckelbach": "Cd0", "seaglider": "b"}
 
 
 def drag_reading(model: GliderModel, K_D0: float) -> np.ndarray:
@@ -26,7 +25,7 @@ def drag_reading(model: GliderModel, K_D0: float) -> np.ndarray:
 
     Scales the family's parasitic-drag parameter (K_D0, Cd0 or b) and nothing else.
     """
-    name = _DRAG_PARAM[model.vehicle.family]
+    name = carrier(model.vehicle.family, "K_D0")
     now = model.quadratic_coefficients()["K_D0"]
     return model.pvec(**{name: model.values[name] * K_D0 / now})
 

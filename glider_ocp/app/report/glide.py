@@ -203,12 +203,4 @@ def section_differences(ctx: ReportContext) -> str:
 
 def _lifted(ctx: ReportContext, readings: dict[str, np.ndarray]) -> np.ndarray:
     """The Cd 0.29 reading with the ballast and moving-mass limits lifted."""
-    p = list(readings.values())[-1].copy()
-    names = ctx.model.params
-    half = 0.5 * ctx.model.values["length"]
-    p[names.index("ballast_capacity")] *= 20
-    p[names.index("moving_mass_travel_min")] = -half
-    p[names.index("moving_mass_travel_max")] = half
-    return p
-
-
+    return ctx.model.lifted(list(readings.values())[-1], pitch=False)

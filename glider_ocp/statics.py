@@ -1,0 +1,90 @@
+"""Statics, written once: the force balance, the steady-glide residual, the net-buoyancy law
+and the steady initial guess.
+
+Every layer above takes these expressions from here: the steady glide (:mod:`.steady`), the
+dynamics' mass properties (:mod:`.dynamics`), the flight-data calibration and the generated
+C of the steady solver. All are CasADi expressions of SX/MX symbols or of numbers.
+"""
+
+from __future__ import annotations
+
+from types import SimpleNamespace
+
+import casadi as ca
+
+from .model import GliderModel
+
+__all__ = ["GUESS_ALPHA_MAX", "force_balance", "hull_volume", "hydrostatic_pressure",
+           "net_buoyancy", "steady_guess", "steady_residual"]
+
+#: The steady guess keeps |alpha| within this [rad].
+GUESS_ALPHA_MAX = 0.3
+#: ... and |tan xi| above this (a glide near the horizontal has no finite guess).
+GUESS_TAN_MIN = 1e-3
+
+
+def force_balance(L, D, xi, m0, g):
+    """Steady force balance [kg]: x and z residuals of lift L, drag D [N] on a path at xi.
+
+    x: (-D cos xi - L sin xi) / g = 0 and z: (D sin xi - L cos xi + m0 g) / g = 0, with m0
+    the net buoyancy mass (positive heavy). The one statement of it: the steady glide and the
+    flight-data calibration both use it.
+    """
+    return ((-D * ca.cos(xi) - L * ca.sin(xi)) / g,
+            (D * ca.sin(xi) - L * ca.cos(xi) + m0 * g) / g)
+
+
+def steady_residual(model: GliderModel, x: SimpleNamespace, p: SimpleNamespace):
+    """The four steady-glide equations (kinematics, x and z force, pitch moment)."""
+    L, D, M_h = model.hydro.forces(p, x.V, x.alpha, 0.0)
+    g = p.g
+    v1, v3 = x.V * ca.cos(x.alpha), x.V * ca.sin(x.alpha)
+    m_fixed = p.mass - p.moving_mass
+    munk = (p.added_mass_z - p.added_mass_x) * v1 * v3
+    ct, st = ca.cos(x.theta), ca.sin(x.theta)
+    moment = (M_h + munk - p.moving_mass * g * (x.rp1 * ct + p.moving_mass_z * st)
+              - m_fixed * g * (p.fixed_cg_x * ct + p.fixed_cg_z * st) - x.m0 * g * p.bladder_x * ct)
+    rx, rz = force_balance(L, D, x.xi, x.m0, g)
+    return ca.vertcat(x.theta - x.xi - x.alpha, rx, rz, moment / (p.moving_mass * g * 0.01))
+
+
+# -- buoyancy ---------------------------------------------------------------------------------
+def hydrostatic_pressure(rho, g, depth):
+    """Gauge pressure P = rho g max(depth, 0) [Pa] of a column of density rho [kg/m^3]."""
+    return rho * g * ca.fmax(depth, 0.0)
+
+
+def hull_volume(volume0, compressibility, pressure):
+    """Hull volume V0 (1 - eps P) [m^3] at gauge pressure P [Pa] (hull compressibility eps
+    [1/Pa], V0 the volume at the surface): the one buoyancy law of the package, of which the
+    dynamics' (P hydrostatic, V0 = m / rho: trimmed neutral at dV = 0) and gliderflight's
+    g (rho (V (1 - eps P) + dV) - m) are the two uses."""
+    return volume0 * (1 - compressibility * pressure)
+
+
+def net_buoyancy(rho, volume, mass, g):
+    """Net buoyancy F = g (rho V - m) [N], positive up (light); m0 = -F / g is the net
+    buoyancy mass [kg], positive heavy."""
+    return g * (rho * volume - mass)
+
+
+# -- the steady initial guess -----------------------------------------------------------------
+def steady_guess(K, xi, m0, g):
+    """Initial guess of a steady glide on path angle xi [rad] with net buoyancy mass m0 [kg].
+
+    From the equivalent quadratic coefficients ``K`` (mapping with K_D0, K_D, K_L0, K_L, SI):
+    alpha from tan(xi) = -D/L with the lift and drag linear and constant in alpha,
+    alpha = -(K_D0 + K_L0 t) / (K_L t), t = tan xi, clipped to +-:data:`GUESS_ALPHA_MAX`
+    (0 when K_L = 0); V from the drag balance |m0| g |sin xi| = (K_D0 + K_D alpha^2) V^2.
+
+    Returns (V [m/s], alpha [rad], theta = xi + alpha [rad]); CasADi expressions, or numbers
+    (``float(...)``) for numeric inputs.
+    """
+    t = ca.tan(xi)
+    t = ca.if_else(ca.fabs(t) > GUESS_TAN_MIN, t, ca.if_else(xi >= 0, 1.0, -1.0) * GUESS_TAN_MIN)
+    kl = K["K_L"]
+    alpha = ca.if_else(kl > 0, -(K["K_D0"] + K["K_L0"] * t) / (kl * t + (kl <= 0)), 0.0)
+    alpha = ca.fmin(ca.fmax(alpha, -GUESS_ALPHA_MAX), GUESS_ALPHA_MAX)
+    kd = K["K_D0"] + K["K_D"] * alpha**2
+    V = ca.sqrt(ca.fmax(ca.fabs(m0) * g * ca.fabs(ca.sin(xi)), 1e-6) / ca.fmax(kd, 1e-12))
+    return V, alpha, xi + alpha
