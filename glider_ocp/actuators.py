@@ -85,8 +85,8 @@ class ActuatorConfig:
                              "must be in (0, 45] deg")
         k = max(self.servo_gain, self.ballast_gain)
         if k * dt > 1.0:
-            raise InputError(f"--dt {dt:g}: must be <= {1.0 / k:g} s (1 / servo gain) so that "
-                             "the actuator servos do not overshoot their limits")
+            raise InputError.of("dt", f"{dt:g}", f"must be <= {1.0 / k:g} s (1 / servo gain) so "
+                                "that the actuator servos do not overshoot their limits")
 
 
 def ballast_range(p: SimpleNamespace):

@@ -195,7 +195,7 @@ class GliderDynamics:
     def __init__(self, model: GliderModel, dof: str = "3dof",
                  actuators: ActuatorConfig | None = None):
         if dof not in ("3dof", "6dof"):
-            raise InputError(f"--model {dof}: must be 3dof or 6dof")
+            raise InputError.of("model", dof, "must be 3dof or 6dof")
         self.model = model
         self.dof = dof
         self.actuators = actuators or ActuatorConfig()

@@ -15,9 +15,31 @@ class GliderError(Exception):
 
 
 class InputError(GliderError, ValueError):
-    """Bad input: a vehicle file, an argument or a data file (CLI exit status 2)."""
+    """Bad input: a vehicle file, an argument or a data file (CLI exit status 2).
+
+    ``field`` names the quantity when the message starts with it ("depth 300: must be in
+    (0, 250] m"): the command layer then names the option the user gave instead
+    (:meth:`for_option`), so that the library never quotes CLI flags.
+    """
 
     exit_code = 2
+
+    def __init__(self, message: str, field: str | None = None):
+        super().__init__(message)
+        self.field = field
+
+    @classmethod
+    def of(cls, field: str, value: object, allowed: str) -> InputError:
+        """``"<field> <value>: <allowed>"``, e.g. ``InputError.of("dt", 5.0, "must be in
+        [0.001, 1] s")``; ``value`` as the caller received it."""
+        return cls(f"{field} {value}: {allowed}", field=field)
+
+    def for_option(self, option: str) -> InputError:
+        """The same error with its field replaced by the option the user gave."""
+        msg = str(self)
+        if self.field and msg.startswith(self.field):
+            msg = option + msg[len(self.field):]
+        return InputError(msg, field=self.field)
 
 
 class InfeasibleError(GliderError):

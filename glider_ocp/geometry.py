@@ -24,6 +24,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
+from .solvers import FIT
 from .vehicle import Vehicle
 
 _N_GAUSS = 48
@@ -178,9 +179,7 @@ def fit_myring(length: float, diameter: float, volume: float, nose_length: float
     hull = MyringHull(length, diameter, nose_length, tail_length, z[0], z[1])
     vol = hull.volume()
     obj = (vol / volume - 1) ** 2 + 1e-4 * (z[1] - tail_angle) ** 2
-    solver = ca.nlpsol("fit", "ipopt", {"x": z, "f": obj},
-                       {"ipopt.print_level": 0, "ipopt.sb": "yes", "print_time": False,
-                        "ipopt.tol": 1e-12})
+    solver = ca.nlpsol("fit", "ipopt", {"x": z, "f": obj}, FIT.options())
     lo = [n_bounds[0], np.deg2rad(5)]
     hi = [n_bounds[1], np.deg2rad(45)]
     sol = solver(x0=[2.0, tail_angle], lbx=lo, ubx=hi)

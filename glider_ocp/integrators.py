@@ -19,7 +19,7 @@ from .errors import InputError
 
 def _check_dt(dt: float) -> None:
     if not (np.isfinite(dt) and dt > 0):
-        raise InputError(f"--dt {dt!r}: must be a number > 0 (s)")
+        raise InputError.of("dt", repr(dt), "must be a number > 0 (s)")
 
 
 def rk4_step(f: ca.Function, dt: float, substeps: int = 1) -> ca.Function:

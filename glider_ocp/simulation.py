@@ -92,12 +92,13 @@ class ControllerConfig:
                      "k_yaw_rate", "surface_depth"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0):
-                raise InputError(f"--{name.replace('_', '-')} {v!r}: must be a number >= 0")
+                raise InputError.of(name, repr(v), "must be a number >= 0")
         if not (math.isfinite(self.heading) and abs(self.heading) <= 2 * math.pi):
-            raise InputError(f"--heading-deg {rad_to_deg(self.heading):g}: must be in "
-                             "[-360, 360]")
+            raise InputError.of("heading_deg", f"{rad_to_deg(self.heading):g}",
+                                "must be in [-360, 360]")
         if not (0 < self.ballast_fraction <= 1):
-            raise InputError(f"--ballast-fraction {self.ballast_fraction!r}: must be in (0, 1]")
+            raise InputError.of("ballast_fraction", repr(self.ballast_fraction),
+                                "must be in (0, 1]")
 
 
 def _as_model(vehicle: Vehicle | GliderModel | str) -> GliderModel:
@@ -287,22 +288,22 @@ def check_scenario(model: GliderModel, depth: float, pitch_deg: float, dof: str,
     v = model.values
     rating = v["depth_rating"]
     if not (isinstance(depth, int | float) and math.isfinite(depth) and 0 < depth <= rating):
-        raise InputError(f"--depth {depth!r}: must be in (0, {rating:g}] m (the vehicle's "
-                         "depth_rating)")
+        raise InputError.of("depth", repr(depth), f"must be in (0, {rating:g}] m (the vehicle's "
+                            "depth_rating)")
     lim = rad_to_deg(v["pitch_limit"])
     if not (isinstance(pitch_deg, int | float) and math.isfinite(pitch_deg)
             and 10.0 <= pitch_deg <= lim + 1e-9):
-        raise InputError(f"--pitch-deg {pitch_deg!r}: must be in [10, {lim:g}] deg (the "
-                         "vehicle's pitch_limit)")
+        raise InputError.of("pitch_deg", repr(pitch_deg), f"must be in [10, {lim:g}] deg (the "
+                            "vehicle's pitch_limit)")
     if dof not in ("3dof", "6dof"):
-        raise InputError(f"--model {dof!r}: must be 3dof or 6dof")
+        raise InputError.of("model", repr(dof), "must be 3dof or 6dof")
     if isinstance(cycles, bool) or not isinstance(cycles, int) or not 1 <= cycles <= 100:
-        raise InputError(f"--cycles {cycles!r}: must be an integer in [1, 100]")
+        raise InputError.of("cycles", repr(cycles), "must be an integer in [1, 100]")
     if not (isinstance(dt, int | float) and math.isfinite(dt) and 0.001 <= dt <= 1.0):
-        raise InputError(f"--dt {dt!r}: must be in [0.001, 1] s")
+        raise InputError.of("dt", repr(dt), "must be in [0.001, 1] s")
     if not (math.isfinite(output_dt) and output_dt >= dt
             and abs(output_dt / dt - round(output_dt / dt)) < 1e-9):
-        raise InputError(f"output_dt {output_dt!r}: must be a multiple of --dt {dt:g} s")
+        raise InputError(f"output_dt {output_dt!r}: must be a multiple of dt {dt:g} s")
 
 
 def _float_depth(p, dV) -> float:

@@ -33,6 +33,7 @@ import numpy as np
 from .errors import InputError
 from .hydro import QUADRATIC_NAMES
 from .model import GliderModel
+from .solvers import STEADY
 from .statics import force_balance, steady_guess, steady_residual  # noqa: F401 (merge)
 from .units import m3_to_l, mps_to_kn, rad_to_deg
 from .variables import Var, VarSet
@@ -176,10 +177,7 @@ class SteadyGlide:
              + prob.w_ballast * prob.direction * x.m0 / (p.mass * 0.01))
         lim = self._limits_expr(x, p, prob)
         g = ca.vertcat(steady_residual(self.model, x, p), *[e for _, e in lim])
-        opts = {"ipopt.print_level": 0, "ipopt.sb": "yes", "print_time": False,
-                "ipopt.tol": 1e-10, "ipopt.acceptable_tol": 1e-8, "ipopt.max_iter": 200,
-                "error_on_fail": False, "ipopt.mu_strategy": "adaptive"}
-        opts.update(self._ipopt_options)
+        opts = STEADY.options(**self._ipopt_options)
         return ca.nlpsol("steady_glide", "ipopt",
                          {"x": zs, "p": ca.vertcat(ps, qs), "f": f, "g": g}, opts)
 
@@ -275,13 +273,13 @@ class SteadyGlide:
         if (glide_angle is None) == (pitch is None):
             raise InputError("give exactly one of --glide-angle-deg and --pitch-deg")
         if ballast_kg == 0:
-            raise InputError("--ballast-kg 0: a neutral glider does not glide; give m0 != 0")
+            raise InputError.of("ballast_kg", 0, "a neutral glider does not glide; give m0 != 0")
         sign = 1.0 if ballast_kg > 0 else -1.0
         if glide_angle is not None:
             xi = glide_angle
             if not (-math.pi / 2 < xi < math.pi / 2) or xi == 0 or xi * sign > 0:
-                raise InputError(
-                    f"--glide-angle-deg {rad_to_deg(xi):g}: must be in (-90, 0) for a heavy "
+                raise InputError.of(
+                    "glide_angle_deg", f"{rad_to_deg(xi):g}", "must be in (-90, 0) for a heavy "
                     "glider (dive) or (0, 90) for a light one (climb)")
             if method == "ipopt":
                 lo, hi = STEADY_VARS.lower.copy(), STEADY_VARS.upper.copy()
@@ -368,7 +366,7 @@ class SteadyGlide:
         """The glide angle that maximises horizontal speed for a given ballast m0 [kg]."""
         p = self._p(p)
         if ballast_kg == 0:
-            raise InputError("--ballast-kg 0: a neutral glider does not glide; give m0 != 0")
+            raise InputError.of("ballast_kg", 0, "a neutral glider does not glide; give m0 != 0")
         d = 1.0 if ballast_kg > 0 else -1.0
         lo, hi = self.bounds(d)
         i = STEADY_VARS.index("m0")
@@ -378,7 +376,7 @@ class SteadyGlide:
         if not res.ok:
             lim = self.model.vehicle.ballast_limits
             if not lim[0] <= ballast_kg <= lim[1]:
-                res.message = (f"--ballast-kg {ballast_kg:g} is beyond the engine's range "
+                res.message = (f"ballast {ballast_kg:g} kg is beyond the engine's range "
                                f"[{lim[0]:.3g}, {lim[1]:.3g}] kg")
                 res.status = "infeasible"
             else:
@@ -403,7 +401,7 @@ class SteadyGlide:
         """
         p = self._p(p)
         if not target_speed > 0:
-            raise InputError(f"--target-speed-kn {mps_to_kn(target_speed):g}: must be > 0")
+            raise InputError.of("target_speed_kn", f"{mps_to_kn(target_speed):g}", "must be > 0")
         lo, hi = self.bounds(direction)
         prob = {"w_speed": 0.0, "w_ballast": 1.0, "direction": direction,
                 "u_target": target_speed}

@@ -349,15 +349,15 @@ def load_vehicle(name_or_path: str | Path = DEFAULT_VEHICLE) -> Vehicle:
     path = Path(s)
     if s.endswith(".toml") or path.exists() or "/" in s:
         if not path.is_file():
-            raise InputError(f"--vehicle {s}: no such file")
+            raise InputError.of("vehicle", s, "no such file")
         try:
             text = path.read_text(encoding="utf-8")
         except (OSError, UnicodeDecodeError) as exc:
-            raise InputError(f"--vehicle {s}: cannot read: {exc}") from None
+            raise InputError.of("vehicle", s, f"cannot read: {exc}") from None
         return parse_vehicle(text, source=str(path))
     names = builtin_vehicles()
     if s not in names:
-        raise InputError(f"--vehicle {s}: unknown vehicle; built-in: {', '.join(names)} "
-                         "(or give a path to a .toml file)")
+        raise InputError.of("vehicle", s, f"unknown vehicle; built-in: {', '.join(names)} "
+                            "(or give a path to a .toml file)")
     res = resources.files("glider_ocp") / "models" / f"{s}.toml"
     return parse_vehicle(res.read_text(encoding="utf-8"), source=f"{s}.toml")

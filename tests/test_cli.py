@@ -9,6 +9,7 @@ import sys
 import pytest
 
 from glider_ocp.app.cli import main
+from glider_ocp.errors import InputError
 
 
 def run(capsys, *argv):
@@ -150,3 +151,17 @@ def test_console_script_no_traceback():
                        capture_output=True, text=True)
     assert p.returncode == 2
     assert "Traceback" not in p.stderr and p.stderr.count("\n") == 1
+
+
+def test_library_errors_name_quantities_and_the_cli_names_options(capsys):
+    """The library says which quantity is wrong; the CLI names the option the user gave."""
+    from glider_ocp.simulation import simulate
+
+    with pytest.raises(InputError) as e:
+        simulate("kiost_ug400", depth=900.0)
+    assert str(e.value).startswith("depth 900.0: must be in (0, 400] m") and "--" not in str(e.value)
+    assert e.value.field == "depth"
+    assert main(["simulate", "--depth", "900"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("glider-ocp: --depth 900.0: must be in (0, 400] m")
+    assert len(err.splitlines()) == 1

@@ -14,7 +14,9 @@ PKG = Path(__file__).resolve().parents[1] / "glider_ocp"
 
 #: The layers, bottom up. A module may import its own layer and those below it.
 LAYERS = [
-    {"units", "errors", "variables", "results"},
+    # solvers (IPOPT presets) sits at the bottom: the steady glide and the Myring fit use
+    # them as much as the OCP does
+    {"units", "errors", "variables", "results", "solvers"},
     {"vehicle"},
     {"geometry", "hydro"},
     {"model"},
@@ -23,7 +25,6 @@ LAYERS = [
     {"dynamics"},
     {"integrators"},
     {"simulation"},
-    {"solvers"},
     {"ocp"},
     {"calibration", "sensitivity"},
     {"codegen"},

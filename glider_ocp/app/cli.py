@@ -37,7 +37,7 @@ def build_parser() -> argparse.ArgumentParser:
         p = sub.add_parser(mod.NAME, help=mod.HELP)
         add_common(p, out_default=getattr(mod, "OUT_DEFAULT", None))
         mod.add_arguments(p)
-        p.set_defaults(func=mod.run)
+        p.set_defaults(func=mod.run, options=getattr(mod, "OPTIONS", {}))
     return parser
 
 
@@ -64,13 +64,25 @@ def _human(obj: dict, indent: str = "") -> str:
     return "\n".join(lines)
 
 
+def option_error(exc: InputError, options: dict[str, str]) -> InputError:
+    """A library error about a quantity (:attr:`InputError.field`) named as the option the
+    user gave: ``options`` maps fields to options (a command's ``OPTIONS``), else the field
+    ``pitch_deg`` is the option ``--pitch-deg``."""
+    if exc.field is None:
+        return exc
+    return exc.for_option(options.get(exc.field, "--" + exc.field.replace("_", "-")))
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``glider-ocp`` console script; returns the exit status."""
     argv = list(sys.argv[1:] if argv is None else argv)
     want_json = "--json" in argv
     try:
         args = build_parser().parse_args(argv)
-        out = args.func(args)
+        try:
+            out = args.func(args)
+        except InputError as exc:
+            raise option_error(exc, getattr(args, "options", {})) from None
     except InfeasibleError as exc:
         payload = exc.result if isinstance(exc.result, dict) else {}
         payload = {**payload, "status": payload.get("status", "infeasible"),
