@@ -159,7 +159,8 @@ def test_library_errors_name_quantities_and_the_cli_names_options(capsys):
 
     with pytest.raises(InputError) as e:
         simulate("kiost_ug400", depth=900.0)
-    assert str(e.value).startswith("depth 900.0: must be in (0, 400] m") and "--" not in str(e.value)
+    assert str(e.value).startswith("depth 900.0: must be in (0, 400] m")
+    assert "--" not in str(e.value)
     assert e.value.field == "depth"
     assert main(["simulate", "--depth", "900"]) == 2
     err = capsys.readouterr().err.strip()
