@@ -209,8 +209,9 @@ class SimulationResult:
         ``"ok"`` when every commanded cycle ended at the surface, ``"incomplete"`` when the
         time limit came first.
     message : str
-    columns : dict
-        Column name (unit in the name) -> numpy array, all the same length.
+    series : dict
+        Column name (unit in the name) -> numpy array, all the same length
+        (:meth:`columns`).
     model : str
         ``"3dof"`` or ``"6dof"``.
     info : dict
@@ -219,9 +220,21 @@ class SimulationResult:
 
     status: str
     message: str
-    columns: dict[str, np.ndarray]
+    series: dict[str, np.ndarray]
     model: str
     info: dict = field(default_factory=dict)
+
+    @property
+    def ok(self) -> bool:
+        return self.status == "ok"
+
+    def columns(self) -> dict[str, np.ndarray]:
+        """The time series for CSV: column name (unit in the name) -> array."""
+        return self.series
+
+    def to_dict(self) -> dict[str, object]:
+        """The JSON object of the run: :meth:`summary`."""
+        return self.summary()
 
     def summary(self) -> dict[str, object]:
         """Figures of the run (JSON-able): times [s], depths [m], speeds [kn], energy [J].
@@ -230,7 +243,7 @@ class SimulationResult:
         |pitch| < 10 deg read as 0, would report from the simulated depth and pitch, the true
         through-water speed over the same samples, and the bias 100 (u15 / u - 1) [%].
         """
-        c = self.columns
+        c = self.series
         t, depth, phase = c["time_s"], c["depth_m"], c["phase"]
         spd = c["speed_mps"] / KNOT
         u15 = c["eq15_speed_mps"] / KNOT

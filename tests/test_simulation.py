@@ -35,7 +35,7 @@ def run3(veh):
 
 def test_scenario_columns_and_summary(run3, veh):
     assert run3.status == "ok"
-    c = run3.columns
+    c = run3.series
     for k in COLUMNS:
         assert k in c and len(c[k]) == len(c["time_s"])
     dt = np.diff(c["time_s"])
@@ -52,7 +52,7 @@ def test_scenario_columns_and_summary(run3, veh):
 
 
 def test_limits_hold_in_every_sample(run3, veh):
-    c = run3.columns
+    c = run3.series
     si = veh.si
     half = 0.5 * si["ballast_capacity"] * 1e3
     assert np.all(np.abs(c["ballast_volume_l"]) <= half + 1e-9)
@@ -66,7 +66,7 @@ def test_limits_hold_in_every_sample(run3, veh):
 
 
 def test_eq15_against_its_definition(run3):
-    c = run3.columns
+    c = run3.series
     i = np.nonzero(np.abs(c["pitch_deg"]) >= 10)[0]
     i = i[i > 0]
     dz = c["depth_m"][i] - c["depth_m"][i - 1]
@@ -79,11 +79,11 @@ def test_eq15_against_its_definition(run3):
 
 def test_6dof_reproduces_3dof_without_lateral_motion(run3, veh):
     r6 = simulate(veh, depth=250, pitch_deg=40, model="6dof")
-    n = min(len(r6.columns["time_s"]), len(run3.columns["time_s"])) - 1  # bar the last sample
+    n = min(len(r6.series["time_s"]), len(run3.series["time_s"])) - 1  # bar the last sample
     # same physics; the 6-DOF takes two RK4 substeps per 0.1 s (roll mode), the 3-DOF one
     for k in ("depth_m", "pitch_deg", "speed_mps", "ballast_volume_l"):
-        np.testing.assert_allclose(r6.columns[k][:n], run3.columns[k][:n], atol=1e-3)
-    assert np.max(np.abs(r6.columns["roll_deg"])) == 0
+        np.testing.assert_allclose(r6.series[k][:n], run3.series[k][:n], atol=1e-3)
+    assert np.max(np.abs(r6.series["roll_deg"])) == 0
 
 
 def test_heading_hold_and_two_cycles(veh):
@@ -91,7 +91,7 @@ def test_heading_hold_and_two_cycles(veh):
                  controller=ControllerConfig(heading=math.radians(30)))
     assert r.status == "ok"
     assert len(r.info["cycle_end_times_s"]) == 2
-    c = r.columns
+    c = r.series
     late = c["time_s"] > 0.5 * c["time_s"][-1]
     assert np.max(np.abs(c["heading_deg"][late] - 30)) < 2
     assert np.max(np.abs(c["rudder_deg"])) <= 25 + 1e-9

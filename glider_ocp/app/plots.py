@@ -117,7 +117,7 @@ def plot_speed_ballast(ax, ballast: np.ndarray, speed: dict[str, np.ndarray], rh
 # (the paper's Figs. 13, 14, 16)
 def plot_depth(ax, result: SimulationResult):
     """Depth [m] against time [s] (paper Fig. 13); returns ``ax``."""
-    c = result.columns
+    c = result.series
     ax.plot(c["time_s"], c["depth_m"], lw=1.2)
     ax.invert_yaxis()
     ax.set_xlabel("time [s]")
@@ -129,7 +129,7 @@ def plot_depth(ax, result: SimulationResult):
 
 def plot_pitch(ax, result: SimulationResult):
     """Pitch and its target [deg] against time [s] (paper Fig. 14); returns ``ax``."""
-    c = result.columns
+    c = result.series
     ax.plot(c["time_s"], c["pitch_deg"], lw=1.2, label="pitch")
     tgt = result.info.get("pitch_deg", 40.0)
     ref = np.where(c["phase"] == 1, tgt, np.where(c["phase"] == 0, -tgt, 0.0))
@@ -144,7 +144,7 @@ def plot_pitch(ax, result: SimulationResult):
 
 def plot_speed(ax, result: SimulationResult):
     """Speed [kn]: true through-water and the eq. (15) estimate (paper Fig. 16); returns ax."""
-    c = result.columns
+    c = result.series
     ax.plot(c["time_s"], c["speed_mps"] / KNOT, lw=1.2, label="true speed")
     ax.plot(c["time_s"], c["eq15_speed_mps"] / KNOT, lw=0.8, alpha=0.8,
             label="eq. (15) from depth and pitch")

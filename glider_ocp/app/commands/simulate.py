@@ -56,7 +56,7 @@ def write_outputs(result: SimulationResult, out: Path) -> list[Path]:
     """Write ``simulation.csv`` and ``depth.png``, ``pitch.png``, ``speed.png`` into ``out``."""
     out = prepare_out(out)
     files = [out / "simulation.csv"]
-    write_csv(files[0], result.columns)
+    write_csv(files[0], result.columns())
     for name, fn in (("depth", plot_depth), ("pitch", plot_pitch), ("speed", plot_speed)):
         fig, ax = new_axes(size=(8, 4))
         fn(ax, result)
