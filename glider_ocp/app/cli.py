@@ -17,7 +17,7 @@ from collections.abc import Sequence
 from ..errors import GliderError, InfeasibleError, InputError
 from .commands import command_modules
 from .commands.common import add_common
-from .files import dumps
+from .files import dumps, output_transaction
 
 
 class _Parser(argparse.ArgumentParser):
@@ -80,7 +80,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         args = build_parser().parse_args(argv)
         try:
-            out = args.func(args)
+            with output_transaction(getattr(args, "out", None)):
+                out = args.func(args)
         except InputError as exc:
             raise option_error(exc, getattr(args, "options", {})) from None
     except InfeasibleError as exc:

@@ -1,16 +1,26 @@
 """The one writer of user files: output folders, atomic writes, CSV, JSON and figures.
 
 Every file reaches its place through a temporary name in the same folder and one
-``os.replace``, so a failed write leaves the earlier file as it was.
+``os.replace``, so a failed write leaves the earlier file as it was. Inside
+:func:`output_transaction` (the CLI runs every command in one) the files of a run are
+staged in a temporary folder beside ``--out`` and moved into place together when the run
+succeeds; a run that fails or is interrupted leaves every earlier output as it was. The
+transaction holds a lock on the output folder, so a second run on it is refused. Files get
+the user's umask.
 """
 
 from __future__ import annotations
 
+import contextlib
+import contextvars
+import fcntl
 import json
 import math
 import os
+import shutil
 import tempfile
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -18,8 +28,89 @@ import numpy as np
 from ..errors import InputError
 from ..results import jsonable
 
-__all__ = ["atomic_write", "dumps", "format_float", "jsonable", "prepare_out", "save_figure",
-           "write_csv", "write_json", "write_text"]
+__all__ = ["atomic_write", "dumps", "format_float", "jsonable", "output_transaction",
+           "prepare_out", "save_figure", "write_csv", "write_json", "write_text"]
+
+
+@dataclass
+class _Stage:
+    """The files of one run, staged in ``tmp`` until they move into ``target`` together."""
+
+    target: Path
+    tmp: Path
+    files: list[Path] = field(default_factory=list)
+
+    def staged(self, path: Path) -> Path | None:
+        """Where ``path`` is staged, when it lies in the target folder (else None)."""
+        try:
+            rel = Path(os.path.abspath(path)).relative_to(self.target)
+        except ValueError:
+            return None
+        if rel not in self.files:
+            self.files.append(rel)
+        dest = self.tmp / rel
+        dest.parent.mkdir(parents=True, exist_ok=True)
+        return dest
+
+
+_STAGE: contextvars.ContextVar[_Stage | None] = contextvars.ContextVar("stage", default=None)
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+@contextlib.contextmanager
+def output_transaction(out: Path | None, option: str = "--out") -> Iterator[None]:
+    """Stage every file written into ``out`` during the block; move them into place together
+    when the block succeeds, discard them when it raises (also on Ctrl-C).
+
+    The output folder is created (and removed again if the run fails and it is still empty)
+    and locked for the block: a second transaction on it raises :class:`InputError`.
+    """
+    if out is None or _STAGE.get() is not None:
+        yield
+        return
+    target = Path(os.path.abspath(out))
+    if target.exists() and not target.is_dir():
+        raise InputError(f"{option} {out}: exists and is not a folder")
+    created = not target.exists()
+    try:
+        target.mkdir(parents=True, exist_ok=True)
+        lock = os.open(target, os.O_RDONLY)
+    except OSError as exc:
+        raise InputError(f"{option} {out}: cannot create or open the folder "
+                         f"({exc.strerror})") from None
+    try:
+        try:
+            fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            raise InputError(f"{option} {out}: another glider-ocp run is writing there; "
+                             "wait for it or choose another folder") from None
+        try:
+            tmp = Path(tempfile.mkdtemp(dir=target, prefix=".glider-ocp-staging-"))
+        except OSError as exc:
+            raise InputError(f"{option} {out}: cannot write there ({exc.strerror})") from None
+        stage = _Stage(target, tmp)
+        token = _STAGE.set(stage)
+        try:
+            yield
+            for rel in stage.files:
+                dest = target / rel
+                dest.parent.mkdir(parents=True, exist_ok=True)
+                os.replace(tmp / rel, dest)
+        finally:
+            _STAGE.reset(token)
+            shutil.rmtree(tmp, ignore_errors=True)
+    except BaseException:
+        if created:
+            with contextlib.suppress(OSError):
+                target.rmdir()  # only if still empty
+        raise
+    finally:
+        os.close(lock)
 
 
 def prepare_out(out: Path | None, option: str = "--out") -> Path | None:
@@ -37,12 +128,18 @@ def prepare_out(out: Path | None, option: str = "--out") -> Path | None:
 
 
 def atomic_write(path: Path, writer: Callable[[Path], None]) -> None:
-    """Call ``writer(tmp)`` on a temporary file beside ``path``, then rename it over ``path``."""
+    """Call ``writer(tmp)`` on a temporary file beside ``path``, then rename it over ``path``
+    (inside an :func:`output_transaction` on its folder: into the run's staging folder)."""
     path = Path(path)
+    stage = _STAGE.get()
+    dest = stage.staged(path) if stage is not None else None
+    if dest is not None:
+        path = dest
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=path.suffix)
     os.close(fd)
     try:
         writer(Path(tmp))
+        os.chmod(tmp, 0o666 & ~_umask())
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)

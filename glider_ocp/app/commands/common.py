@@ -25,12 +25,20 @@ def finite(name: str, positive: bool = False) -> Callable[[str], float]:
     return conv
 
 
+def out_folder(text: str) -> Path:
+    """An argparse type: an output folder name (not empty)."""
+    if not text.strip():
+        raise argparse.ArgumentTypeError(f"--out {text!r}: give a folder name")
+    return Path(text)
+
+
 def add_common(p: argparse.ArgumentParser, out_default: str | None = None) -> None:
     """``--vehicle``, ``--json`` and ``--out`` (every command has them)."""
     p.add_argument("--vehicle", default=DEFAULT_VEHICLE,
                    help=f"built-in vehicle name or .toml path (default {DEFAULT_VEHICLE})")
     p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
-    p.add_argument("--out", type=Path, default=None if out_default is None else Path(out_default),
+    p.add_argument("--out", type=out_folder,
+                   default=None if out_default is None else Path(out_default),
                    help="output folder" + (f" (default {out_default})" if out_default else ""))
 
 
