@@ -32,8 +32,7 @@ import time
 import numpy as np
 
 from glider_ocp import GliderModel, load_vehicle
-from glider_ocp.calibration import calibrate, clear_solver_cache, usage_mask
-from glider_ocp.flightdata import load_comet_dvl
+from glider_ocp.calibration import calibrate, clear_solver_cache, load_comet_dvl, usage_mask
 
 FIT = "Cd0,volume_offset"
 

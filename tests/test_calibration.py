@@ -15,19 +15,18 @@ import numpy as np
 import pytest
 
 from glider_ocp import GliderModel, SteadyGlide, load_vehicle
+from glider_ocp.app.commands import fit as fit_command
+from glider_ocp.app.commands import speed as speed_command
 from glider_ocp.calibration import (
     FlightModel,
-    add_fit_arguments,
-    add_speed_arguments,
+    FlightRecord,
     calibrate,
     eq15_speed,
+    load_comet_dvl,
     parse_fit_names,
     reconstruct_speed,
-    run_fit,
-    run_speed,
 )
 from glider_ocp.errors import InputError
-from glider_ocp.flightdata import FlightRecord, load_comet_dvl
 from glider_ocp.units import G0
 
 JSON_KEYS = {"status", "n_samples_used", "parameters", "rms_w_mps", "rms_speed_mps", "dive",
@@ -151,18 +150,30 @@ def _args(add, argv, tmp_path):
     return ns
 
 
-def test_cli_hooks_write_outputs(tmp_path, slocum):
-    rec = _synthetic(slocum, {"Cd0": 0.2, "volume_offset": 30e-6})
-    path = tmp_path / "rec.csv"
+#: The --columns mapping of the records :func:`_write_record` writes.
+RECORD_COLUMNS = "time_s=t,depth_m=z,pitch_deg=pitch,buoyancy_change_cc=dv,speed_mps=U"
+
+
+def _write_record(rec, path, t0=0.0):
+    """``rec`` as a flight-record CSV (times shifted by ``t0`` [s], written in full)."""
     with open(path, "w", encoding="utf-8") as fh:
         fh.write("t,z,pitch,dv,U\n")
         for i in range(len(rec)):
-            fh.write(f"{rec.time[i]},{rec.depth[i]:.5f},{math.degrees(rec.pitch[i]):.4f},"
+            fh.write(f"{float(t0 + rec.time[i])!r},{rec.depth[i]:.5f},"
+                     f"{math.degrees(rec.pitch[i]):.4f},"
                      f"{rec.buoyancy_change[i] * 1e6:.2f},{rec.speed[i]:.4f}\n")
-    cols = "time_s=t,depth_m=z,pitch_deg=pitch,buoyancy_change_cc=dv,speed_mps=U"
-    ns = _args(add_fit_arguments, ["--data", str(path), "--columns", cols, "--density", "1006",
-                                   "--fit", "Cd0,volume_offset"], tmp_path / "fit")
-    out = run_fit(ns)
+    return path
+
+
+def _run(command, argv, out):
+    return command.run(_args(command.add_arguments, argv, out))
+
+
+def test_cli_hooks_write_outputs(tmp_path, slocum):
+    rec = _synthetic(slocum, {"Cd0": 0.2, "volume_offset": 30e-6})
+    path = _write_record(rec, tmp_path / "rec.csv")
+    data = ["--data", str(path), "--columns", RECORD_COLUMNS, "--density", "1006"]
+    out = _run(fit_command, [*data, "--fit", "Cd0,volume_offset"], tmp_path / "fit")
     assert set(out) == JSON_KEYS
     json.dumps(out)
     assert abs(out["parameters"]["Cd0"]["value"] - 0.2) < 0.01
@@ -170,15 +181,28 @@ def test_cli_hooks_write_outputs(tmp_path, slocum):
     assert header[:6] == ["time_s", "w_measured_mps", "w_model_mps", "speed_model_mps",
                           "aoa_deg", "used"]
     assert (tmp_path / "fit" / "fit_depth_rate.png").stat().st_size > 0
-    ns = _args(add_speed_arguments, ["--data", str(path), "--columns", cols, "--density",
-                                     "1006", "--method", "eq15"], tmp_path / "speed")
-    sp = run_speed(ns)
+    sp = _run(speed_command, [*data, "--method", "eq15"], tmp_path / "speed")
     json.dumps(sp)
     assert sp["method"] == "eq15"
     assert (tmp_path / "speed" / "speed.csv").exists()
     with pytest.raises(InputError, match="not a fittable"):
-        run_fit(_args(add_fit_arguments, ["--data", str(path), "--columns", cols, "--density",
-                                          "1006", "--fit", "K_L"], tmp_path / "x"))
+        _run(fit_command, [*data, "--fit", "K_L"], tmp_path / "x")
+
+
+def test_unix_times_round_trip_through_the_csv(tmp_path, slocum):
+    """fit.csv and speed.csv keep a record's unix times to 1e-6 s (the old %.6g lost up to
+    5000 s at 1.46e9 s)."""
+    rec = _synthetic(slocum, {"Cd0": 0.2, "volume_offset": 30e-6})
+    t0 = 1_462_000_000.123456
+    path = _write_record(rec, tmp_path / "rec.csv", t0)
+    loaded = np.array([t0 + t for t in rec.time])
+    data = ["--data", str(path), "--columns", RECORD_COLUMNS, "--density", "1006"]
+    _run(fit_command, [*data, "--fit", "Cd0,volume_offset"], tmp_path / "fit")
+    _run(speed_command, data, tmp_path / "speed")
+    for csv_path in (tmp_path / "fit" / "fit.csv", tmp_path / "speed" / "speed.csv"):
+        table = np.genfromtxt(csv_path, delimiter=",", names=True)
+        assert table["time_s"].size == loaded.size
+        assert np.max(np.abs(table["time_s"] - loaded)) < 1e-6
 
 
 def test_speed_methods_agree_in_steady_flight(slocum):
@@ -220,10 +244,10 @@ def test_kernel_derivatives_match_central_differences(slocum):
 def test_report_section_validation(tmp_path):
     """The report's validation section: the DVL figure, eq. (15) biases and the PNG."""
     from glider_ocp.app.report import ReportContext
-    from glider_ocp.calibration import report_section
+    from glider_ocp.app.report.calibration import section
 
     ctx = ReportContext(GliderModel(load_vehicle("kiost_ug400")), tmp_path)
-    md = report_section(ctx)
+    md = section(ctx)
     assert md.startswith("## Validation on real gliders")
     v = ctx.results["validation"]
     assert v["vehicle"] == "slocum_g2"

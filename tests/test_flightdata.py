@@ -7,13 +7,13 @@ import math
 import numpy as np
 import pytest
 
-from glider_ocp.errors import InputError
-from glider_ocp.flightdata import (
+from glider_ocp.calibration.records import (
     COMET_COLUMNS,
     load_comet_dvl,
     load_flight_record,
     parse_columns,
 )
+from glider_ocp.errors import InputError
 from glider_ocp.units import G0
 
 HEADER = "t,p_dbar,pitch,vbd,rho\n"

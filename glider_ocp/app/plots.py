@@ -183,3 +183,89 @@ def plot_schedule(axes, res: CycleResult):
 
 # -- calibration and speed --------------------------------------------------------------------
 # (plots of glider_ocp.calibration results)
+if TYPE_CHECKING:
+    from ..calibration import FitResult, SpeedResult
+
+
+def plot_depth_rate(ax, res: FitResult):
+    """Measured and model depth rate [m/s] against time; returns ``ax``."""
+    t = res.time - res.time[0]
+    ax.plot(t, res.w_measured, ".", ms=1, color="0.6", label="measured (all)")
+    u = res.used
+    ax.plot(t[u], res.w_measured[u], ".", ms=1, color="k", label="measured (used)")
+    ax.plot(t, res.w_model, "-", lw=0.6, color="C1", label="model")
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("depth rate w [m/s], down +")
+    ax.legend(loc="best", fontsize="small")
+    return ax
+
+
+def plot_fit_speed(ax, res: FitResult):
+    """Model through-water speed [m/s] and the measured one when present; returns ``ax``."""
+    t = res.time - res.time[0]
+    ax.plot(t, res.speed_model, "-", lw=0.6, color="C1", label="model")
+    if res.speed_measured is not None:
+        ax.plot(t, res.speed_measured, ".", ms=1, color="k", label="measured")
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("speed [m/s]")
+    ax.legend(loc="best", fontsize="small")
+    return ax
+
+
+def plot_speed_scatter(ax, res: FitResult):
+    """Model against measured speed on used samples (depth rate without a measured speed);
+    returns ``ax``."""
+    if res.speed_measured is not None:
+        u = res.used & np.isfinite(res.speed_measured)
+        ax.plot(res.speed_measured[u], res.speed_model[u], ".", ms=2)
+        lim = [0, max(0.1, float(np.nanmax(res.speed_measured[u]) if u.any() else 1.0))]
+        ax.plot(lim, lim, "k-", lw=0.5)
+        ax.set_xlabel("measured speed [m/s]")
+        ax.set_ylabel("model speed [m/s]")
+    else:
+        u = res.used
+        ax.plot(res.w_measured[u], res.w_model[u], ".", ms=2)
+        ax.set_xlabel("measured w [m/s]")
+        ax.set_ylabel("model w [m/s]")
+    return ax
+
+
+def plot_speed_estimates(ax, sp: SpeedResult):
+    """The three speed estimates (and the measured one) [m/s] against time; returns ``ax``."""
+    t = sp.time - sp.time[0]
+    for k, c in (("eq15", "C0"), ("steady", "C1"), ("dynamic", "C2")):
+        ax.plot(t, getattr(sp, k), "-", lw=0.6, color=c, label=k)
+    if sp.measured is not None:
+        ax.plot(t, sp.measured, ".", ms=1, color="k", label="measured")
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("speed [m/s]")
+    ax.set_ylim(0, 1.0)
+    ax.legend(loc="best", fontsize="small")
+    return ax
+
+
+def plot_validation_speed(axes, time_s: np.ndarray, dvl: np.ndarray, eq15: np.ndarray,
+                          model: np.ndarray, used: np.ndarray):
+    """The report's DVL validation (2 axes): the DVL, eq. (15) on the used samples and the
+    calibrated model's speed [m/s] against time [h], and both estimates against the DVL on
+    the used samples that have one; returns ``axes``."""
+    ax1, ax2 = axes
+    t = (time_s - time_s[0]) / 3600.0
+    ax1.plot(t, dvl, ".", ms=1, color="k", label="DVL")
+    ax1.plot(t, np.where(used, eq15, np.nan), ".", ms=1, color="C0", alpha=0.5,
+             label="eq. (15)")
+    ax1.plot(t, model, "-", lw=0.6, color="C1", label="calibrated steady model")
+    ax1.set_xlabel("time [h]")
+    ax1.set_ylabel("speed through the water [m/s]")
+    ax1.set_ylim(0, 0.8)
+    ax1.legend(loc="upper right", fontsize="small", markerscale=5)
+    s = used & np.isfinite(dvl)
+    ax2.plot(dvl[s], eq15[s], ".", ms=1, color="C0", alpha=0.5, label="eq. (15)")
+    ax2.plot(dvl[s], model[s], ".", ms=1, color="C1", label="model")
+    ax2.plot([0, 0.8], [0, 0.8], "k-", lw=0.5)
+    ax2.set_xlim(0, 0.8)
+    ax2.set_ylim(0, 0.8)
+    ax2.set_xlabel("DVL speed [m/s]")
+    ax2.set_ylabel("estimated speed [m/s]")
+    ax2.legend(loc="upper left", fontsize="small", markerscale=5)
+    return axes

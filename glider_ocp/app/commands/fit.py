@@ -1,20 +1,76 @@
-"""``glider-ocp fit``: calibrate the flight model on data."""
+"""``glider-ocp fit``: calibrate the flight model on data.
+
+With ``--out``, writes ``fit.csv`` (:meth:`glider_ocp.calibration.FitResult.columns`, full
+float64 precision) and the plots ``fit_depth_rate.png``, ``fit_speed.png`` and
+``fit_scatter.png``. The flight-record options (``--data``, ``--columns``, ``--density``,
+``--family``) are shared with ``glider-ocp speed`` (:func:`add_data_arguments`).
+"""
 
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
+
+from ...calibration import FitResult, FlightRecord, calibrate, load_flight_record
+from ...model import GliderModel
+from ...vehicle import FAMILIES, load_vehicle
+from ..files import prepare_out, save_figure, write_csv
+from ..plots import new_axes, plot_depth_rate, plot_fit_speed, plot_speed_scatter
 
 NAME = "fit"
 HELP = "calibrate the flight model on data"
 
 
-def add_arguments(parser: argparse.ArgumentParser) -> None:
-    from ...calibration import add_fit_arguments
+def add_data_arguments(parser: argparse.ArgumentParser) -> None:
+    """The flight-record options of ``fit`` and ``speed``."""
+    parser.add_argument("--data", required=True, help="flight-record CSV")
+    parser.add_argument("--columns", default=None,
+                        help="NAME=COLUMN,... mapping headers onto time_s, depth_m, "
+                             "pressure_dbar, pressure_bar, pitch_deg, buoyancy_change_cc, "
+                             "density_kgm3, speed_mps")
+    parser.add_argument("--density", type=float, default=None,
+                        help="constant density [kg/m^3] when the file has none")
+    parser.add_argument("--family", choices=FAMILIES, default=None,
+                        help="hydrodynamic family (default: the vehicle's)")
 
-    add_fit_arguments(parser)
+
+def load_inputs(args: argparse.Namespace) -> tuple[GliderModel, FlightRecord]:
+    """The vehicle's model (slocum_g2 without ``--vehicle``) and the flight record."""
+    model = GliderModel(load_vehicle(getattr(args, "vehicle", None) or "slocum_g2"))
+    rec = load_flight_record(args.data, args.columns, args.density)
+    return model, rec
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Arguments of ``glider-ocp fit`` (without --vehicle, --out, --json)."""
+    add_data_arguments(parser)
+    parser.add_argument("--fit", default=None,
+                        help="comma-separated parameters: K_D0,K_D,K_L | Cd0,Cd1_hull,ah | "
+                             "a,b,c, and volume_offset [m^3], hull_compressibility [1/Pa], "
+                             "mass [kg] (default: parasitic drag and volume_offset)")
+    parser.add_argument("--depth-rate-only", action="store_true",
+                        help="fit the depth rate only, even when a measured speed is present")
 
 
 def run(args: argparse.Namespace) -> dict:
-    from ...calibration import run_fit
+    """``glider-ocp fit``: the FitResult's dict; CSV and PNGs into ``args.out`` if given."""
+    model, rec = load_inputs(args)
+    res = calibrate(rec, model, args.fit, getattr(args, "family", None),
+                    use_speed=not getattr(args, "depth_rate_only", False))
+    if getattr(args, "out", None) is not None:
+        write_outputs(res, Path(args.out))
+    return res.to_dict()
 
-    return run_fit(args)
+
+def write_outputs(res: FitResult, out: Path) -> list[Path]:
+    """``fit.csv`` and the three PNG plots of a fit into ``out`` (created)."""
+    out = prepare_out(out)
+    files = [out / "fit.csv"]
+    write_csv(files[0], res.columns())
+    for name, fn in (("fit_depth_rate.png", plot_depth_rate), ("fit_speed.png", plot_fit_speed),
+                     ("fit_scatter.png", plot_speed_scatter)):
+        fig, ax = new_axes(size=(8, 4))
+        fn(ax, res)
+        files.append(out / name)
+        save_figure(fig, files[-1], dpi=100)
+    return files

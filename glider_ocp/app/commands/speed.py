@@ -1,20 +1,45 @@
-"""``glider-ocp speed``: reconstruct speed through water from data."""
+"""``glider-ocp speed``: reconstruct speed through water from data.
+
+With ``--out``, writes ``speed.csv`` (:meth:`glider_ocp.calibration.SpeedResult.columns`,
+full float64 precision) and ``speed.png``.
+"""
 
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
+
+from ...calibration import METHODS, SpeedResult, reconstruct_speed
+from ..files import prepare_out, save_figure, write_csv
+from ..plots import new_axes, plot_speed_estimates
+from .fit import add_data_arguments, load_inputs
 
 NAME = "speed"
 HELP = "reconstruct speed through water from data"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    from ...calibration import add_speed_arguments
-
-    add_speed_arguments(parser)
+    """Arguments of ``glider-ocp speed`` (without --vehicle, --out, --json)."""
+    add_data_arguments(parser)
+    parser.add_argument("--method", choices=METHODS, default="steady",
+                        help="the estimate summarised first (all three are computed)")
 
 
 def run(args: argparse.Namespace) -> dict:
-    from ...calibration import run_speed
+    """``glider-ocp speed``: summary dict; CSV and a PNG into ``args.out`` if given."""
+    model, rec = load_inputs(args)
+    sp = reconstruct_speed(rec, model, getattr(args, "family", None), args.method)
+    if getattr(args, "out", None) is not None:
+        write_outputs(sp, Path(args.out))
+    return sp.to_dict()
 
-    return run_speed(args)
+
+def write_outputs(sp: SpeedResult, out: Path) -> list[Path]:
+    """``speed.csv`` and ``speed.png`` into ``out`` (created)."""
+    out = prepare_out(out)
+    files = [out / "speed.csv", out / "speed.png"]
+    write_csv(files[0], sp.columns())
+    fig, ax = new_axes(size=(8, 4))
+    plot_speed_estimates(ax, sp)
+    save_figure(fig, files[1], dpi=100)
+    return files

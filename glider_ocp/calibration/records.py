@@ -50,8 +50,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import InputError
-from .units import G0, bar_to_pa, cc_to_m3, dbar_to_pa, deg_to_rad
+from ..errors import InputError
+from ..units import G0, bar_to_pa, cc_to_m3, dbar_to_pa, deg_to_rad
 
 #: Canonical column names and what each one is.
 CANONICAL = {

@@ -1,9 +1,7 @@
-"""Speed reconstruction from flight records and calibration of the flight model.
+"""The flight model on a record, its steady kernels, the exclusion rules and the calibration.
 
-Sign conventions (SI, radians): pitch theta nose up positive; glide-path angle xi positive
-up; angle of attack alpha = theta - xi (positive on a dive, negative on a climb, so
-|theta| = |xi| - |alpha| both ways); the depth rate w is positive **downwards**; the net
-buoyancy force is positive **up**::
+Sign conventions as in :mod:`glider_ocp.calibration`. The net buoyancy (positive up) is
+written in one place, :meth:`FlightModel.net_buoyancy`::
 
     F = g (rho (V_g (1 - eps P) + dV) - m),   V_g = m_ref / rho_ref + volume_offset
 
@@ -13,23 +11,16 @@ m_ref, rho_ref the vehicle file's mass and density (so fitting ``mass`` with
 ``volume_offset`` fixed is gliderflight's m_g fit at fixed V_g; the two are almost
 collinear, see the correlation matrix).
 
-Speed estimates
----------------
-``eq15`` (the paper's eq. 15): U = -w / sin(theta), and U = 0 where |theta| < 10 deg.
-
-``steady``: per sample, (V, alpha) solve the steady balance along and across the path with
-the lift and drag laws of :class:`glider_ocp.hydro.HydroModel` (any family)::
+Steady balance
+--------------
+Per sample, (V, alpha) solve the steady balance along and across the path with the lift and
+drag laws of :class:`glider_ocp.hydro.HydroModel` (any family)::
 
     D(V, alpha) - F sin(theta - alpha) = 0
     L(V, alpha) + F cos(theta - alpha) = 0,          w = -V sin(theta - alpha)
 
 (written through :func:`glider_ocp.steady.force_balance` with m0 = -F/g). All samples
 are solved at once by a vectorised Newton iteration on CasADi functions (exact Jacobians).
-
-``dynamic``: the earth-frame velocity (u forward, w_up) obeys M(theta) dv/dt = f with
-M = m I + R diag(m_f1, m_f3) R^T (added masses ``added_mass_x``/``added_mass_z`` along and
-normal to the body), f = -D e_V + L n_V + (0, F); integrated by RK4 over the measured pitch
-and buoyancy (zero-order hold), alpha limited smoothly to +-``aoa_limit`` (stall).
 
 Calibration
 -----------
@@ -47,7 +38,8 @@ variance; correlations from the same matrix.
 
 Exclusion rules (``used`` flag); a sample is used when all hold:
 
-1. ``bad_row``: the row is good (:mod:`glider_ocp.flightdata`) and its depth rate finite;
+1. ``bad_row``: the row is good (:mod:`glider_ocp.calibration.records`) and its depth rate
+   finite;
 2. ``surface``: depth >= ``min_depth`` (5 m) -- surface intervals and the near-surface
    turn;
 3. ``low_pitch``: |theta| >= ``min_pitch`` (15 deg) -- eq. 15 and the steady model are
@@ -60,26 +52,23 @@ Exclusion rules (``used`` flag); a sample is used when all hold:
 
 from __future__ import annotations
 
-import argparse
-import csv
 import math
 import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from pathlib import Path
 from types import SimpleNamespace
 
 import casadi as ca
 import numpy as np
 
-from .errors import InfeasibleError, InputError
-from .flightdata import COMET_DVL, FlightRecord, load_comet_dvl, load_flight_record
-from .hydro import HydroModel, family_from_quadratic, wing_lift_slope
-from .model import GliderModel
-from .steady import force_balance
-from .units import cc_to_m3, deg_to_rad, m3_to_cc, rad_to_deg
-from .variables import Var, VarSet
-from .vehicle import FAMILIES, load_vehicle
+from ..errors import InfeasibleError, InputError
+from ..hydro import HydroModel, family_from_quadratic
+from ..model import GliderModel
+from ..steady import force_balance
+from ..units import cc_to_m3, deg_to_rad
+from ..variables import Var, VarSet
+from ..vehicle import FAMILIES
+from .records import FlightRecord
 
 #: Per-sample unknowns of the steady balance.
 SAMPLE_VARS = VarSet([
@@ -110,9 +99,6 @@ DEFAULT_FIT = {"quadratic": ("K_D0", "volume_offset"),
                "merckelbach": ("Cd0", "volume_offset"),
                "seaglider": ("b", "volume_offset")}
 EXCLUSION_RULES = ("bad_row", "surface", "low_pitch", "inflection", "stall")
-METHODS = ("eq15", "steady", "dynamic")
-#: eq. (15) small-pitch rule [rad].
-EQ15_MIN_PITCH = deg_to_rad(10.0)
 
 
 # -- model set-up ------------------------------------------------------------------------------
@@ -287,8 +273,26 @@ class SteadyKernel:
         return out
 
 
+# statics: one steady guess
+def steady_guess(theta, F, K_D0: float, K_L: float) -> tuple[np.ndarray, np.ndarray]:
+    """Starting (V [m/s], alpha [rad]) of the steady balance from the pitch, with the
+    small-angle lift/drag ratio of the quadratic equivalents.
+
+    alpha = -K_D0 / (K_L tan theta) (|tan theta| at least 0.05, alpha within +-0.2 rad) and
+    V = sqrt(|F sin(theta - alpha)| / K_D0) within [0.02, 3] m/s; theta [rad], F [N] the net
+    buoyancy (positive up), K_D0 [kg/m] and K_L [kg/m/rad] positive.
+    """
+    t = np.tan(theta)
+    t = np.where(np.abs(t) < 0.05, np.copysign(0.05, t), t)
+    alpha = np.clip(-K_D0 / (K_L * t), -0.2, 0.2)
+    xi = theta - alpha
+    V = np.sqrt(np.maximum(np.abs(F * np.sin(xi)), 1e-6) / K_D0)
+    return np.clip(V, 0.02, 3.0), alpha
+
+
 class FlightModel:
-    """Vectorised steady and dynamic flight of one vehicle over a flight record.
+    """Vectorised steady flight of one vehicle over a flight record (the dynamic speed of
+    :mod:`glider_ocp.calibration.speed` uses its values and hydrodynamics).
 
     Parameters
     ----------
@@ -319,7 +323,12 @@ class FlightModel:
         return p
 
     def net_buoyancy(self, p: SimpleNamespace, rho, P, dV):
-        """F = g (rho (V_g (1 - eps P) + dV) - m) [N], positive up."""
+        """F = g (rho (V_g (1 - eps P) + dV) - m) [N], positive up.
+
+        The one place the flight model writes the buoyancy law (hull compressibility eps =
+        ``hull_compressibility`` [1/Pa], P [Pa], dV [m^3], V_g = m_ref / rho_ref +
+        ``volume_offset``); numeric or symbolic ``p`` and data.
+        """
         Vg = self.m_ref / self.rho_ref + p.volume_offset
         return p.g * (rho * (Vg * (1 - p.hull_compressibility * P) + dV) - p.mass)
 
@@ -363,7 +372,8 @@ class FlightModel:
 
     # -- steady solve ----------------------------------------------------------------------
     def initial_guess(self, theta, F, rho):
-        """(V, alpha) from the quadratic equivalents with the small-angle lift/drag ratio."""
+        """(V, alpha) from the quadratic equivalents at the design speed
+        (:func:`steady_guess`; the equivalents are cached by family, speed and values)."""
         Vd = max(self.model.design_speed, 0.1)
         key = (self.family, Vd, tuple(sorted(self.values.items())))
         K = _GUESS_K.get(key)
@@ -373,12 +383,7 @@ class FlightModel:
             fK = ca.Function("K", [a0], [L / Vd**2, D / Vd**2, ca.jacobian(L, a0) / Vd**2])
             _kl0, kd0, kl = (float(v) for v in fK(0.0))
             K = _GUESS_K[key] = {"K_L": max(kl, 1e-6), "K_D0": max(kd0, 1e-6)}
-        t = np.tan(theta)
-        t = np.where(np.abs(t) < 0.05, np.copysign(0.05, t), t)
-        alpha = np.clip(-K["K_D0"] / (K["K_L"] * t), -0.2, 0.2)
-        xi = theta - alpha
-        V = np.sqrt(np.maximum(np.abs(F * np.sin(xi)), 1e-6) / K["K_D0"])
-        return np.clip(V, 0.02, 3.0), alpha
+        return steady_guess(theta, F, K["K_D0"], K["K_L"])
 
     def kernel(self, names: Sequence[str]) -> SteadyKernel:
         """The vectorised steady-balance kernel with the fitted ``names`` as inputs and the
@@ -469,50 +474,6 @@ class FlightModel:
         nan = np.full(n, np.nan)
         return (np.where(ok, V, nan), np.where(ok, a, nan), np.where(ok, w, nan), F.copy())
 
-    # -- dynamic ---------------------------------------------------------------------------
-    def dynamic_speed(self, time_s, theta, F, rho, v0=(0.0, 0.0), substeps: int = 2):
-        """Earth-frame velocity (u, w_up) [m/s] by RK4 over the record (see module notes)."""
-        p = self.namespace()
-        s = ca.SX.sym("s", 2)
-        th, Fs, rh, h = ca.SX.sym("th"), ca.SX.sym("F"), ca.SX.sym("rho"), ca.SX.sym("h")
-        alim = float(self.values.get("aoa_limit", deg_to_rad(12.0)))
-        m = float(self.values["mass"])
-        mf1, mf3 = float(self.values["added_mass_x"]), float(self.values["added_mass_z"])
-
-        def rhs(x):
-            u, wu = x[0], x[1]
-            V = ca.sqrt(u**2 + wu**2 + 1e-8)
-            xi = ca.atan2(wu, u)
-            alpha = alim * ca.tanh((th - xi) / alim)
-            pp = SimpleNamespace(**vars(p))
-            pp.rho = rh
-            L, D = self.hydro.lift_drag(pp, V, alpha)
-            ev = ca.vertcat(ca.cos(xi), ca.sin(xi))
-            nv = ca.vertcat(-ca.sin(xi), ca.cos(xi))
-            f = -D * ev + L * nv + ca.vertcat(0, Fs)
-            bx = ca.vertcat(ca.cos(th), ca.sin(th))
-            bz = ca.vertcat(ca.sin(th), -ca.cos(th))
-            M = m * ca.SX.eye(2) + mf1 * (bx @ bx.T) + mf3 * (bz @ bz.T)
-            return ca.solve(M, f)
-
-        x = s
-        dt = h / substeps
-        for _ in range(substeps):
-            k1 = rhs(x)
-            k2 = rhs(x + dt / 2 * k1)
-            k3 = rhs(x + dt / 2 * k2)
-            k4 = rhs(x + dt * k3)
-            x = x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-        step = ca.Function("step", [s, ca.vertcat(th, Fs, rh, h)], [x])
-        n = time_s.size
-        dts = np.diff(time_s, append=time_s[-1])
-        dts = np.clip(dts, 0.0, 10.0)
-        acc = step.mapaccum("dyn", n)
-        traj = np.array(acc(np.asarray(v0, float), np.vstack([theta, F, rho, dts])))
-        u = np.concatenate([[v0[0]], traj[0, :-1]])
-        wu = np.concatenate([[v0[1]], traj[1, :-1]])
-        return u, wu
-
 
 # -- exclusion rules ---------------------------------------------------------------------------
 @dataclass
@@ -558,91 +519,6 @@ def usage_mask(rec: FlightRecord, rules: UsageRules | None = None
         counts[k] = int(hit.sum())
         used &= ~hit
     return used, counts
-
-
-# -- speed reconstruction -----------------------------------------------------------------------
-def eq15_speed(w, theta, min_pitch: float = EQ15_MIN_PITCH) -> np.ndarray:
-    """Speed from the depth rate, the paper's eq. (15): U = -w / sin(theta) [m/s].
-
-    w [m/s] positive down, theta [rad] nose up; U = 0 where |theta| < ``min_pitch`` (10 deg).
-    """
-    w, theta = np.asarray(w, float), np.asarray(theta, float)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        U = -w / np.sin(theta)
-    return np.where(np.abs(theta) < min_pitch, 0.0, U)
-
-
-@dataclass
-class SpeedResult:
-    """Speed estimates [m/s] per sample; ``measured`` when the record has one."""
-
-    time: np.ndarray
-    eq15: np.ndarray
-    steady: np.ndarray
-    dynamic: np.ndarray
-    aoa_steady: np.ndarray
-    measured: np.ndarray | None
-    method: str = "steady"
-
-    def to_dict(self) -> dict[str, object]:
-        """Summary: RMS differences between the estimates and against the measured speed."""
-        est = {"eq15": self.eq15, "steady": self.steady, "dynamic": self.dynamic}
-
-        def rms(a, b):
-            ok = np.isfinite(a) & np.isfinite(b)
-            return float(np.sqrt(np.mean((a[ok] - b[ok]) ** 2))) if ok.any() else None
-
-        out: dict[str, object] = {"status": "ok", "method": self.method,
-                                  "n_samples": int(self.time.size),
-                                  "mean_speed_mps": _nanmean(est[self.method])}
-        out["rms_difference_mps"] = {f"{a}-{b}": rms(est[a], est[b])
-                                     for a, b in (("steady", "eq15"), ("dynamic", "steady"),
-                                                  ("dynamic", "eq15"))}
-        if self.measured is not None:
-            out["rms_vs_measured_mps"] = {k: rms(v, self.measured) for k, v in est.items()}
-        return out
-
-    def to_csv(self, path: str | Path) -> None:
-        """time_s, each estimate, their differences and the measured speed [m/s]."""
-        cols = {"time_s": self.time, "speed_eq15_mps": self.eq15,
-                "speed_steady_mps": self.steady, "speed_dynamic_mps": self.dynamic,
-                "aoa_steady_deg": np.array([rad_to_deg(a) for a in self.aoa_steady]),
-                "steady_minus_eq15_mps": self.steady - self.eq15,
-                "dynamic_minus_steady_mps": self.dynamic - self.steady}
-        if self.measured is not None:
-            cols["speed_measured_mps"] = self.measured
-        _write_csv(path, cols)
-
-
-def reconstruct_speed(rec: FlightRecord, model: GliderModel, family: str | None = None,
-                      method: str = "steady", values: Mapping[str, float] | None = None
-                      ) -> SpeedResult:
-    """All three speed estimates over a record (bad rows NaN).
-
-    The steady and dynamic estimates use the vehicle's coefficients (or ``values``).
-    """
-    if method not in METHODS:
-        raise InputError(f"--method {method}: must be one of {', '.join(METHODS)}")
-    fm = FlightModel(model, family, values)
-    n = len(rec)
-    v = rec.valid
-    w = rec.depth_rate
-    U15 = np.where(v, eq15_speed(w, rec.pitch), np.nan)
-    Vs, As = np.full(n, np.nan), np.full(n, np.nan)
-    Vv, Av, _, F = fm.solve_steady(rec.pitch[v], rec.density[v], rec.pressure[v],
-                                   rec.buoyancy_change[v])
-    Vs[v], As[v] = Vv, Av
-    t = rec.time[v]
-    i0 = np.flatnonzero(np.isfinite(Vv))
-    v0 = (0.0, 0.0)
-    if i0.size and i0[0] == 0:
-        xi = rec.pitch[v][0] - Av[0]
-        v0 = (Vv[0] * math.cos(xi), Vv[0] * math.sin(xi))
-    u, wu = fm.dynamic_speed(t, rec.pitch[v], F, rec.density[v], v0)
-    Vd = np.full(n, np.nan)
-    Vd[v] = np.hypot(u, wu)
-    meas = rec.speed if rec.has_speed else None
-    return SpeedResult(rec.time, U15, Vs, Vd, As, meas, method)
 
 
 # -- calibration --------------------------------------------------------------------------------
@@ -710,34 +586,19 @@ class FitResult:
         out["climb"] = self.per_direction["climb"]
         return out
 
-    def to_csv(self, path: str | Path) -> None:
-        """time_s, w_measured_mps, w_model_mps (positive down), speed_model_mps, aoa_deg, used."""
+    def columns(self) -> dict[str, np.ndarray]:
+        """The CSV columns (fit.csv): time_s, w_measured_mps, w_model_mps (positive down),
+        speed_model_mps, aoa_deg, used (1/0) and, with a measured speed, speed_measured_mps."""
         cols = {"time_s": self.time, "w_measured_mps": self.w_measured,
                 "w_model_mps": self.w_model, "speed_model_mps": self.speed_model,
                 "aoa_deg": self.aoa * 180.0 / math.pi, "used": self.used.astype(int)}
         if self.speed_measured is not None:
             cols["speed_measured_mps"] = self.speed_measured
-        _write_csv(path, cols)
+        return cols
 
 
-def _nanmean(a) -> float | None:
-    a = np.asarray(a, float)
-    return float(np.nanmean(a)) if np.isfinite(a).any() else None
-
-
-def _write_csv(path, cols: Mapping[str, np.ndarray]) -> None:
-    names = list(cols)
-    arrs = [np.asarray(cols[k]) for k in names]
-    with open(path, "w", newline="", encoding="utf-8") as fh:
-        wr = csv.writer(fh)
-        wr.writerow(names)
-        for row in zip(*arrs, strict=True):
-            wr.writerow(["" if (isinstance(x, float | np.floating) and not np.isfinite(x))
-                         else (f"{x:.6g}" if isinstance(x, float | np.floating) else int(x))
-                         for x in row])
-
-
-def _rms(a) -> float | None:
+def rms(a) -> float | None:
+    """Root mean square of the finite values of ``a`` (None when there are none)."""
     a = np.asarray(a, float)
     a = a[np.isfinite(a)]
     return float(np.sqrt(np.mean(a**2))) if a.size else None
@@ -942,9 +803,9 @@ def calibrate(rec: FlightRecord, model: GliderModel, fit: Sequence[str] | str | 
 
     def figures(sel):
         d: dict[str, object] = {"n_samples_used": int(sel.sum()),
-                                "rms_w_mps": _rms((Wall - w_all)[sel])}
+                                "rms_w_mps": rms((Wall - w_all)[sel])}
         if speed_meas is not None:
-            d["rms_speed_mps"] = _rms((Vall - speed_meas)[sel])
+            d["rms_speed_mps"] = rms((Vall - speed_meas)[sel])
         return d
 
     per = {"dive": figures(used & (rec.pitch < 0)), "climb": figures(used & (rec.pitch > 0))}
@@ -954,296 +815,3 @@ def calibrate(rec: FlightRecord, model: GliderModel, fit: Sequence[str] | str | 
                      speed_meas, excluded, it, elapsed,
                      f"{status} (Levenberg-Marquardt, {it} iterations)")
 
-
-# -- plots --------------------------------------------------------------------------------------
-def plot_depth_rate(ax, res: FitResult):
-    """Measured and model depth rate [m/s] against time; returns ``ax``."""
-    t = res.time - res.time[0]
-    ax.plot(t, res.w_measured, ".", ms=1, color="0.6", label="measured (all)")
-    u = res.used
-    ax.plot(t[u], res.w_measured[u], ".", ms=1, color="k", label="measured (used)")
-    ax.plot(t, res.w_model, "-", lw=0.6, color="C1", label="model")
-    ax.set_xlabel("time [s]")
-    ax.set_ylabel("depth rate w [m/s], down +")
-    ax.legend(loc="best", fontsize="small")
-    return ax
-
-
-def plot_speed(ax, res: FitResult):
-    """Model through-water speed [m/s] and the measured one when present; returns ``ax``."""
-    t = res.time - res.time[0]
-    ax.plot(t, res.speed_model, "-", lw=0.6, color="C1", label="model")
-    if res.speed_measured is not None:
-        ax.plot(t, res.speed_measured, ".", ms=1, color="k", label="measured")
-    ax.set_xlabel("time [s]")
-    ax.set_ylabel("speed [m/s]")
-    ax.legend(loc="best", fontsize="small")
-    return ax
-
-
-def plot_speed_scatter(ax, res: FitResult):
-    """Model against measured speed on used samples; returns ``ax``."""
-    if res.speed_measured is not None:
-        u = res.used & np.isfinite(res.speed_measured)
-        ax.plot(res.speed_measured[u], res.speed_model[u], ".", ms=2)
-        lim = [0, max(0.1, float(np.nanmax(res.speed_measured[u]) if u.any() else 1.0))]
-        ax.plot(lim, lim, "k-", lw=0.5)
-        ax.set_xlabel("measured speed [m/s]")
-        ax.set_ylabel("model speed [m/s]")
-    else:
-        u = res.used
-        ax.plot(res.w_measured[u], res.w_model[u], ".", ms=2)
-        ax.set_xlabel("measured w [m/s]")
-        ax.set_ylabel("model w [m/s]")
-    return ax
-
-
-def write_fit_outputs(res: FitResult, out: Path) -> list[Path]:
-    """CSV and PNG plots of a fit into ``out`` (created)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    out.mkdir(parents=True, exist_ok=True)
-    files = [out / "fit.csv"]
-    res.to_csv(files[0])
-    for name, fn in (("fit_depth_rate.png", plot_depth_rate), ("fit_speed.png", plot_speed),
-                     ("fit_scatter.png", plot_speed_scatter)):
-        fig, ax = plt.subplots(figsize=(8, 4))
-        fn(ax, res)
-        fig.tight_layout()
-        fig.savefig(out / name, dpi=100)
-        plt.close(fig)
-        files.append(out / name)
-    return files
-
-
-def plot_speed_estimates(ax, sp: SpeedResult):
-    """The three speed estimates (and the measured one) against time; returns ``ax``."""
-    t = sp.time - sp.time[0]
-    for k, c in (("eq15", "C0"), ("steady", "C1"), ("dynamic", "C2")):
-        ax.plot(t, getattr(sp, k), "-", lw=0.6, color=c, label=k)
-    if sp.measured is not None:
-        ax.plot(t, sp.measured, ".", ms=1, color="k", label="measured")
-    ax.set_xlabel("time [s]")
-    ax.set_ylabel("speed [m/s]")
-    ax.set_ylim(0, 1.0)
-    ax.legend(loc="best", fontsize="small")
-    return ax
-
-
-# -- report section -----------------------------------------------------------------------------
-#: gliderflight's published RMS of its steady calibration against the comet DVL [m/s].
-PUBLISHED_DVL_RMS = 0.031
-#: eq. (15) against the Seaglider model on real dives, median % (REFERENCES sec. 1).
-SEAGLIDER_EQ15_BIAS = {"dive": 8.0, "climb": -16.0}
-
-
-def _median_pct(a, ref, sel) -> tuple[float | None, int]:
-    """Median of 100 (a - ref) / ref over the finite samples of ``sel``, and their count."""
-    s = sel & np.isfinite(a) & np.isfinite(ref) & (np.abs(ref) > 1e-6)
-    if not s.any():
-        return None, 0
-    return float(np.median(100.0 * (a[s] - ref[s]) / ref[s])), int(s.sum())
-
-
-def _pct(x: float | None) -> str:
-    return "n/a" if x is None else f"{x:+.1f} %"
-
-
-def report_section(ctx) -> str:
-    """``## Validation on real gliders``: the Slocum G2 calibrated on the vendored comet DVL
-    record from the depth rate only, its speed against the DVL, and eq. (15) judged on the
-    same record. Numbers go to ``ctx.results["validation"]``, the figure to
-    ``validation_speed.png``; returns the markdown."""
-    from .app.plots import new_axes
-
-    model = GliderModel(load_vehicle("slocum_g2"))
-    rec = load_comet_dvl()
-    fit = "Cd0,volume_offset"
-    res = calibrate(rec, model, fit, use_speed=False)
-    used = res.used
-    dive, climb = used & (rec.pitch < 0), used & (rec.pitch > 0)
-    dvl = rec.speed
-    U15 = np.where(rec.valid, eq15_speed(rec.depth_rate, rec.pitch), np.nan)
-    Vm = res.speed_model
-    # eq. (15) applied to the model's own depth rate: the angle-of-attack part alone
-    U15_model = np.where(np.abs(rec.pitch) >= EQ15_MIN_PITCH, Vm * np.sin(rec.pitch - res.aoa)
-                         / np.sin(rec.pitch), np.nan)
-    eq15: dict[str, object] = {}
-    for name, sel in (("dive", dive), ("climb", climb)):
-        b_dvl, n_dvl = _median_pct(U15, dvl, sel)
-        b_mod, n_mod = _median_pct(U15, Vm, sel)
-        b_aoa, _ = _median_pct(U15_model, Vm, sel)
-        m_dvl, _ = _median_pct(Vm, dvl, sel)
-        eq15[name] = {"bias_vs_dvl_median_pct": b_dvl, "n_dvl": n_dvl,
-                      "bias_vs_model_median_pct": b_mod, "n_model": n_mod,
-                      "angle_of_attack_part_median_pct": b_aoa,
-                      "model_bias_vs_dvl_median_pct": m_dvl}
-    ok15 = used & np.isfinite(dvl) & np.isfinite(U15)
-    eq15["rms_vs_dvl_mps"] = _rms((U15 - dvl)[ok15])
-    eq15["seaglider_reference_median_pct"] = dict(SEAGLIDER_EQ15_BIAS)
-    d = res.to_dict()
-    val = {"vehicle": "slocum_g2", "record": COMET_DVL, "fit": res.names,
-           "use_speed": False, "n_samples_used": d["n_samples_used"],
-           "parameters": d["parameters"], "rms_w_mps": res.rms_w,
-           "rms_speed_mps": res.rms_speed, "published_rms_speed_mps": PUBLISHED_DVL_RMS,
-           "meets_published": bool(res.rms_speed is not None
-                                   and res.rms_speed <= PUBLISHED_DVL_RMS),
-           "dive": res.per_direction["dive"], "climb": res.per_direction["climb"],
-           "eq15": eq15, "fit_time_s": res.solve_time_s}
-    ctx.results["validation"] = val
-
-    fig, (ax1, ax2) = new_axes(1, 2, size=(6.4, 4.0))
-    t = (rec.time - rec.time[0]) / 3600.0
-    ax1.plot(t, dvl, ".", ms=1, color="k", label="DVL")
-    ax1.plot(t, np.where(used, U15, np.nan), ".", ms=1, color="C0", alpha=0.5,
-             label="eq. (15)")
-    ax1.plot(t, Vm, "-", lw=0.6, color="C1", label="calibrated steady model")
-    ax1.set_xlabel("time [h]")
-    ax1.set_ylabel("speed through the water [m/s]")
-    ax1.set_ylim(0, 0.8)
-    ax1.legend(loc="upper right", fontsize="small", markerscale=5)
-    s = used & np.isfinite(dvl)
-    ax2.plot(dvl[s], U15[s], ".", ms=1, color="C0", alpha=0.5, label="eq. (15)")
-    ax2.plot(dvl[s], Vm[s], ".", ms=1, color="C1", label="model")
-    ax2.plot([0, 0.8], [0, 0.8], "k-", lw=0.5)
-    ax2.set_xlim(0, 0.8)
-    ax2.set_ylim(0, 0.8)
-    ax2.set_xlabel("DVL speed [m/s]")
-    ax2.set_ylabel("estimated speed [m/s]")
-    ax2.legend(loc="upper left", fontsize="small", markerscale=5)
-    img = ctx.figure("validation_speed.png", fig)
-
-    p = d["parameters"]
-    ex = ", ".join(f"{k} {v}" for k, v in res.excluded.items())
-    dv, cl = eq15["dive"], eq15["climb"]
-    verdict = "within" if val["meets_published"] else "outside"
-    return (
-        "## Validation on real gliders\n\n"
-        f"Slocum G2 (`slocum_g2`, family `{res.family}`) calibrated on the Slocum \"comet\" "
-        "Baltic 2016 record (13 140 samples at 1 Hz, 0-42 m; from the gliderflight 1.2.1 "
-        "source distribution, MIT licence, copyright 2018 Lucas Merckelbach) from the depth "
-        f"rate only: {d['n_samples_used']} samples pass the exclusion rules ({ex}). Fitted "
-        f"Cd0 = {p['Cd0']['value']:.4f} +- {p['Cd0']['std_error']:.4f} and volume offset "
-        f"{p['volume_offset']['value'] * 1e6:.1f} +- "
-        f"{p['volume_offset']['std_error'] * 1e6:.1f} cc (correlation "
-        f"{res.correlation[0, 1]:+.2f}); depth-rate RMS {res.rms_w:.4f} m/s.\n\n"
-        "| speed against the DVL (dives; no DVL on climbs) | RMS [m/s] |\n|---|---|\n"
-        f"| calibrated steady model (this package) | {res.rms_speed:.4f} |\n"
-        f"| gliderflight steady model, published | {PUBLISHED_DVL_RMS:.3f} |\n"
-        f"| eq. (15) | {eq15['rms_vs_dvl_mps']:.4f} |\n\n"
-        f"The model's speed is {verdict} the published figure; its median bias against the "
-        f"DVL is {_pct(dv['model_bias_vs_dvl_median_pct'])}.\n\n"
-        f"![validation speed]({img})\n\n"
-        "Eq. (15), U = -w / sin(theta), judged on the same record and samples (median of "
-        "(U15 - U) / U):\n\n"
-        "| against | dives | climbs |\n|---|---|---|\n"
-        f"| DVL | {_pct(dv['bias_vs_dvl_median_pct'])} | "
-        f"{_pct(cl['bias_vs_dvl_median_pct'])} (no DVL) |\n"
-        f"| calibrated model | {_pct(dv['bias_vs_model_median_pct'])} | "
-        f"{_pct(cl['bias_vs_model_median_pct'])} |\n"
-        f"| angle of attack alone (eq. 15 on the model's own w) | "
-        f"{_pct(dv['angle_of_attack_part_median_pct'])} | "
-        f"{_pct(cl['angle_of_attack_part_median_pct'])} |\n"
-        f"| Seaglider model on real dives (REFERENCES sec. 1) | "
-        f"{SEAGLIDER_EQ15_BIAS['dive']:+.0f} % | {SEAGLIDER_EQ15_BIAS['climb']:+.0f} % |\n\n"
-        "Ignoring the angle of attack makes eq. (15) read high both ways, since "
-        "|xi| = |theta| + |alpha| on dives and on climbs; a low reading on climbs, as in "
-        "the Seaglider figure, has to come from the measured depth rate departing from the "
-        "steady model's (vertical water motion, unsteady flight, buoyancy errors), not from "
-        "alpha. On this Slocum record eq. (15) over-reads on both legs, by about what the "
-        "angle of attack alone explains.\n")
-
-
-# -- CLI hooks ----------------------------------------------------------------------------------
-def _add_data_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--data", required=True, help="flight-record CSV")
-    parser.add_argument("--columns", default=None,
-                        help="NAME=COLUMN,... mapping headers onto time_s, depth_m, "
-                             "pressure_dbar, pressure_bar, pitch_deg, buoyancy_change_cc, "
-                             "density_kgm3, speed_mps")
-    parser.add_argument("--density", type=float, default=None,
-                        help="constant density [kg/m^3] when the file has none")
-    parser.add_argument("--family", choices=FAMILIES, default=None,
-                        help="hydrodynamic family (default: the vehicle's)")
-
-
-def add_fit_arguments(parser: argparse.ArgumentParser) -> None:
-    """Arguments of ``glider-ocp fit`` (without --vehicle, --out, --json)."""
-    _add_data_arguments(parser)
-    parser.add_argument("--fit", default=None,
-                        help="comma-separated parameters: K_D0,K_D,K_L | Cd0,Cd1_hull,ah | "
-                             "a,b,c, and volume_offset [m^3], hull_compressibility [1/Pa], "
-                             "mass [kg] (default: parasitic drag and volume_offset)")
-    parser.add_argument("--depth-rate-only", action="store_true",
-                        help="fit the depth rate only, even when a measured speed is present")
-
-
-def add_speed_arguments(parser: argparse.ArgumentParser) -> None:
-    """Arguments of ``glider-ocp speed`` (without --vehicle, --out, --json)."""
-    _add_data_arguments(parser)
-    parser.add_argument("--method", choices=METHODS, default="steady",
-                        help="the estimate summarised first (all three are computed)")
-
-
-def _load(args):
-    model = GliderModel(load_vehicle(getattr(args, "vehicle", None) or "slocum_g2"))
-    rec = load_flight_record(args.data, args.columns, args.density)
-    return model, rec
-
-
-def run_fit(args: argparse.Namespace) -> dict:
-    """``glider-ocp fit``: the FitResult's dict; CSV and PNGs into ``args.out`` if given."""
-    model, rec = _load(args)
-    res = calibrate(rec, model, args.fit, getattr(args, "family", None),
-                    use_speed=not getattr(args, "depth_rate_only", False))
-    if getattr(args, "out", None) is not None:
-        write_fit_outputs(res, Path(args.out))
-    return res.to_dict()
-
-
-def run_speed(args: argparse.Namespace) -> dict:
-    """``glider-ocp speed``: summary dict; CSV and a PNG into ``args.out`` if given."""
-    model, rec = _load(args)
-    sp = reconstruct_speed(rec, model, getattr(args, "family", None), args.method)
-    if getattr(args, "out", None) is not None:
-        import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-
-        out = Path(args.out)
-        out.mkdir(parents=True, exist_ok=True)
-        sp.to_csv(out / "speed.csv")
-        fig, ax = plt.subplots(figsize=(8, 4))
-        plot_speed_estimates(ax, sp)
-        fig.tight_layout()
-        fig.savefig(out / "speed.png", dpi=100)
-        plt.close(fig)
-    return sp.to_dict()
-
-
-__all__ = [
-    "DEFAULT_FIT",
-    "FIT_VARS",
-    "METHODS",
-    "FitResult",
-    "FlightModel",
-    "SpeedResult",
-    "UsageRules",
-    "add_fit_arguments",
-    "add_speed_arguments",
-    "calibrate",
-    "clear_solver_cache",
-    "eq15_speed",
-    "m3_to_cc",
-    "parse_fit_names",
-    "reconstruct_speed",
-    "report_section",
-    "run_fit",
-    "run_speed",
-    "usage_mask",
-    "wing_lift_slope",
-]
