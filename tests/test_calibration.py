@@ -58,8 +58,8 @@ def test_steady_speed_matches_steady_module(slocum):
     assert np.allclose(F, -m0 * slocum.values["g"])
     glide = SteadyGlide(slocum)
     for i in range(3):
-        ref = glide._state_theta(float(m0[i]), float(theta[i]), slocum.p0)
-        assert ref.ok
+        ref = glide.state(float(m0[i]), pitch=float(theta[i]), p=slocum.p0)
+        assert ref.ok or ref.active_limits       # solved (vehicle limits do not matter here)
         assert V[i] == pytest.approx(ref.x["V"], rel=1e-7)
         assert a[i] == pytest.approx(ref.x["alpha"], abs=1e-9)
         assert w[i] == pytest.approx(-ref.x["V"] * math.sin(ref.x["xi"]), rel=1e-7)
