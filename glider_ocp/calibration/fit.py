@@ -322,6 +322,7 @@ class FlightModel:
             setattr(p, k, v)
         return p
 
+    # statics: one buoyancy law (the hull under pressure, then the net buoyancy)
     def net_buoyancy(self, p: SimpleNamespace, rho, P, dV):
         """F = g (rho (V_g (1 - eps P) + dV) - m) [N], positive up.
 
@@ -480,10 +481,16 @@ class FlightModel:
 class UsageRules:
     """Thresholds of the exclusion rules (see the module notes)."""
 
+    #: ``surface``: shallowest depth used [m].
     min_depth: float = 5.0
+    #: ``low_pitch``: smallest |pitch| used [rad] (15 deg).
     min_pitch: float = deg_to_rad(15.0)
+    #: ``inflection``: time kept clear of the buoyancy engine moving, either side [s].
     inflection_s: float = 30.0
+    #: ``inflection``: pumping rate |d dV/dt| above which the engine is moving [m^3/s]
+    #: (0.5 cc/s).
     pump_rate: float = cc_to_m3(0.5)
+    #: ``stall``: smallest |dV| used, as a fraction of the record's largest |dV|.
     min_buoyancy_fraction: float = 0.2
 
 
