@@ -69,22 +69,30 @@ def net_buoyancy(rho, volume, mass, g):
 
 
 # -- the steady initial guess -----------------------------------------------------------------
-def steady_guess(K, xi, m0, g):
-    """Initial guess of a steady glide on path angle xi [rad] with net buoyancy mass m0 [kg].
+def steady_guess(K, angle, m0, g, given: str = "xi", alpha_max: float = GUESS_ALPHA_MAX,
+                 tan_min: float = GUESS_TAN_MIN):
+    """Initial guess of a steady glide at a path angle or a pitch [rad] with net buoyancy
+    mass m0 [kg] (or net buoyancy m0 = F [N] with g = 1: only |m0| g enters).
 
-    From the equivalent quadratic coefficients ``K`` (mapping with K_D0, K_D, K_L0, K_L, SI):
-    alpha from tan(xi) = -D/L with the lift and drag linear and constant in alpha,
-    alpha = -(K_D0 + K_L0 t) / (K_L t), t = tan xi, clipped to +-:data:`GUESS_ALPHA_MAX`
-    (0 when K_L = 0); V from the drag balance |m0| g |sin xi| = (K_D0 + K_D alpha^2) V^2.
+    From the equivalent quadratic coefficients ``K`` (mapping with K_D0 and K_L, and K_L0,
+    K_D when known, SI): alpha from tan(angle) = -D/L with lift and drag linear and constant
+    in alpha, alpha = -(K_D0 + K_L0 t) / (K_L t), t = tan(angle) (at least ``tan_min`` in
+    magnitude), clipped to +-``alpha_max`` (0 when K_L = 0); the path angle is ``angle``
+    (``given="xi"``) or ``angle - alpha`` (``given="theta"``: the angle is the pitch); V from
+    the drag balance |m0| g |sin xi| = (K_D0 + K_D alpha^2) V^2.
 
-    Returns (V [m/s], alpha [rad], theta = xi + alpha [rad]); CasADi expressions, or numbers
-    (``float(...)``) for numeric inputs.
+    Returns (V [m/s], alpha [rad], theta = xi + alpha [rad]): CasADi expressions of
+    symbols, or DM of numbers (element by element for arrays).
     """
-    t = ca.tan(xi)
-    t = ca.if_else(ca.fabs(t) > GUESS_TAN_MIN, t, ca.if_else(xi >= 0, 1.0, -1.0) * GUESS_TAN_MIN)
-    kl = K["K_L"]
-    alpha = ca.if_else(kl > 0, -(K["K_D0"] + K["K_L0"] * t) / (kl * t + (kl <= 0)), 0.0)
-    alpha = ca.fmin(ca.fmax(alpha, -GUESS_ALPHA_MAX), GUESS_ALPHA_MAX)
-    kd = K["K_D0"] + K["K_D"] * alpha**2
+    if given not in ("xi", "theta"):
+        raise ValueError(f"given {given!r}: 'xi' or 'theta'")
+    kd0, kl = K["K_D0"], K["K_L"]
+    kl0, kdi = K.get("K_L0", 0.0), K.get("K_D", 0.0)
+    t = ca.tan(angle)
+    t = ca.if_else(ca.fabs(t) > tan_min, t, ca.if_else(angle >= 0, 1.0, -1.0) * tan_min)
+    alpha = ca.if_else(kl > 0, -(kd0 + kl0 * t) / (kl * t + (kl <= 0)), 0.0)
+    alpha = ca.fmin(ca.fmax(alpha, -alpha_max), alpha_max)
+    xi = angle if given == "xi" else angle - alpha
+    kd = kd0 + kdi * alpha**2
     V = ca.sqrt(ca.fmax(ca.fabs(m0) * g * ca.fabs(ca.sin(xi)), 1e-6) / ca.fmax(kd, 1e-12))
     return V, alpha, xi + alpha

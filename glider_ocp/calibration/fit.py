@@ -61,10 +61,11 @@ from types import SimpleNamespace
 import casadi as ca
 import numpy as np
 
+from .. import statics
 from ..errors import InfeasibleError, InputError
 from ..hydro import HydroModel, family_from_quadratic
 from ..model import GliderModel
-from ..steady import force_balance
+from ..statics import force_balance
 from ..units import cc_to_m3, deg_to_rad
 from ..variables import Var, VarSet
 from ..vehicle import FAMILIES
@@ -273,21 +274,18 @@ class SteadyKernel:
         return out
 
 
-# statics: one steady guess
 def steady_guess(theta, F, K_D0: float, K_L: float) -> tuple[np.ndarray, np.ndarray]:
-    """Starting (V [m/s], alpha [rad]) of the steady balance from the pitch, with the
-    small-angle lift/drag ratio of the quadratic equivalents.
-
-    alpha = -K_D0 / (K_L tan theta) (|tan theta| at least 0.05, alpha within +-0.2 rad) and
-    V = sqrt(|F sin(theta - alpha)| / K_D0) within [0.02, 3] m/s; theta [rad], F [N] the net
-    buoyancy (positive up), K_D0 [kg/m] and K_L [kg/m/rad] positive.
+    """Starting (V [m/s], alpha [rad]) of the steady balance from the pitch theta [rad] and
+    the net buoyancy F [N]: :func:`glider_ocp.statics.steady_guess` given the pitch, with
+    the small-angle lift/drag ratio of K_D0 [kg/m] and K_L [kg/m/rad] (|tan theta| at least
+    0.05, alpha within +-0.2 rad), V within [0.02, 3] m/s.
     """
-    t = np.tan(theta)
-    t = np.where(np.abs(t) < 0.05, np.copysign(0.05, t), t)
-    alpha = np.clip(-K_D0 / (K_L * t), -0.2, 0.2)
-    xi = theta - alpha
-    V = np.sqrt(np.maximum(np.abs(F * np.sin(xi)), 1e-6) / K_D0)
-    return np.clip(V, 0.02, 3.0), alpha
+    shape = np.shape(theta)
+    V, alpha, _ = statics.steady_guess({"K_D0": K_D0, "K_L": K_L}, np.ravel(theta),
+                                       np.ravel(np.broadcast_to(F, shape)), 1.0, given="theta",
+                                       alpha_max=0.2, tan_min=0.05)
+    V = np.array(V, dtype=float).reshape(shape)
+    return np.clip(V, 0.02, 3.0), np.array(alpha, dtype=float).reshape(shape)
 
 
 class FlightModel:
@@ -322,7 +320,6 @@ class FlightModel:
             setattr(p, k, v)
         return p
 
-    # statics: one buoyancy law (the hull under pressure, then the net buoyancy)
     def net_buoyancy(self, p: SimpleNamespace, rho, P, dV):
         """F = g (rho (V_g (1 - eps P) + dV) - m) [N], positive up.
 
@@ -331,7 +328,8 @@ class FlightModel:
         ``volume_offset``); numeric or symbolic ``p`` and data.
         """
         Vg = self.m_ref / self.rho_ref + p.volume_offset
-        return p.g * (rho * (Vg * (1 - p.hull_compressibility * P) + dV) - p.mass)
+        return statics.net_buoyancy(rho, statics.hull_volume(Vg, p.hull_compressibility, P) + dV,
+                                    p.mass, p.g)
 
     def balance(self, p: SimpleNamespace, V, alpha, theta, rho, P, dV):
         """Steady residuals (r1, r2) [N] scaled by 1/g, depth rate w [m/s] and F [N]."""
