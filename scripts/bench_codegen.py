@@ -41,7 +41,7 @@ from pathlib import Path
 import numpy as np
 
 from glider_ocp import GliderModel, SteadyGlide, load_vehicle
-from glider_ocp.codegen import EXAMPLE, _time, export_c, ipopt_available, verify_export
+from glider_ocp.codegen import EXAMPLE, export_c, ipopt_available, time_call, verify_export
 from glider_ocp.integrators import simulator
 
 TARGETS_US = {"glider_rk4_step": 2.0, "glider_simulate": 10000.0, "glider_steady_angle": 50.0}
@@ -98,7 +98,7 @@ def main() -> None:
         figures: dict[str, dict[str, float]] = {}
         for ep in ex.entry_points:
             t = ver["timings"][ep.name]
-            casadi_t = _time(lambda *a, f=ep.function: f(*a), ep.design, 0.5, 100000)
+            casadi_t = time_call(lambda *a, f=ep.function: f(*a), ep.design, 0.5, 100000)
             figures[ep.name] = {"c_us": 1e6 * t["c_s"],
                                 "c_cpu_us": 1e6 * cpu.get(ep.name, np.nan),
                                 "casadi_us": 1e6 * casadi_t,
@@ -106,13 +106,13 @@ def main() -> None:
         sg = SteadyGlide(model)
         xi, m0 = (float(np.ravel(v)[0]) for v in
                   next(e for e in ex.entry_points if e.name == "glider_steady_angle").design[:2])
-        figures["glider_steady_angle"]["package_newton_us"] = 1e6 * _time(
+        figures["glider_steady_angle"]["package_newton_us"] = 1e6 * time_call(
             lambda: sg.state(m0, glide_angle=xi), (), 0.5, 10000)
         step = next(e for e in ex.entry_points if e.name == "glider_rk4_step")
         sim6 = simulator(step.function, 19000)
         x0, u0, p0 = step.design
         U = np.repeat(np.asarray(u0)[:, None], 19000, axis=1)
-        sim6_t = _time(lambda: sim6(x0, U, p0), (), 0.0, 3)
+        sim6_t = time_call(lambda: sim6(x0, U, p0), (), 0.0, 3)
         figures["6dof_cycle_19000_rk4_steps"] = {
             "c_us": 19000 * figures["glider_rk4_step"]["c_us"],
             "c_cpu_us": 19000 * figures["glider_rk4_step"]["c_cpu_us"],

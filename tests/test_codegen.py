@@ -18,18 +18,18 @@ import numpy as np
 import pytest
 
 from glider_ocp import GliderModel, SteadyGlide, load_vehicle
+from glider_ocp.app.commands.export_c import run as run_export
+from glider_ocp.app.report.codegen import section as report_section
 from glider_ocp.codegen import (
     EXAMPLE,
     LIBNAME,
     TOL_PLAIN,
     TOL_SOLVER,
     CFunction,
-    _casadi_call,
+    casadi_call,
     export_c,
     find_compiler,
     rel_error,
-    report_section,
-    run_export,
     run_sanitized,
     run_valgrind,
     sanitizer_supported,
@@ -123,7 +123,7 @@ def test_c_matches_casadi_random(export, lib):
         assert cf.work == ep.work()
         for _ in range(3):
             inputs = ep.sample(rng)
-            for a, b in zip(cf(*inputs), _casadi_call(ep.function, inputs), strict=True):
+            for a, b in zip(cf(*inputs), casadi_call(ep.function, inputs), strict=True):
                 assert rel_error(a, b) <= (TOL_PLAIN if ep.kind == "plain" else TOL_SOLVER)
 
 
