@@ -267,3 +267,57 @@ def test_report_section(export, kiost, tmp_path):
     assert text.startswith("## Generated C code")
     assert "glider_rk4_step" in text
     assert Ctx.results["codegen"]["status"] == "ok"
+
+
+EVIL_NAME = "*/ int evil; /*"
+EVIL_DESCRIPTION = '"\n#include <evil.h>\n*/ int evil2; /* ??/'
+
+
+@needs_cc
+def test_vehicle_text_cannot_become_code(tmp_path, kiost_text):
+    """A vehicle whose name and description hold comment ends, quotes and a newline with a
+    preprocessor line: the export compiles and verifies, the preprocessed headers hold none
+    of it (it stayed inside comments), and the raw text appears only escaped."""
+    import re
+
+    from glider_ocp.codegen import c_text
+
+    text = re.sub(r"(?m)^name = .*$", lambda m: "name = " + json.dumps(EVIL_NAME), kiost_text)
+    text = re.sub(r"(?m)^description = .*$",
+                  lambda m: "description = " + json.dumps(EVIL_DESCRIPTION), text)
+    path = tmp_path / "evil.toml"
+    path.write_text(text)
+    veh = load_vehicle(path)
+    assert (veh.name, veh.description) == (EVIL_NAME, EVIL_DESCRIPTION)
+    out = tmp_path / "code"
+    args = argparse.Namespace(vehicle=str(path), out=out, json=True, targets="dynamics",
+                              verify=True, ocp_solver="ipopt", ocp_intervals=10, force=False,
+                              cflags="")
+    d = run_export(args)
+    assert d["status"] == "ok" and d["max_rel_error"] <= TOL_PLAIN
+    for f in ("glider_params.h", "glider.h", f"{EXAMPLE}.c", "README.md"):
+        written = (out / f).read_text()
+        assert EVIL_NAME not in written and EVIL_DESCRIPTION not in written, f
+        assert "*/ int evil" not in written and "\n#include <evil.h>" not in written, f
+    hdr = (out / "glider_params.h").read_text()
+    assert c_text(EVIL_NAME) in hdr and c_text(EVIL_DESCRIPTION) in hdr
+    assert c_text(EVIL_NAME) in (out / "README.md").read_text()
+    # the header parses on its own, and none of the vehicle text is left once comments go
+    pre = subprocess.run([*find_compiler().split(), "-std=c99", "-E", "-P",
+                          "glider_params.h"], cwd=out, capture_output=True, text=True)
+    assert pre.returncode == 0, pre.stderr
+    assert "evil" not in pre.stdout and "glider_params_default" in pre.stdout
+    chk = subprocess.run([*find_compiler().split(), "-std=c99", "-Wall", "-Wextra", "-Werror",
+                          "-fsyntax-only", "-x", "c", "glider_params.h"], cwd=out,
+                         capture_output=True, text=True)
+    assert chk.returncode == 0, chk.stderr
+
+
+def test_c_text_and_identifiers():
+    from glider_ocp.codegen import c_identifier, c_text
+
+    assert c_text("kiost_ug400 (m/s^2) [kg m^2]") == "kiost_ug400 (m/s^2) [kg m^2]"
+    assert c_text('a*/b"c\\d\ne?') == 'a\\052/b\\"c\\\\d\\012e\\?'
+    assert c_text("\u00b0") == "\\302\\260"
+    assert c_identifier("rp1-cmd x") == "rp1_cmd_x"
+    assert c_identifier("1a", upper=True) == "_1A"
