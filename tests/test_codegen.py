@@ -75,6 +75,8 @@ def test_files_and_manifest(export, kiost):
     assert "GLIDER_P_MASS" in hdr and "glider_params_default" in hdr
     mk = (export.out / "Makefile").read_text()
     assert "CC ?=" in mk and "CFLAGS ?=" in mk
+    # emitted through a temporary folder that is gone again
+    assert not [p.name for p in export.out.iterdir() if p.name.startswith(".")]
 
 
 def test_unchanged_model_not_regenerated(export, kiost):

@@ -93,8 +93,8 @@ The package is a fixed pipeline, one module per stage:
                            :class:`ExportResult`)
 =========================  ==================================================================
 
-:func:`export_c` runs it: entry points -> emit into a temporary folder beside ``out`` -> move
-the files into ``out`` (the manifest last, so that an interrupted export is regenerated);
+:func:`export_c` runs it: entry points -> emit into a temporary folder inside ``out`` -> move
+the files into place (the manifest last, so that an interrupted export is regenerated);
 ``--verify`` then builds and verifies the tree in ``out``. ``out`` is the one folder this
 package writes into; the command layer chooses and prepares it.
 """
@@ -207,8 +207,8 @@ def export_c(model: GliderModel, out: Path, targets=DEFAULT_TARGETS, *,
     """Generate the C code of ``targets`` for ``model`` into folder ``out``.
 
     The pipeline: the entry points (:class:`VehicleExport`), unless ``out`` already holds
-    them; the tree emitted into a temporary folder beside ``out`` (:func:`~.emit.emit`);
-    the files moved into ``out``, ``manifest.json`` last.
+    them; the tree emitted into a temporary folder inside ``out`` (:func:`~.emit.emit`);
+    the files moved into place, ``manifest.json`` last.
 
     Parameters
     ----------
@@ -247,7 +247,7 @@ def export_c(model: GliderModel, out: Path, targets=DEFAULT_TARGETS, *,
         if old is not None:
             return ExportResult(out, False, old, eps)
     (prepare or _mkdir)(out)
-    tmp = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}."))
+    tmp = Path(tempfile.mkdtemp(dir=out, prefix=".glider-codegen-"))
     try:
         manifest = emit(exp, eps, targets, tmp, mhash, solver_flags(targets, ocp_solver),
                         solver_flags(["ocp"], ocp_solver),

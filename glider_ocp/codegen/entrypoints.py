@@ -33,7 +33,8 @@ from ..simulation import (
     controller_parameters,
     rk4_substeps,
 )
-from ..steady import SteadyGlide, steady_residual
+from ..statics import steady_residual
+from ..steady import SteadyGlide
 
 __all__ = ["DEFAULT_OCP_INTERVALS", "DEFAULT_OCP_SOLVER", "DEFAULT_TARGETS", "FATROP_UNSUPPORTED",
            "OCP_NOT_EVALUATED", "OCP_SOLVERS", "SIM_DT", "SIM_SAMPLE", "SIM_T", "TARGETS",
