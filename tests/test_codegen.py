@@ -4,6 +4,7 @@ One export (dynamics, simulator, steady) is built per session; each test then ch
 property against it: C against CasADi on random valid inputs, the work sizes, the steady
 solver against the package's own Newton solve, the example program (plain, under valgrind
 and with the address/undefined sanitizers), the manifest and the skip of an unchanged model.
+A vehicle whose name and description hold C syntax reaches the generated files escaped only.
 """
 
 from __future__ import annotations

@@ -56,7 +56,7 @@ OCP_NOT_EVALUATED = (
     "compiled and loaded (work sizes checked) but not evaluated: sqpmethod+qrqp does not "
     "converge on the cycle NLP (indefinite QPs that qrqp fails on; regularised, 300 "
     "iterations end 3.5 % from the optimum); use --ocp-solver ipopt")
-#: Why fatrop cannot take the cycle NLP (see the module doc).
+#: Why fatrop cannot take the cycle NLP (see :mod:`glider_ocp.codegen`).
 FATROP_UNSUPPORTED = (
     "--ocp-solver fatrop: fatrop's structure detection rejects the cycle NLP (phase "
     "durations shared by all stages, periodic boundary conditions, control smoothing across "
@@ -106,7 +106,7 @@ class EntryPoint:
     sample: object = None
     c_work: dict[str, int] | None = None
     #: Set for an entry point written as a C loop over a generated step (not by CasADi):
-    #: ``{"step": name, "steps": n, "every": k}`` (see :func:`simulate_driver`).
+    #: ``{"step": name, "steps": n, "every": k}`` (see :func:`.emit.simulate_driver`).
     driver: dict | None = None
     #: The package's own solver of the same problem (the cycle OCP: its CycleOptimizer).
     reference: object = None
@@ -431,7 +431,7 @@ class VehicleExport:
         return make_optimizer(self.model, "speed", "3dof", "collocation", self.ocp_intervals)
 
     def _ocp_solver(self, opt) -> ca.Function:
-        """The nlpsol of ``--ocp-solver`` on the cycle NLP (see the module doc)."""
+        """The nlpsol of ``--ocp-solver`` on the cycle NLP (see :mod:`glider_ocp.codegen`)."""
         if self.ocp_solver == "ipopt":
             # the package's IPOPT settings and the optimizer's own stage-assembled derivative
             # functions, as in Python; error_on_fail makes the generated entry point return
