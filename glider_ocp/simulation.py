@@ -319,7 +319,7 @@ def check_scenario(model: GliderModel, depth: float, pitch_deg: float, dof: str,
         raise InputError(f"output_dt {output_dt!r}: must be a multiple of dt {dt:g} s")
 
 
-def _float_depth(p, dV) -> float:
+def float_depth(p, dV) -> float:
     """Depth [m] at which the vehicle floats at rest with bladder dV (surface model)."""
     sig = p.mass / (p.rho * (p.mass / p.rho + dV))
     return float(p.diameter / 4 * math.atanh(min(max(2 * sig - 1, -0.999999), 0.999999)))
@@ -404,7 +404,7 @@ def simulate(vehicle: Vehicle | GliderModel | str, depth: float = 250.0,
     cvec, ff, (_, dv_climb) = controller_parameters(gm, pvec, depth, theta_t, ctrl, cycles)
 
     # start floating at rest at the surface, light, level, mass centred
-    x0 = dyn.state_vector(z=_float_depth(pn, dv_climb), dV=dv_climb, rp1=0.0,
+    x0 = dyn.state_vector(z=float_depth(pn, dv_climb), dV=dv_climb, rp1=0.0,
                           **({"psi": 0.0} if model == "6dof" else {}))
     z = np.concatenate([x0, [0.0, 0.0, 0.0, 0.0]])
     every = round(output_dt / dt)

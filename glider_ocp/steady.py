@@ -34,7 +34,7 @@ from .errors import InputError
 from .hydro import QUADRATIC_NAMES
 from .model import GliderModel
 from .solvers import STEADY
-from .statics import force_balance, steady_guess, steady_residual  # noqa: F401 (merge)
+from .statics import steady_guess, steady_residual
 from .units import m3_to_l, mps_to_kn, rad_to_deg
 from .variables import Var, VarSet
 

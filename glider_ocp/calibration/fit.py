@@ -19,7 +19,7 @@ drag laws of :class:`glider_ocp.hydro.HydroModel` (any family)::
     D(V, alpha) - F sin(theta - alpha) = 0
     L(V, alpha) + F cos(theta - alpha) = 0,          w = -V sin(theta - alpha)
 
-(written through :func:`glider_ocp.steady.force_balance` with m0 = -F/g). All samples
+(written through :func:`glider_ocp.statics.force_balance` with m0 = -F/g). All samples
 are solved at once by a vectorised Newton iteration on CasADi functions (exact Jacobians).
 
 Calibration

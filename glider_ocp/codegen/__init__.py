@@ -16,7 +16,7 @@ target ``steady``         ``glider_steady_angle`` (glide angle and ballast -> pi
                           position, speed, angle of attack) and ``glider_steady_speed`` (glide
                           angle and horizontal speed -> pitch, moving-mass position, ballast):
                           CasADi's ``fast_newton`` root-finder (code-generatable) on
-                          :func:`~glider_ocp.steady.steady_residual`, started from the
+                          :func:`~glider_ocp.statics.steady_residual`, started from the
                           quadratic-equivalent guess the package's own Newton solve uses
 target ``ocp``            ``glider_cycle_ocp``: the speed-optimal cycle of
                           :func:`~glider_ocp.ocp.make_optimizer` (Legendre collocation, 100

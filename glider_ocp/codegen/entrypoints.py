@@ -23,6 +23,7 @@ import numpy as np
 from .. import solvers
 from ..dynamics import GliderDynamics
 from ..errors import InfeasibleError, InputError
+from ..hydro import QUADRATIC_NAMES
 from ..integrators import rk4_step
 from ..model import GliderModel
 from ..simulation import (
@@ -31,9 +32,10 @@ from ..simulation import (
     ControllerConfig,
     closed_loop_step,
     controller_parameters,
+    float_depth,
     rk4_substeps,
 )
-from ..statics import steady_residual
+from ..statics import steady_guess, steady_residual
 from ..steady import SteadyGlide
 
 __all__ = ["DEFAULT_OCP_INTERVALS", "DEFAULT_OCP_SOLVER", "DEFAULT_TARGETS", "FATROP_UNSUPPORTED",
@@ -143,38 +145,27 @@ def _rename(f: ca.Function, name: str, in_names=None, out_names=None) -> ca.Func
     return ca.Function(name, xs, f.call(xs), in_names or f.name_in(), out_names or f.name_out())
 
 
-# statics: one steady guess
 def _steady_guess(model: GliderModel, mode: str, xi, given, ps, p):
-    """The start of the steady Newton solve: :meth:`SteadyGlide.guess
-    <glider_ocp.steady.SteadyGlide.guess>` written symbolically, with the quadratic-equivalent
-    coefficients at the parameters ``ps`` (``p`` is ``ps`` split by name).
+    """The start of the steady Newton solve: :func:`glider_ocp.statics.steady_guess` (as
+    :meth:`SteadyGlide.guess <glider_ocp.steady.SteadyGlide.guess>`), with the
+    quadratic-equivalent coefficients at the parameters ``ps`` (``p`` is ``ps`` split by name).
 
     ``xi`` is the glide-path angle [rad], ``given`` the ballast [kg] (mode ``"angle"``) or
     the horizontal speed [m/s] (mode ``"speed"``). Returns the scaled unknowns of
     :meth:`VehicleExport._steady_function`: (V, alpha/0.05, theta, rp1/0.05) or
     (alpha/0.05, theta, m0, rp1/0.05).
     """
-    K = model.quadratic_function(model.design_speed, ps)
-    kd0, kd, kl0, kl = K[0], K[1], K[2], K[3]
-    t = ca.tan(xi)
-    t = ca.if_else(ca.fabs(t) > 1e-3, t, ca.sign(xi + 1e-300) * 1e-3)
-    alpha = ca.fmin(ca.fmax(-(kd0 + kl0 * t) / (kl * t), -0.3), 0.3)
-    cd = kd0 + kd * alpha**2
+    K = dict(zip(QUADRATIC_NAMES, ca.vertsplit(model.quadratic_function(model.design_speed, ps)),
+                 strict=True))
     if mode == "angle":
-        V = ca.sqrt(ca.fmax(ca.fabs(given) * p.g * ca.fabs(ca.sin(xi)), 1e-6) / cd)
-        return ca.vertcat(V, alpha / 0.05, xi + alpha, 0.0)
+        V, alpha, theta = steady_guess(K, xi, given, p.g)
+        return ca.vertcat(V, alpha / 0.05, theta, 0.0)
+    _, alpha, theta = steady_guess(K, xi, 0.0, p.g)
     V = given / ca.cos(xi)
-    lift, drag = (kl0 + kl * alpha) * V**2, cd * V**2
+    lift = (K["K_L0"] + K["K_L"] * alpha) * V**2
+    drag = (K["K_D0"] + K["K_D"] * alpha**2) * V**2
     m0 = (lift * ca.cos(xi) - drag * ca.sin(xi)) / p.g
-    return ca.vertcat(alpha / 0.05, xi + alpha, m0, 0.0)
-
-
-# simulation: its private _float_depth, copied (codegen may not reach into simulation's
-# private names; one public float depth belongs in simulation after the merge)
-def _float_depth(p, dV) -> float:
-    """Depth [m] at which the vehicle floats at rest with bladder dV (surface model)."""
-    sig = p.mass / (p.rho * (p.mass / p.rho + dV))
-    return float(p.diameter / 4 * math.atanh(min(max(2 * sig - 1, -0.999999), 0.999999)))
+    return ca.vertcat(alpha / 0.05, theta, m0, 0.0)
 
 
 class VehicleExport:
@@ -267,7 +258,7 @@ class VehicleExport:
         ctrl = ControllerConfig()
         depth, theta_t = 250.0, math.radians(40.0)
         c, _, (_, dv_climb) = controller_parameters(gm, pv, depth, theta_t, ctrl, 1)
-        x0 = self.d3.state_vector(z=_float_depth(pn, dv_climb), dV=dv_climb, rp1=0.0)
+        x0 = self.d3.state_vector(z=float_depth(pn, dv_climb), dV=dv_climb, rp1=0.0)
         return np.concatenate([x0, np.zeros(len(CONTROLLER_STATES))]), c
 
     def _ep_simulator(self) -> list[EntryPoint]:
