@@ -7,6 +7,19 @@ and what is allowed, or the diagnosis a user can act on.
 
 from __future__ import annotations
 
+import threading
+
+#: Set when the user asked the run to stop (Ctrl-C). CasADi's IPOPT interface catches the
+#: KeyboardInterrupt and returns a failed solve, after which a fall-back would go on: long
+#: loops and solver wrappers call :func:`check_interrupt` so that the run stops instead.
+INTERRUPT = threading.Event()
+
+
+def check_interrupt() -> None:
+    """Raise KeyboardInterrupt if the user asked the run to stop (:data:`INTERRUPT`)."""
+    if INTERRUPT.is_set():
+        raise KeyboardInterrupt
+
 
 class GliderError(Exception):
     """Base class of the package's errors."""

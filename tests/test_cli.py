@@ -166,3 +166,24 @@ def test_library_errors_name_quantities_and_the_cli_names_options(capsys):
     err = capsys.readouterr().err.strip()
     assert err.startswith("glider-ocp: --depth 900.0: must be in (0, 400] m")
     assert len(err.splitlines()) == 1
+
+
+def test_ctrl_c_stops_the_run_writes_nothing_and_exits_130(tmp_path, capsys):
+    """Ctrl-C during the cycle solve (IPOPT catches it inside CasADi): exit 130, no folder."""
+    import os
+    import signal
+    import threading
+    import time
+
+    out = tmp_path / "o"
+    timer = threading.Timer(1.0, os.kill, (os.getpid(), signal.SIGINT))
+    t0 = time.monotonic()
+    timer.start()
+    try:
+        rc = main(["optimize", "--problem", "sizing", "--out", str(out)])
+    finally:
+        timer.cancel()
+    assert time.monotonic() - t0 > 1.0  # the run was still going when Ctrl-C came
+    assert rc == 130
+    assert not out.exists()
+    assert "interrupted" in capsys.readouterr().err

@@ -11,10 +11,12 @@ from __future__ import annotations
 
 import argparse
 import os
+import signal
 import sys
+import threading
 from collections.abc import Sequence
 
-from ..errors import GliderError, InfeasibleError, InputError
+from ..errors import INTERRUPT, GliderError, InfeasibleError, InputError, check_interrupt
 from .commands import command_modules
 from .commands.common import add_common
 from .files import dumps, output_transaction
@@ -73,8 +75,25 @@ def option_error(exc: InputError, options: dict[str, str]) -> InputError:
     return exc.for_option(options.get(exc.field, "--" + exc.field.replace("_", "-")))
 
 
+def _on_interrupt(signum, frame) -> None:
+    INTERRUPT.set()
+    raise KeyboardInterrupt
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of the ``glider-ocp`` console script; returns the exit status."""
+    """Entry point of the ``glider-ocp`` console script; returns the exit status (130 after
+    Ctrl-C, with nothing written)."""
+    INTERRUPT.clear()
+    main_thread = threading.current_thread() is threading.main_thread()
+    old = signal.signal(signal.SIGINT, _on_interrupt) if main_thread else None
+    try:
+        return _main(argv)
+    finally:
+        if main_thread:
+            signal.signal(signal.SIGINT, old)
+
+
+def _main(argv: Sequence[str] | None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     want_json = "--json" in argv
     try:
@@ -82,9 +101,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         try:
             with output_transaction(getattr(args, "out", None)):
                 out = args.func(args)
+                check_interrupt()  # a solver that swallowed Ctrl-C: commit nothing
         except InputError as exc:
             raise option_error(exc, getattr(args, "options", {})) from None
     except InfeasibleError as exc:
+        if INTERRUPT.is_set():
+            return 130
         payload = exc.result if isinstance(exc.result, dict) else {}
         payload = {**payload, "status": payload.get("status", "infeasible"),
                    "message": str(exc)}
@@ -95,11 +117,14 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(dumps(payload))
         return exc.exit_code
     except GliderError as exc:
+        if INTERRUPT.is_set():
+            return 130
         print(f"glider-ocp: {exc}", file=sys.stderr)
         if want_json:
             print(dumps({"status": "bad_input", "message": str(exc)}))
         return exc.exit_code
-    except KeyboardInterrupt:  # pragma: no cover
+    except KeyboardInterrupt:
+        print("glider-ocp: interrupted; nothing written", file=sys.stderr)
         return 130
     try:
         print(dumps(out) if want_json else _human(out))
