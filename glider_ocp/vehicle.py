@@ -20,6 +20,9 @@ from .errors import InputError
 from .units import to_si
 
 FAMILIES = ("quadratic", "merckelbach", "seaglider")
+#: A vehicle's mass must lie within these multiples of the water its hull's bounding
+#: cylinder displaces (built-in vehicles: 0.41 to 1.22): a glider floats near neutral.
+MASS_PER_CYLINDER = (0.2, 2.0)
 INF = math.inf
 
 
@@ -128,18 +131,18 @@ SCHEMA: tuple[Field, ...] = (
     _f("pitch_limit_deg", "limits", 0.0, 90.0, lo_open=True, doc="largest |pitch|"),
     _f("aoa_limit_deg", "limits", 0.0, 30.0, lo_open=True, doc="largest |angle of attack|"),
     _f("depth_rating_m", "limits", hi=11000.0, **POS, doc="rated depth"),
-    _f("K_D0_kg_per_m", "hydrodynamics", families=_Q, **NONNEG, doc="D = (K_D0 + K_D a^2) V^2"),
+    _f("K_D0_kg_per_m", "hydrodynamics", families=_Q, **POS, doc="D = (K_D0 + K_D a^2) V^2"),
     _f("K_D_kg_per_m_rad2", "hydrodynamics", families=_Q, **NONNEG, doc="induced drag"),
     _f("K_L0_kg_per_m", "hydrodynamics", families=_Q, default=0.0, doc="L = (K_L0 + K_L a) V^2"),
     _f("K_L_kg_per_m_rad", "hydrodynamics", families=_Q, **NONNEG, doc="lift slope"),
     _f("reference_area_m2", "hydrodynamics", families=_M, **POS, doc="reference area S"),
-    _f("Cd0", "hydrodynamics", families=_M, **NONNEG, doc="parasitic drag coefficient"),
+    _f("Cd0", "hydrodynamics", families=_M, **POS, doc="parasitic drag coefficient"),
     _f("Cd1_hull_per_rad2", "hydrodynamics", families=_M, **NONNEG, doc="hull induced drag"),
     _f("ah_per_rad", "hydrodynamics", families=_M, **NONNEG, doc="hull lift slope"),
     _f("aspect_ratio", "hydrodynamics", families=_M, hi=50.0, **POS, doc="wing aspect ratio"),
     _f("oswald_e", "hydrodynamics", 0.0, 1.0, lo_open=True, families=_M, doc="span efficiency"),
     _f("a_per_deg", "hydrodynamics", families=_S, **NONNEG, doc="Seaglider lift coefficient"),
-    _f("b_pa_quarter", "hydrodynamics", families=_S, **NONNEG, doc="Seaglider drag q^(-1/4)"),
+    _f("b_pa_quarter", "hydrodynamics", families=_S, **POS, doc="Seaglider drag q^(-1/4)"),
     _f("c_per_deg2", "hydrodynamics", families=_S, **NONNEG, doc="Seaglider induced drag"),
     _f("length_ref_m", "hydrodynamics", families=_S, **POS, doc="Seaglider reference length"),
     _f("K_M0_kg", "hydrodynamics", default=0.0, doc="M = (K_M0 + K_M a) V^2 + K_q q"),
@@ -259,6 +262,27 @@ def _check_consistency(v: Vehicle) -> None:
     if max(abs(lo), abs(hi)) > 0.5 * val["length_m"]:
         raise InputError(f"[moving_mass] travel [{lo:g}, {hi:g}] m: must stay inside the hull "
                          f"(|x| <= {0.5 * val['length_m']:g} m)")
+    # what no vehicle can be: far from neutral in its own hull, an inertia no mass inside
+    # the hull and wings can have, a negative added mass other than the estimate's sentinel
+    rho = val["rho_kg_per_m3"]
+    cyl = math.pi / 4 * val["diameter_m"] ** 2 * val["length_m"]  # the hull's bounding cylinder
+    lo_m, hi_m = MASS_PER_CYLINDER[0] * rho * cyl, MASS_PER_CYLINDER[1] * rho * cyl
+    if not lo_m <= val["mass_kg"] <= hi_m:
+        raise InputError(
+            f"[mass] mass_kg = {val['mass_kg']:g}: a glider floats near neutral in its hull; "
+            f"with length_m {val['length_m']:g} and diameter_m {val['diameter_m']:g} (at most "
+            f"{rho * cyl:.3g} kg of water) it must lie in [{lo_m:.3g}, {hi_m:.3g}] kg")
+    reach = {"inertia_xx_kg_m2": 0.5 * max(val["diameter_m"], val["wing_span_m"]),
+             "inertia_yy_kg_m2": 0.5 * val["length_m"], "inertia_zz_kg_m2": 0.5 * val["length_m"]}
+    for k, r in reach.items():
+        top = val["mass_kg"] * r**2
+        if val[k] > top:
+            raise InputError(f"[mass] {k} = {val[k]:g}: must be <= {top:.3g} kg m^2 (all of "
+                             f"mass_kg at {r:g} m from the axis, the hull's or wings' reach)")
+    for k in ("added_mass_x_kg", "added_mass_y_kg", "added_mass_z_kg", "added_inertia_xx_kg_m2",
+              "added_inertia_yy_kg_m2", "added_inertia_zz_kg_m2"):
+        if val[k] < 0 and val[k] != -1.0:
+            raise InputError(f"[mass] {k} = {val[k]:g}: must be >= 0, or -1 to estimate it")
     for k in ("fixed_cg_x_m", "fixed_cg_z_m", "moving_mass_z_m"):
         lim = 0.5 * (val["length_m"] if k == "fixed_cg_x_m" else val["diameter_m"])
         if abs(val[k]) > lim:
