@@ -33,7 +33,9 @@ and :func:`cycle_sensitivity` (the dive-climb cycle OCP with free phase duration
 :class:`~glider_ocp.ocp.CycleOptimizer`), parameters by their public names
 (:func:`resolve_parameters`), elasticities, first-order uncertainty propagation and its
 Monte-Carlo check, finite-difference checks by re-solving, :func:`trajectory_sensitivity`
-of a simulation, the ``glider-ocp sensitivity`` command and the report section.
+of a simulation. The ``glider-ocp sensitivity`` command is
+:mod:`glider_ocp.app.commands.sensitivity`, its report section
+:mod:`glider_ocp.app.report.sensitivity`.
 
 Units: ``jacobian[output][parameter]`` is d(output)/d(parameter), each in the unit its name
 states (``glide_angle_deg`` in degrees, ``pitch_limit_deg`` per degree, ``mean_horizontal_
@@ -43,11 +45,10 @@ Elasticities (d y / d p) (p / y) are dimensionless.
 
 from __future__ import annotations
 
-import csv
 import math
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import casadi as ca
@@ -1215,6 +1216,30 @@ class SensitivityResult:
             terms = np.where(s[None, :] != 0, (self.jacobian * s[None, :]) ** 2, 0.0)
         return {o: float(np.sqrt(np.sum(terms[i]))) for i, o in enumerate(self.outputs)}
 
+    def to_dict(self) -> dict[str, object]:
+        """The JSON object of ``glider-ocp sensitivity`` (its checks added by the command):
+        status, problem, nominal parameters and their rules, outputs, jacobian, elasticity,
+        objective envelope, assumptions, units, ranking, timings [s], and ``one_sided`` when
+        any derivative is one-sided."""
+        out: dict[str, object] = {
+            "status": "ok", "problem": self.problem,
+            "parameters": {q.name: q.nominal for q in self.parameters},
+            "parameter_rules": {q.name: q.rule for q in self.parameters},
+            "outputs": self.outputs,
+            "jacobian": self.table("jacobian"),
+            "elasticity": self.table("elasticity"),
+            "objective_envelope": {q.name: float(v) for q, v in zip(self.parameters,
+                                                                  self.objective_envelope,
+                                                                  strict=True)},
+            "assumptions": self.assumptions,
+            "units": self.units,
+            "ranking": ranking(self),
+            "timings_s": self.timings,
+        }
+        if self.one_sided:
+            out["one_sided"] = self.one_sided
+        return out
+
 
 class GlideProblem:
     """The steady-glide NLP of :class:`~glider_ocp.steady.SteadyGlide` for one mode.
@@ -1633,17 +1658,16 @@ def relative_error(J: np.ndarray, J_fd: np.ndarray, y: np.ndarray,
 
 
 def monte_carlo(problem, res: SensitivityResult, std: dict[str, float], n: int,
-                seed: int = 0, progress: bool | None = None,
+                seed: int = 0, progress: Callable[[int, int], None] | None = None,
                 warm_from: dict | None = None) -> dict:
     """Sample the parameters (independent normals), re-solve warm-started, return the stds.
 
     Returns ``{"std": output -> sample std, "mean": ..., "samples": n_ok, "failed": n_bad}``.
-    A progress bar goes to stderr when stderr is a TTY or ``progress`` is true.
+    ``progress(done, total)`` is called after each re-solve (the command draws a bar).
     """
     rng = np.random.default_rng(seed)
     pfull = problem.p_nominal
     sig = np.array([std.get(q.name, 0.0) for q in res.parameters])
-    show = sys.stderr.isatty() if progress is None else progress
     Y, bad = [], 0
     x_nom = warm_from["x"] if warm_from else None
     for k in range(n):
@@ -1662,12 +1686,8 @@ def monte_carlo(problem, res: SensitivityResult, std: dict[str, float], n: int,
             Y.append(problem.outputs(s["x"], p)[0])
         else:
             bad += 1
-        if show:
-            done = int(30 * (k + 1) / n)
-            sys.stderr.write(f"\rmonte carlo [{'#' * done}{'.' * (30 - done)}] {k + 1}/{n}")
-            sys.stderr.flush()
-    if show:
-        sys.stderr.write("\n")
+        if progress:
+            progress(k + 1, n)
     Y = np.array(Y)
     names = list(res.outputs)
     if len(Y) < 2:
@@ -1710,38 +1730,14 @@ def trajectory_sensitivity(model: GliderModel, x0: np.ndarray, u: np.ndarray, dt
 
 
 # ---------------------------------------------------------------------------------------------
-# CLI
+# the command's defaults, its --std and the ranking of parameters
 # ---------------------------------------------------------------------------------------------
 
+#: The parameters of ``glider-ocp sensitivity`` without ``--params``, per problem.
 DEFAULT_PARAMS = {"glide": ["K_D0", "K_D", "K_L", "K_M", "mass_kg", "rho_kgm3",
                             "ballast_capacity_kg", "pitch_limit_deg", "target_speed_kn"],
                   "cycle": ["K_D0", "K_D", "K_L", "K_M", "mass_kg", "rho_kgm3",
                             "ballast_capacity_kg", "pitch_limit_deg", "moving_mass_kg", "depth_m"]}
-
-
-def add_sensitivity_arguments(parser) -> None:
-    """Options of ``glider-ocp sensitivity`` (with those of ``glide`` and ``optimize``)."""
-    from .ocp import add_optimize_arguments
-
-    parser.add_argument("--problem", choices=("glide", "cycle"), default="glide",
-                        help="glide: the steady glide (default); cycle: the cycle OCP")
-    parser.add_argument("--ballast-kg", type=float, default=None,
-                        help="glide: best angle for this ballast [kg] (else least ballast)")
-    parser.add_argument("--direction", choices=("dive", "climb"), default="dive",
-                        help="glide with --target-speed-kn (default dive)")
-    # the cycle's options, as in optimize (its --problem replaced by ours)
-    add_optimize_arguments(parser, with_problem=False)
-    parser.add_argument("--params", default=None,
-                        help="comma-separated parameter names (default: a standard set)")
-    parser.add_argument("--std", default=None,
-                        help="parameter standard deviations NAME=VALUE,... (named units)")
-    parser.add_argument("--monte-carlo", type=int, default=0, metavar="N",
-                        help="with --std: N warm-started re-solves to check the propagation")
-    parser.add_argument("--fd-check", action="store_true",
-                        help="check every derivative against central differences of re-solves "
-                             "(cycle: at IPOPT tol 1e-12)")
-    parser.add_argument("--progress", action="store_true",
-                        help="show the Monte-Carlo progress bar even when stderr is no TTY")
 
 
 def parse_std(text: str | None, allowed: Sequence[str]) -> dict[str, float]:
@@ -1768,124 +1764,6 @@ def parse_std(text: str | None, allowed: Sequence[str]) -> dict[str, float]:
     return out
 
 
-def build_problem(model: GliderModel, args):
-    """The glide or cycle problem the CLI arguments describe."""
-    if args.problem == "glide":
-        if getattr(args, "ballast_kg", None) is not None:
-            return GlideProblem(model, "best_angle", ballast_kg=args.ballast_kg)
-        ts = None if args.target_speed_kn is None else args.target_speed_kn * KNOT
-        return GlideProblem(model, "min_ballast", target_speed=ts,
-                            direction=1.0 if args.direction == "dive" else -1.0)
-    from .ocp import DEFAULT_INTERVALS, NO_TIME_BUDGET, RANGE_TIME_BUDGET, make_optimizer
-
-    intervals = DEFAULT_INTERVALS if args.intervals is None else args.intervals
-    opt = make_optimizer(model, args.objective, args.model, args.method, intervals,
-                         degree=getattr(args, "degree", None))
-    tgt = None if args.target_speed_kn is None else args.target_speed_kn * KNOT
-    budget = args.time_budget_s  # as optimize: 1 h for range, else practically none
-    if budget is None:
-        budget = RANGE_TIME_BUDGET if args.objective == "range" else NO_TIME_BUDGET
-    q = opt.problem_values(args.depth, args.top_depth, tgt, args.energy_budget_j, budget)
-    return CycleProblem(model, opt, q)
-
-
-def run_sensitivity(args) -> dict:
-    """``glider-ocp sensitivity``: sensitivities, elasticities, propagation, checks, files."""
-    from .app.files import prepare_out
-    from .vehicle import load_vehicle
-
-    if args.monte_carlo < 0:
-        raise InputError(f"--monte-carlo {args.monte_carlo}: must be >= 0")
-    if args.monte_carlo and not args.std:
-        raise InputError("--monte-carlo N needs --std NAME=VALUE,...")
-    names = ([s.strip() for s in args.params.split(",") if s.strip()] if args.params
-             else None)
-    model = GliderModel(load_vehicle(args.vehicle))
-    problem = build_problem(model, args)
-    if names is None:
-        allowed = set(vehicle_parameter_names(model)) | set(problem.problem_names())
-        names = [n for n in DEFAULT_PARAMS[problem.name] if n in allowed]
-    if not names:
-        raise InputError("--params: give at least one parameter name")
-    # validate names and --std before any solve
-    params = resolve_parameters(model, names, problem.problem_names(), problem.bound_names())
-    std = parse_std(args.std, [q.name for q in params])
-    sol = problem.solve(problem.p_nominal)
-    check = _verify_cycle(problem, sol)
-    # as optimize: a cycle that fails the re-simulation check on the default transcription
-    # is solved again at the fall-back degree, then on the finer grid, where the user left
-    # them free; the sensitivities are taken of the first optimum that passes
-    from .ocp import DEFAULT_INTERVALS, refinement_steps
-
-    free_grid = getattr(args, "intervals", None) is None
-    base = DEFAULT_INTERVALS if free_grid else args.intervals
-    for n, d in refinement_steps(args.method, base, getattr(args, "degree", None), free_grid):
-        if not (check and check["status"] == "verification_failed"):
-            break
-        args.intervals, args.degree = n, d
-        problem = build_problem(model, args)
-        sol = problem.solve(problem.p_nominal)
-        check = _verify_cycle(problem, sol)
-    if check and check["status"] != "ok":
-        # as optimize: no numbers for a cycle that does not fly as planned
-        raise InfeasibleError(sol["result"].message, {"status": check["status"],
-                                                      "verification": check})
-    res = sensitivity(problem, names, sol)
-    out: dict[str, object] = {
-        "status": "ok", "problem": problem.name,
-        "parameters": {q.name: q.nominal for q in res.parameters},
-        "parameter_rules": {q.name: q.rule for q in res.parameters},
-        "outputs": res.outputs,
-        "jacobian": res.table("jacobian"),
-        "elasticity": res.table("elasticity"),
-        "objective_envelope": {q.name: float(v) for q, v in zip(res.parameters,
-                                                              res.objective_envelope,
-                                                              strict=True)},
-        "assumptions": res.assumptions,
-        "units": res.units,
-        "ranking": ranking(res),
-        "timings_s": res.timings,
-    }
-    if res.one_sided:
-        out["one_sided"] = res.one_sided
-    if check:
-        out["verification"] = check
-    if args.fd_check:
-        J_fd = finite_differences(problem, res, warm_from=sol, tight=True)
-        rel = relative_error(res.central(), J_fd, np.array(list(res.outputs.values())),
-                             res.parameters)
-        out["fd_check"] = float(np.max(rel))
-        out["fd_check_detail"] = {o: {q.name: float(rel[i, j])
-                                      for j, q in enumerate(res.parameters)}
-                                  for i, o in enumerate(res.outputs)}
-    if std:
-        out["propagated_std"] = res.propagate(std)
-        if args.monte_carlo:
-            mc = monte_carlo(problem, res, std, args.monte_carlo,
-                             progress=True if args.progress else None, warm_from=sol)
-            out["monte_carlo_std"] = mc["std"]
-            out["monte_carlo"] = {"samples": mc["samples"], "failed": mc["failed"],
-                                  "mean": mc["mean"]}
-    if prepare_out(args.out):
-        out["files"] = write_files(res, args.out)
-    return out
-
-
-def _verify_cycle(problem, sol: dict) -> dict | None:
-    """The CVODES re-simulation check of a cycle optimum (None for a glide or a failed solve):
-    status, final position error [m], largest constraint violation and the degree."""
-    if not isinstance(problem, CycleProblem) or not sol["ok"]:
-        return None
-    res = sol["result"]
-    npar = len(problem.model.params)
-    pfull = problem.p_nominal
-    problem.opt.verify(res, pfull[:npar], pfull[npar:])
-    return {"status": res.status, "resim_final_error": res.resim_final_error,
-            "max_constraint_violation": res.max_constraint_violation,
-            "collocation_degree": getattr(problem.opt.method, "degree", None),
-            "intervals": problem.opt.method.intervals}
-
-
 def ranking(res: SensitivityResult, output: str | None = None) -> list[dict]:
     """Parameters ranked by |elasticity| of one output (default: the headline output)."""
     if output is None:
@@ -1896,120 +1774,3 @@ def ranking(res: SensitivityResult, output: str | None = None) -> list[dict]:
     return [{"parameter": res.parameters[j].name, "output": output,
              "elasticity": float(E[j]), "derivative": float(res.jacobian[i, j])}
             for j in order]
-
-
-def write_files(res: SensitivityResult, out) -> list[str]:
-    """``sensitivity_elasticity.csv`` (output x parameter) and ``sensitivity_tornado.png``."""
-    from .app.files import atomic_write, save_figure
-
-    path = out / "sensitivity_elasticity.csv"
-
-    def w(tmp):
-        with open(tmp, "w", newline="", encoding="utf-8") as fh:
-            wr = csv.writer(fh)
-            wr.writerow(["output", *(q.name for q in res.parameters)])
-            for i, o in enumerate(res.outputs):
-                wr.writerow([o, *(f"{v:.10g}" for v in res.elasticity[i])])
-    atomic_write(path, w)
-    fig = tornado(res)
-    save_figure(fig, out / "sensitivity_tornado.png")
-    return [str(path), str(out / "sensitivity_tornado.png")]
-
-
-def tornado(res: SensitivityResult, output: str | None = None, swing: float = 0.1,
-            title: str | None = None):
-    """Tornado plot: the output's first-order change for each parameter moved by +-swing."""
-    from .app.plots import new_axes
-
-    rows = ranking(res, output)
-    out_name = rows[0]["output"] if rows else (output or "")
-    y0 = res.outputs[out_name]
-    fig, ax = new_axes(size=(6.4, 0.35 * max(len(rows), 4) + 1.2))
-    labels = []
-    for k, r in enumerate(reversed(rows)):
-        e = 0.0 if not math.isfinite(r["elasticity"]) else r["elasticity"]
-        lo, hi = -e * swing * 100, e * swing * 100
-        ax.barh(k, hi, color="C3" if hi > 0 else "C0")
-        ax.barh(k, lo, color="C0" if hi > 0 else "C3")
-        labels.append(r["parameter"])
-    ax.set_yticks(range(len(labels)))
-    ax.set_yticklabels(labels)
-    ax.axvline(0, color="k", lw=0.8)
-    ax.set_xlabel(f"change of {out_name} [%] for a parameter {100 * swing:.0f} % up (red) / "
-                  "down (blue)")
-    ax.set_title(title or f"{res.problem}: {out_name} = {y0:.4g} (first order)")
-    return fig
-
-
-# ---------------------------------------------------------------------------------------------
-# report section
-# ---------------------------------------------------------------------------------------------
-
-REPORT_PARAMS = ["K_D0", "K_D", "K_L", "K_M", "mass_kg", "rho_kgm3", "ballast_capacity_kg",
-                 "pitch_limit_deg", "aoa_limit_deg", "moving_mass_travel_max",
-                 "target_speed_kn"]
-
-
-def report_section(ctx) -> str:
-    """Sensitivity section: what the design-speed glide depends on, and the drag ambiguity.
-
-    The least ballast for the design speed (the steady glide, a fraction of a second):
-    ranked elasticities, a tornado plot, and the first-order and exact move of the design
-    between the paper's two drag readings (the K_D0 of 5.4 N at 1 m/s against Cd 0.29).
-    """
-    m = ctx.model
-    prob = GlideProblem(m, "min_ballast")
-    allowed = set(vehicle_parameter_names(m)) | set(prob.problem_names())
-    names = [n for n in REPORT_PARAMS if n in allowed]
-    try:
-        res = sensitivity(prob, names)
-    except InfeasibleError as exc:
-        ctx.results["sensitivity"] = {"status": "refused", "message": str(exc)}
-        return f"## Sensitivity of the design\n\nNot available: {exc}.\n"
-    rank = ranking(res)
-    fig = tornado(res, title=f"least ballast for {m.design_speed / KNOT:.2f} kn")
-    img = ctx.figure("sensitivity_tornado.png", fig)
-    # the drag ambiguity: the paper's two readings of K_D0
-    K = m.quadratic_coefficients()["K_D0"]
-    readings = getattr(ctx, "readings", None)
-    k_alt = None
-    if readings:
-        keys = list(readings)
-        if len(keys) > 1:
-            k_alt = m.quadratic_coefficients(p=readings[keys[-1]])["K_D0"]
-    i_b = res.output_names.index("ballast_kg")
-    j_k = [q.name for q in res.parameters].index("K_D0") if "K_D0" in names else None
-    lines = [f"| {r['parameter']} | {r['elasticity']:.3g} | {r['derivative']:.4g} |"
-             for r in rank]
-    drag = ""
-    rj = {}
-    if j_k is not None and k_alt is not None:
-        dK = k_alt - K
-        first = res.outputs["ballast_kg"] + res.jacobian[i_b, j_k] * dK
-        lifted = None
-        if ctx.results.get("differences", {}).get("ballast_for_target_cd029_lifted_kg"):
-            lifted = ctx.results["differences"]["ballast_for_target_cd029_lifted_kg"]
-        drag = (f"\n\nThe paper's drag ambiguity: K_D0 = {K:.3g} kg/m (5.4 N at 1 m/s) against "
-                f"{k_alt:.3g} kg/m (Cd 0.29 on the frontal area), a change of {dK:+.3g} kg/m. "
-                f"To first order the 2 kn ballast moves from {res.outputs['ballast_kg']:.3f} kg "
-                f"by {res.jacobian[i_b, j_k] * dK:+.3f} kg to {first:.3f} kg"
-                + (f"; the exact re-solve with the limits lifted needs {lifted:.3f} kg"
-                   if isinstance(lifted, float) and math.isfinite(lifted) else "")
-                + f" (the engine holds {m.vehicle.ballast_limits[1]:.3g} kg).")
-        rj = {"K_D0_file": K, "K_D0_cd029": k_alt, "ballast_first_order_kg": first}
-    a = res.assumptions
-    ctx.results["sensitivity"] = {"status": "ok", "outputs": res.outputs,
-                                  "elasticity": res.table("elasticity"),
-                                  "jacobian": res.table("jacobian"),
-                                  "ranking": rank, "assumptions": a, **rj}
-    top = ", ".join(f"{r['parameter']} ({r['elasticity']:+.2f})" for r in rank[:3])
-    return (f"## Sensitivity of the design\n\nExact sensitivities of the least ballast for "
-            f"{m.design_speed / KNOT:.2f} kn (implicit function theorem on the KKT system of "
-            f"the steady-glide NLP; active set of {a['active_set_size']} constraints, LICQ "
-            f"{'holds' if a['licq'] else 'fails'}, strict complementarity "
-            f"{'holds' if a['strict_complementarity'] else 'fails'}). The design depends "
-            f"most on {top} (elasticities: % change of the ballast per % change of the "
-            "parameter).\n\n| parameter | elasticity of ballast | d ballast / d parameter |\n"
-            "|---|---|---|\n" + "\n".join(lines) + f"\n\n![tornado]({img})" + drag + "\n")
-
-

@@ -10,20 +10,19 @@ import numpy as np
 import pytest
 
 from glider_ocp import GliderModel, load_vehicle
+from glider_ocp.app.commands.sensitivity import add_arguments, build_problem
+from glider_ocp.app.commands.sensitivity import run as run_sensitivity
 from glider_ocp.errors import InfeasibleError, InputError
 from glider_ocp.sensitivity import (
     CycleProblem,
     GlideProblem,
     KKTSensitivity,
     SensitivityRefused,
-    add_sensitivity_arguments,
-    build_problem,
     finite_differences,
     monte_carlo,
     parse_std,
     relative_error,
     resolve_parameters,
-    run_sensitivity,
     sensitivity,
     trajectory_sensitivity,
 )
@@ -132,7 +131,7 @@ def test_propagation_agrees_with_monte_carlo(kiost):
            "mass_kg": 0.2}
     lin = res.propagate(std)
     n = 300
-    mc = monte_carlo(prob, res, std, n, seed=1, progress=False, warm_from=sol)
+    mc = monte_carlo(prob, res, std, n, seed=1, warm_from=sol)
     # sample std of n normals: relative standard error 1 / sqrt(2 (n - 1)) ~ 4 %
     tol = 4 / np.sqrt(2 * (n - 1))
     for key in ("ballast_kg", "glide_angle_deg", "pitch_deg"):
@@ -195,7 +194,7 @@ def _args(argv):
 
     parser = argparse.ArgumentParser()
     _common(parser)
-    add_sensitivity_arguments(parser)
+    add_arguments(parser)
     return parser.parse_args(argv)
 
 

@@ -20,6 +20,7 @@ from ..units import KNOT, LITRE
 
 if TYPE_CHECKING:
     from ..ocp import CycleResult
+    from ..sensitivity import SensitivityResult
     from ..simulation import SimulationResult
 
 
@@ -179,6 +180,37 @@ def plot_schedule(axes, res: CycleResult):
 
 # -- sensitivities ----------------------------------------------------------------------------
 # (plots of glider_ocp.sensitivity results)
+def tornado_axes(res: SensitivityResult):
+    """A figure and its axes sized for :func:`plot_tornado` of ``res`` (one bar per
+    parameter)."""
+    return new_axes(size=(6.4, 0.35 * max(len(res.parameters), 4) + 1.2))
+
+
+def plot_tornado(ax, res: SensitivityResult, output: str | None = None, swing: float = 0.1,
+                 title: str | None = None):
+    """Tornado plot: the output's first-order change [%] for each parameter moved by +-swing
+    (a fraction), parameters ranked by |elasticity| (default output: the headline one);
+    returns ``ax``."""
+    from ..sensitivity import ranking
+
+    rows = ranking(res, output)
+    out_name = rows[0]["output"] if rows else (output or "")
+    y0 = res.outputs[out_name]
+    labels = []
+    for k, r in enumerate(reversed(rows)):
+        e = 0.0 if not np.isfinite(r["elasticity"]) else r["elasticity"]
+        lo, hi = -e * swing * 100, e * swing * 100
+        ax.barh(k, hi, color="C3" if hi > 0 else "C0")
+        ax.barh(k, lo, color="C0" if hi > 0 else "C3")
+        labels.append(r["parameter"])
+    ax.set_yticks(range(len(labels)))
+    ax.set_yticklabels(labels)
+    ax.axvline(0, color="k", lw=0.8)
+    ax.set_xlabel(f"change of {out_name} [%] for a parameter {100 * swing:.0f} % up (red) / "
+                  "down (blue)")
+    ax.set_title(title or f"{res.problem}: {out_name} = {y0:.4g} (first order)")
+    return ax
+
 
 
 # -- calibration and speed --------------------------------------------------------------------

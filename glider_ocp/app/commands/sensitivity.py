@@ -1,20 +1,194 @@
-"""``glider-ocp sensitivity``: exact sensitivities of optima."""
+"""``glider-ocp sensitivity``: exact sensitivities of optima.
+
+The glide or cycle problem the options describe (:func:`build_problem`), its optimum checked
+as ``optimize`` checks a cycle (re-simulation, then the finer transcriptions of
+:func:`~glider_ocp.ocp.refinement_steps`), its sensitivities, elasticities and ranking, with
+``--std`` the propagated standard deviations (and with ``--monte-carlo`` their Monte-Carlo
+check), with ``--fd-check`` finite differences of re-solves; with ``--out`` the elasticity
+table as CSV and the tornado plot.
+"""
 
 from __future__ import annotations
 
 import argparse
+import sys
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+from ...errors import InfeasibleError, InputError
+from ...model import GliderModel
+from ...sensitivity import (
+    DEFAULT_PARAMS,
+    CycleProblem,
+    GlideProblem,
+    SensitivityResult,
+    finite_differences,
+    monte_carlo,
+    parse_std,
+    relative_error,
+    resolve_parameters,
+    sensitivity,
+    vehicle_parameter_names,
+)
+from ...units import KNOT
+from ..files import format_float, prepare_out, save_figure, write_text
+from ..plots import plot_tornado, tornado_axes
+from .common import model_of
+from .optimize import add_cycle_arguments
 
 NAME = "sensitivity"
 HELP = "exact sensitivities of optima"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    from ...sensitivity import add_sensitivity_arguments
+    """Options of ``glider-ocp sensitivity`` (with those of ``glide`` and ``optimize``)."""
+    parser.add_argument("--problem", choices=("glide", "cycle"), default="glide",
+                        help="glide: the steady glide (default); cycle: the cycle OCP")
+    parser.add_argument("--ballast-kg", type=float, default=None,
+                        help="glide: best angle for this ballast [kg] (else least ballast)")
+    parser.add_argument("--direction", choices=("dive", "climb"), default="dive",
+                        help="glide with --target-speed-kn (default dive)")
+    # the cycle's options, as in optimize (its --problem replaced by ours)
+    add_cycle_arguments(parser)
+    parser.add_argument("--params", default=None,
+                        help="comma-separated parameter names (default: a standard set)")
+    parser.add_argument("--std", default=None,
+                        help="parameter standard deviations NAME=VALUE,... (named units)")
+    parser.add_argument("--monte-carlo", type=int, default=0, metavar="N",
+                        help="with --std: N warm-started re-solves to check the propagation")
+    parser.add_argument("--fd-check", action="store_true",
+                        help="check every derivative against central differences of re-solves "
+                             "(cycle: at IPOPT tol 1e-12)")
+    parser.add_argument("--progress", action="store_true",
+                        help="show the Monte-Carlo progress bar even when stderr is no TTY")
 
-    add_sensitivity_arguments(parser)
+
+def build_problem(model: GliderModel, args: argparse.Namespace) -> GlideProblem | CycleProblem:
+    """The glide or cycle problem the CLI arguments describe."""
+    if args.problem == "glide":
+        if getattr(args, "ballast_kg", None) is not None:
+            return GlideProblem(model, "best_angle", ballast_kg=args.ballast_kg)
+        ts = None if args.target_speed_kn is None else args.target_speed_kn * KNOT
+        return GlideProblem(model, "min_ballast", target_speed=ts,
+                            direction=1.0 if args.direction == "dive" else -1.0)
+    # read at call time: the grid's default is a knob of the ocp module
+    from ...ocp import DEFAULT_INTERVALS, NO_TIME_BUDGET, RANGE_TIME_BUDGET, make_optimizer
+
+    intervals = DEFAULT_INTERVALS if args.intervals is None else args.intervals
+    opt = make_optimizer(model, args.objective, args.model, args.method, intervals,
+                         degree=getattr(args, "degree", None))
+    tgt = None if args.target_speed_kn is None else args.target_speed_kn * KNOT
+    budget = args.time_budget_s  # as optimize: 1 h for range, else practically none
+    if budget is None:
+        budget = RANGE_TIME_BUDGET if args.objective == "range" else NO_TIME_BUDGET
+    q = opt.problem_values(args.depth, args.top_depth, tgt, args.energy_budget_j, budget)
+    return CycleProblem(model, opt, q)
 
 
 def run(args: argparse.Namespace) -> dict:
-    from ...sensitivity import run_sensitivity
+    """``glider-ocp sensitivity``: sensitivities, elasticities, propagation, checks, files."""
+    if args.monte_carlo < 0:
+        raise InputError(f"--monte-carlo {args.monte_carlo}: must be >= 0")
+    if args.monte_carlo and not args.std:
+        raise InputError("--monte-carlo N needs --std NAME=VALUE,...")
+    names = ([s.strip() for s in args.params.split(",") if s.strip()] if args.params
+             else None)
+    model = model_of(args)
+    problem = build_problem(model, args)
+    if names is None:
+        allowed = set(vehicle_parameter_names(model)) | set(problem.problem_names())
+        names = [n for n in DEFAULT_PARAMS[problem.name] if n in allowed]
+    if not names:
+        raise InputError("--params: give at least one parameter name")
+    # validate names and --std before any solve
+    params = resolve_parameters(model, names, problem.problem_names(), problem.bound_names())
+    std = parse_std(args.std, [q.name for q in params])
+    sol = problem.solve(problem.p_nominal)
+    check = verify_cycle(problem, sol)
+    # as optimize: a cycle that fails the re-simulation check on the default transcription
+    # is solved again at the fall-back degree, then on the finer grid, where the user left
+    # them free; the sensitivities are taken of the first optimum that passes
+    from ...ocp import DEFAULT_INTERVALS, refinement_steps
 
-    return run_sensitivity(args)
+    free_grid = getattr(args, "intervals", None) is None
+    base = DEFAULT_INTERVALS if free_grid else args.intervals
+    for n, d in refinement_steps(args.method, base, getattr(args, "degree", None), free_grid):
+        if not (check and check["status"] == "verification_failed"):
+            break
+        args.intervals, args.degree = n, d
+        problem = build_problem(model, args)
+        sol = problem.solve(problem.p_nominal)
+        check = verify_cycle(problem, sol)
+    if check and check["status"] != "ok":
+        # as optimize: no numbers for a cycle that does not fly as planned
+        raise InfeasibleError(sol["result"].message, {"status": check["status"],
+                                                      "verification": check})
+    res = sensitivity(problem, names, sol)
+    out = res.to_dict()
+    if check:
+        out["verification"] = check
+    if args.fd_check:
+        J_fd = finite_differences(problem, res, warm_from=sol, tight=True)
+        rel = relative_error(res.central(), J_fd, np.array(list(res.outputs.values())),
+                             res.parameters)
+        out["fd_check"] = float(np.max(rel))
+        out["fd_check_detail"] = {o: {q.name: float(rel[i, j])
+                                      for j, q in enumerate(res.parameters)}
+                                  for i, o in enumerate(res.outputs)}
+    if std:
+        out["propagated_std"] = res.propagate(std)
+        if args.monte_carlo:
+            bar = progress_bar() if args.progress or sys.stderr.isatty() else None
+            mc = monte_carlo(problem, res, std, args.monte_carlo, progress=bar, warm_from=sol)
+            out["monte_carlo_std"] = mc["std"]
+            out["monte_carlo"] = {"samples": mc["samples"], "failed": mc["failed"],
+                                  "mean": mc["mean"]}
+    if prepare_out(args.out):
+        out["files"] = write_files(res, args.out)
+    return out
+
+
+def verify_cycle(problem: GlideProblem | CycleProblem, sol: dict) -> dict | None:
+    """The CVODES re-simulation check of a cycle optimum (None for a glide or a failed solve):
+    status, final position error [m], largest constraint violation and the degree."""
+    if not isinstance(problem, CycleProblem) or not sol["ok"]:
+        return None
+    res = sol["result"]
+    npar = len(problem.model.params)
+    pfull = problem.p_nominal
+    problem.opt.verify(res, pfull[:npar], pfull[npar:])
+    return {"status": res.status, "resim_final_error": res.resim_final_error,
+            "max_constraint_violation": res.max_constraint_violation,
+            "collocation_degree": getattr(problem.opt.method, "degree", None),
+            "intervals": problem.opt.method.intervals}
+
+
+def progress_bar(width: int = 30, stream=None) -> Callable[[int, int], None]:
+    """The Monte-Carlo progress bar on stderr: a ``progress(done, total)`` callback."""
+    stream = sys.stderr if stream is None else stream
+
+    def show(done: int, total: int) -> None:
+        k = int(width * done / total)
+        stream.write(f"\rmonte carlo [{'#' * k}{'.' * (width - k)}] {done}/{total}")
+        if done == total:
+            stream.write("\n")
+        stream.flush()
+    return show
+
+
+def write_files(res: SensitivityResult, out: Path) -> list[str]:
+    """``sensitivity_elasticity.csv`` (a row per output, a column per parameter, every value
+    at full float64 precision) and ``sensitivity_tornado.png``."""
+    out = Path(out)
+    path = out / "sensitivity_elasticity.csv"
+    # the first column holds the output names: app.files.write_csv takes numeric columns only
+    rows = [",".join(["output", *(q.name for q in res.parameters)])]
+    rows += [",".join([o, *map(format_float, res.elasticity[i].tolist())])
+             for i, o in enumerate(res.outputs)]
+    write_text(path, "\n".join(rows) + "\n")
+    fig, ax = tornado_axes(res)
+    plot_tornado(ax, res)
+    save_figure(fig, out / "sensitivity_tornado.png")
+    return [str(path), str(out / "sensitivity_tornado.png")]
