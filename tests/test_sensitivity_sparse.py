@@ -6,7 +6,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
-import glider_ocp.sensitivity as sens
+import glider_ocp.sensitivity.kkt as sens
 from glider_ocp.sensitivity import KKTSensitivity, SensitivityRefused
 
 N = 700  # n + m above DENSE_MAX: the sparse path

@@ -1,4 +1,4 @@
-"""Exact parametric sensitivities of every optimum, and what parameter uncertainty does to them.
+"""The generic KKT machinery: parametric sensitivities of any NLP's optimum.
 
 For an NLP ``min f(x, p) s.t. lbg <= g(x, p) <= ubg, lbx <= x <= ubx`` solved at ``x*`` with
 multipliers ``lam_g, lam_x`` (CasADi's sign convention: the Lagrangian is
@@ -15,32 +15,20 @@ system gives::
 and the envelope theorem gives the objective's gradient from the multipliers alone,
 df*/dp = dL/dp = df/dp + lam_g' dg/dp, a cross-check of the first.
 
-:class:`KKTSensitivity` does this for any CasADi NLP: it identifies the active set with a
-tolerance and settles it on the linearised KKT system, merges a bound stated twice (a bound
-and an equality on the same variable, e.g. the initial state) and keeps constraints that
-others structurally imply out of the KKT matrix, polishes the IPOPT point by Newton's method
-on the active-set KKT system (IPOPT stops at a barrier parameter of ~1e-9, whose interior
-offsets would otherwise blur the derivatives), checks LICQ, strict complementarity and the
-inertia of the KKT matrix, gives the one-sided derivatives where a weakly active constraint
-moves, and refuses (:class:`SensitivityRefused`) rather than return numbers that may be
-wrong. Dense numpy linear algebra serves small systems (SVD for LICQ, eigenvalues of the
-reduced Hessian); OCP-sized ones get one sparse LDL' factorisation (``casadi.ldl``) of an
-equilibrated quasi-definite form of the KKT matrix, bordered as the active set grows, every
-solve refined against the exact KKT matrix and checked by its residual.
-
-On top: :func:`glide_sensitivity` (the steady glide, :class:`~glider_ocp.steady.SteadyGlide`)
-and :func:`cycle_sensitivity` (the dive-climb cycle OCP with free phase durations,
-:class:`~glider_ocp.ocp.CycleOptimizer`), parameters by their public names
-(:func:`resolve_parameters`), elasticities, first-order uncertainty propagation and its
-Monte-Carlo check, finite-difference checks by re-solving, :func:`trajectory_sensitivity`
-of a simulation. The ``glider-ocp sensitivity`` command is
-:mod:`glider_ocp.app.commands.sensitivity`, its report section
-:mod:`glider_ocp.app.report.sensitivity`.
-
-Units: ``jacobian[output][parameter]`` is d(output)/d(parameter), each in the unit its name
-states (``glide_angle_deg`` in degrees, ``pitch_limit_deg`` per degree, ``mean_horizontal_
-speed_kn`` in knots); names without a unit suffix (K_D0 [kg/m], K_L [kg/m/rad], ...) are SI.
-Elasticities (d y / d p) (p / y) are dimensionless.
+:class:`KKTSensitivity` does this for any CasADi NLP {x, p, f, g} with its bounds and a
+solution (primal point and multipliers), nothing problem-specific: it identifies the active
+set with a tolerance and settles it on the linearised KKT system, merges a bound stated twice
+(a bound and an equality on the same variable, e.g. the initial state) and keeps constraints
+that others structurally imply out of the KKT matrix, polishes the IPOPT point by Newton's
+method on the active-set KKT system (IPOPT stops at a barrier parameter of ~1e-9, whose
+interior offsets would otherwise blur the derivatives), checks LICQ, strict complementarity
+and the inertia of the KKT matrix, gives the one-sided derivatives where a weakly active
+constraint moves (a small LCP, :func:`_lcp`), and refuses (:class:`SensitivityRefusedError`)
+rather than return numbers that may be wrong. Dense numpy linear algebra serves small systems
+(SVD for LICQ, eigenvalues of the reduced Hessian); larger ones get one sparse LDL'
+factorisation (``casadi.ldl``) of an equilibrated quasi-definite form of the KKT matrix,
+bordered as the active set grows, every solve refined against the exact KKT matrix and
+checked by its residual.
 """
 
 from __future__ import annotations
@@ -48,19 +36,15 @@ from __future__ import annotations
 import math
 import sys
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import casadi as ca
 import numpy as np
 
-from .errors import InfeasibleError, InputError
-from .model import GliderModel
-from .units import KNOT, to_si
+__all__ = ["DENSE_MAX", "KINK_TOL", "MAX_PREDICT", "SOLVE_TOL", "SOLVE_TOL_REFINE", "KKTPoint",
+           "KKTSensitivity", "SensitivityRefused", "SensitivityRefusedError"]
 
-# ---------------------------------------------------------------------------------------------
-# the KKT machinery
-# ---------------------------------------------------------------------------------------------
 
 #: Largest KKT system solved with dense numpy linear algebra.
 DENSE_MAX = 600
@@ -398,6 +382,14 @@ class KKTSensitivity:
         its own bound; the implied constraints must then not move, or move only inward
         where their multiplier is zero); the primal sensitivities are then unique, the
         multipliers not.
+
+    Attributes
+    ----------
+    solver : casadi.Function
+        The ``nlpsol`` (``solver`` or, without it, a silent IPOPT one on ``nlp``).
+    nlp_grad : casadi.Function
+        The solver's ``nlp_grad``: (x, p, lam_f, lam_g) -> (f, g, grad_x L, grad_p L) of
+        L = lam_f f + lam_g' g.
     """
 
     def __init__(self, nlp: dict | None, lbg, ubg, solver: ca.Function | None = None,
@@ -419,7 +411,7 @@ class KKTSensitivity:
         self.ng = solver.size1_out("g")
         self._hess = solver.get_function("nlp_hess_l")
         self._jac = solver.get_function("nlp_jac_g")
-        self._grad = solver.get_function("nlp_grad")
+        self.nlp_grad = solver.get_function("nlp_grad")
 
     # -- evaluation helpers ------------------------------------------------------------------
     def _H(self, x, p, lam_g) -> ca.DM:
@@ -428,7 +420,7 @@ class KKTSensitivity:
 
     def _eval(self, x, p, lam_g):
         """f, g, grad_x (f + lam_g' g), grad_p (f + lam_g' g), dg/dx."""
-        fv, gv, gx, gp = self._grad(x, p, 1.0, lam_g)
+        fv, gv, gx, gp = self.nlp_grad(x, p, 1.0, lam_g)
         _, A = self._jac(x, p)
         return float(fv), np.array(gv).ravel(), np.array(gx).ravel(), np.array(gp).ravel(), A
 
@@ -447,7 +439,7 @@ class KKTSensitivity:
             else:
                 xs, ps = ca.SX.sym("x", self.nx), ca.SX.sym("p", self.np_)
                 lam, d = ca.SX.sym("lam_g", self.ng), ca.SX.sym("d", self.np_)
-                fv, gv, gx, _ = self._grad(xs, ps, 1.0, lam)
+                fv, gv, gx, _ = self.nlp_grad(xs, ps, 1.0, lam)
                 self._dir1 = ca.Function("kkt_dir", [xs, ps, lam, d],
                                          [ca.jtimes(ca.vertcat(gx, gv, fv), ps, d)])
         return time.perf_counter() - t0
@@ -783,7 +775,7 @@ class KKTSensitivity:
 
     def _eval_light(self, x, p, lam_g):
         """f, g, grad_x (f + lam_g' g)."""
-        fv, gv, gx, _ = self._grad(x, p, 1.0, lam_g)
+        fv, gv, gx, _ = self.nlp_grad(x, p, 1.0, lam_g)
         return float(fv), np.array(gv).ravel(), np.array(gx).ravel()
 
     def _ready(self, state, act_g, act_x, x, p, lam_g, A, H=None) -> list:
@@ -886,9 +878,9 @@ class KKTSensitivity:
             if movers.any():
                 dx, info, extra = self._one_sided(pt, dx, mot, movers, Cw, sig, wg, wx, names,
                                                   out_jac, out_floor, one_sided == "report")
-        _, _, gfx, _ = self._grad(pt.x, pt.p, 1.0, np.zeros(self.ng))
+        _, _, gfx, _ = self.nlp_grad(pt.x, pt.p, 1.0, np.zeros(self.ng))
         df = np.array(gfx).ravel() @ dx + fpD
-        env = np.array(self._grad(pt.x, pt.p, 1.0, pt.lam_g)[3]).ravel() @ D
+        env = np.array(self.nlp_grad(pt.x, pt.p, 1.0, pt.lam_g)[3]).ravel() @ D
         if dbound_x is not None:  # bound multipliers price a moving bound
             env = env - pt.lam_x @ dbx
         pt.assumptions["weakly_active_implied"] = bool(nw)
@@ -990,787 +982,3 @@ def _wrong_sign(val, lo, hi, lam, tol) -> bool:
     at_hi = abs(val - hi) <= abs(val - lo)
     return bool(lam < -tol if at_hi else lam > tol)
 
-
-# ---------------------------------------------------------------------------------------------
-# parameters by public name
-# ---------------------------------------------------------------------------------------------
-
-#: Summary names (``glider-ocp vehicle --json``) that are derived, with their rule.
-_SUMMARY = {
-    "mass_kg": ("mass", 1.0, "kg"),
-    "rho_kgm3": ("rho", 1.0, "kg/m^3"),
-    "depth_rating_m": ("depth_rating", 1.0, "m"),
-    "pitch_limit_deg": ("pitch_limit", math.pi / 180, "deg"),
-    "aoa_limit_deg": ("aoa_limit", math.pi / 180, "deg"),
-    "design_speed_mps": ("design_speed", 1.0, "m/s"),
-}
-#: The family parameter that carries each equivalent quadratic coefficient.
-_FAMILY_K = {"merckelbach": {"K_D0": "Cd0", "K_D": "Cd1_hull", "K_L": "ah"},
-             "seaglider": {"K_D0": "b", "K_D": "c", "K_L": "a"}}
-_K_UNITS = {"K_D0": "kg/m", "K_D": "kg/m/rad^2", "K_L0": "kg/m", "K_L": "kg/m/rad",
-            "K_M0": "kg", "K_M": "kg/rad", "K_q": "kg m^2/s"}
-
-
-@dataclass(frozen=True)
-class Parameter:
-    """A sensitivity parameter theta: a public name and its direction in the NLP's p.
-
-    ``direction`` is dp/dtheta over [vehicle SI parameters; problem parameters], so that
-    p(theta + h) = p + h direction (exactly for every primary parameter, to first order for
-    derived ones). ``bound`` names an NLP variable whose bounds move with theta (per unit).
-    """
-
-    name: str
-    unit: str
-    nominal: float
-    direction: np.ndarray
-    rule: str
-    bound: tuple[str, float] | None = None
-
-
-def vehicle_parameter_names(model: GliderModel) -> list[str]:
-    """Every vehicle parameter name usable as a sensitivity parameter for this model."""
-    from .vehicle import FIELDS
-
-    fam = model.vehicle.family
-    names = [*(n for n in _K_UNITS if n in model.params or n in _FAMILY_K.get(fam, {})),
-             *_SUMMARY, "displaced_volume_m3", "ballast_capacity_kg"]
-    names += [k for k in model.vehicle.values if k in FIELDS and k not in names]
-    names += [n for n in model.params.names if n not in names]
-    return list(dict.fromkeys(names))
-
-
-def resolve_parameters(model: GliderModel, names: Sequence[str],
-                       problem: dict[str, tuple[int, float, float, str]],
-                       bounds: dict[str, tuple[str, float, float, str]] | None = None
-                       ) -> list[Parameter]:
-    """Public parameter names -> :class:`Parameter` directions in p = [vehicle; problem].
-
-    Parameters
-    ----------
-    model : GliderModel
-    names : sequence of str
-        ``vehicle --json`` names (K_D0, mass_kg, ballast_capacity_kg, ...), vehicle-file keys
-        (moving_mass_kg, Cd0, ...), SI parameter names, or names in ``problem``/``bounds``.
-    problem : dict
-        name -> (index in the problem vector, nominal [unit], d(SI)/d(unit), unit).
-    bounds : dict, optional
-        name -> (NLP variable name, nominal, d(variable)/d(unit), unit) for parameters that
-        act through a variable's bounds.
-
-    Notes
-    -----
-    Derived names: ``displaced_volume_m3`` = mass/rho moves the mass at fixed rho;
-    ``ballast_capacity_kg`` = rho C / 2 moves the volume swing C (dC = 2/rho per kg);
-    for the merckelbach and seaglider families the equivalent coefficients K_D0, K_D and K_L
-    (at the design speed) move the family's parasitic-drag (Cd0, b), induced-drag
-    (Cd1_hull, c) and lift (ah, a) parameter by dp = 1 / (dK/dp), chain rule through
-    :attr:`GliderModel.quadratic_function`; their K_L0 is zero by construction (refused).
-    """
-    from .vehicle import FIELDS
-
-    bounds = bounds or {}
-    problem = dict(problem)
-    nq = int(problem.pop("__size__", (0,))[0])
-    nq = max(nq, max((v[0] + 1 for v in problem.values()), default=0))
-    npar = len(model.params)
-    vals = model.values
-    allowed = [*vehicle_parameter_names(model), *problem, *bounds]
-    fam = model.vehicle.family
-    out = []
-    for name in names:
-        d = np.zeros(npar + nq)
-        bound = None
-        if name in problem:
-            i, nom, fac, unit = problem[name]
-            d[npar + i] = fac
-            rule = "problem parameter"
-        elif name in bounds:
-            var, nom, fac, unit = bounds[name]
-            bound = (var, fac)
-            rule = f"moves the bounds of {var}"
-        elif name in _K_UNITS and ((name in model.params and fam == "quadratic")
-                                   or name in ("K_M0", "K_M", "K_q")):
-            d[model.params.index(name)] = 1.0
-            nom, unit, rule = vals[name], _K_UNITS[name], "primary"
-        elif name in _K_UNITS:
-            carrier = _FAMILY_K.get(fam, {}).get(name)
-            if carrier is None:
-                raise InputError(f"--params {name}: the {fam} family has no parameter that "
-                                 f"moves {name}; allowed: {', '.join(allowed)}")
-            J = _k_jacobian(model)
-            row = J[list(_K_UNITS).index(name)]
-            j = model.params.index(carrier)
-            if row[j] == 0:
-                raise InputError(f"--params {name}: does not depend on {carrier} here")
-            d[j] = 1.0 / row[j]
-            nom = model.quadratic_coefficients()[name]
-            unit = _K_UNITS[name]
-            rule = f"derived: moves {carrier} by 1/(d{name}/d{carrier}) at the design speed"
-        elif name in _SUMMARY:
-            si, fac, unit = _SUMMARY[name]
-            d[model.params.index(si)] = fac
-            nom, rule = vals[si] / fac, "primary" if fac == 1.0 else f"{si} per {unit}"
-        elif name == "displaced_volume_m3":
-            d[model.params.index("mass")] = vals["rho"]
-            nom, unit, rule = vals["mass"] / vals["rho"], "m^3", "derived: mass = rho V"
-        elif name == "ballast_capacity_kg":
-            d[model.params.index("ballast_capacity")] = 2.0 / vals["rho"]
-            nom, unit = 0.5 * vals["rho"] * vals["ballast_capacity"], "kg"
-            rule = "derived: rho C / 2, moves the volume swing C"
-        elif name in model.vehicle.values and name in FIELDS:
-            si = FIELDS[name].si_name
-            fac = to_si(name, 1.0)
-            d[model.params.index(si)] = fac
-            nom, unit, rule = model.vehicle.values[name], name.split("_")[-1], "vehicle key"
-        elif name in model.params:
-            d[model.params.index(name)] = 1.0
-            nom, unit, rule = vals[name], model.params[name].unit, "SI parameter"
-        else:
-            raise InputError(f"--params {name}: unknown parameter; allowed: "
-                             f"{', '.join(allowed)}")
-        out.append(Parameter(name, unit, float(nom), d, rule, bound))
-    return out
-
-
-def _k_jacobian(model: GliderModel) -> np.ndarray:
-    """d K / d p at the design speed (7 x npar)."""
-    ps = ca.SX.sym("p", len(model.params))
-    K = model.quadratic_function(model.design_speed, ps)
-    J = ca.Function("dK", [ps], [ca.jacobian(K, ps)])
-    return np.array(J(model.p0))
-
-
-# ---------------------------------------------------------------------------------------------
-# problems: the steady glide and the cycle
-# ---------------------------------------------------------------------------------------------
-
-@dataclass
-class SensitivityResult:
-    """Sensitivities of one optimum's outputs with respect to named parameters.
-
-    Attributes
-    ----------
-    outputs : dict
-        Output name -> value (in the unit its name states).
-    parameters : list of Parameter
-    jacobian : numpy.ndarray
-        (n_outputs, n_parameters): d output / d parameter, units as named.
-    dx : numpy.ndarray
-        d (NLP variables, SI) / d parameter (states, controls, phase durations ...).
-    assumptions : dict
-    objective_envelope : numpy.ndarray
-        df*/dtheta from the multipliers (envelope theorem), beside ``jacobian``'s row
-        ``objective`` from the chain rule.
-    one_sided : dict
-        output -> parameter -> {"right", "left"} where a weakly active constraint makes the
-        derivative one-sided (those ``jacobian`` entries are NaN).
-    """
-
-    problem: str
-    outputs: dict[str, float]
-    parameters: list[Parameter]
-    jacobian: np.ndarray
-    dx: np.ndarray
-    assumptions: dict
-    objective_envelope: np.ndarray
-    timings: dict = field(default_factory=dict)
-    units: dict = field(default_factory=dict)
-    one_sided: dict = field(default_factory=dict)
-
-    @property
-    def output_names(self) -> list[str]:
-        return list(self.outputs)
-
-    @property
-    def elasticity(self) -> np.ndarray:
-        """(d y / d p) (p / y): dimensionless; NaN where y = 0."""
-        y = np.array(list(self.outputs.values()))
-        th = np.array([q.nominal for q in self.parameters])
-        with np.errstate(divide="ignore", invalid="ignore"):
-            return np.where(y[:, None] != 0, self.jacobian * th[None, :] / y[:, None], np.nan)
-
-    def central(self) -> np.ndarray:
-        """``jacobian`` with each one-sided entry replaced by the mean of its two sides (the
-        limit of central differences)."""
-        J = self.jacobian.copy()
-        names = [q.name for q in self.parameters]
-        for o, row in self.one_sided.items():
-            for q, v in row.items():
-                J[self.output_names.index(o), names.index(q)] = 0.5 * (v["right"] + v["left"])
-        return J
-
-    def table(self, kind: str = "jacobian") -> dict[str, dict[str, float]]:
-        M = self.jacobian if kind == "jacobian" else self.elasticity
-        return {o: {q.name: float(M[i, j]) for j, q in enumerate(self.parameters)}
-                for i, o in enumerate(self.outputs)}
-
-    def propagate(self, std: dict[str, float]) -> dict[str, float]:
-        """First-order standard deviations of the outputs for independent parameter errors.
-
-        sigma_y^2 = sum_j (dy/dtheta_j sigma_j)^2, sigma_j in the parameter's named unit; NaN
-        where a one-sided derivative meets a nonzero sigma.
-        """
-        s = np.array([std.get(q.name, 0.0) for q in self.parameters])
-        with np.errstate(invalid="ignore"):  # a one-sided derivative (NaN) with sigma 0 is void
-            terms = np.where(s[None, :] != 0, (self.jacobian * s[None, :]) ** 2, 0.0)
-        return {o: float(np.sqrt(np.sum(terms[i]))) for i, o in enumerate(self.outputs)}
-
-    def to_dict(self) -> dict[str, object]:
-        """The JSON object of ``glider-ocp sensitivity`` (its checks added by the command):
-        status, problem, nominal parameters and their rules, outputs, jacobian, elasticity,
-        objective envelope, assumptions, units, ranking, timings [s], and ``one_sided`` when
-        any derivative is one-sided."""
-        out: dict[str, object] = {
-            "status": "ok", "problem": self.problem,
-            "parameters": {q.name: q.nominal for q in self.parameters},
-            "parameter_rules": {q.name: q.rule for q in self.parameters},
-            "outputs": self.outputs,
-            "jacobian": self.table("jacobian"),
-            "elasticity": self.table("elasticity"),
-            "objective_envelope": {q.name: float(v) for q, v in zip(self.parameters,
-                                                                  self.objective_envelope,
-                                                                  strict=True)},
-            "assumptions": self.assumptions,
-            "units": self.units,
-            "ranking": ranking(self),
-            "timings_s": self.timings,
-        }
-        if self.one_sided:
-            out["one_sided"] = self.one_sided
-        return out
-
-
-class GlideProblem:
-    """The steady-glide NLP of :class:`~glider_ocp.steady.SteadyGlide` for one mode.
-
-    ``mode`` ``"min_ballast"`` (the least ballast holding ``target_speed`` [m/s]) or
-    ``"best_angle"`` (the fastest glide for ``ballast_kg``; its ballast is fixed by the
-    bounds of m0, so ``ballast_kg`` is a bound parameter).
-    """
-
-    name = "glide"
-    output_names = ("ballast_kg", "ballast_volume_l", "glide_angle_deg", "pitch_deg", "aoa_deg",
-                    "speed_mps", "horizontal_speed_mps", "horizontal_speed_kn",
-                    "vertical_speed_mps", "moving_mass_offset_m", "objective")
-    output_units = ("kg", "L", "deg", "deg", "deg", "m/s", "m/s", "kn", "m/s", "m", "-")
-
-    def __init__(self, model: GliderModel, mode: str = "min_ballast",
-                 target_speed: float | None = None, ballast_kg: float | None = None,
-                 direction: float = 1.0):
-        from .steady import PROBLEM_PARAMS, STEADY_VARS, SteadyGlide
-
-        self.model, self.mode, self.direction = model, mode, float(direction)
-        self.sg = SteadyGlide(model)
-        self.vars, self.qvars = STEADY_VARS, PROBLEM_PARAMS
-        self.scale = STEADY_VARS.scale
-        lo, hi = self.sg.bounds(self.direction)
-        if mode == "min_ballast":
-            ts = model.design_speed if target_speed is None else float(target_speed)
-            if not ts > 0:
-                raise InputError(f"--target-speed-kn {ts / KNOT:g}: must be > 0")
-            prob = {"w_speed": 0.0, "w_ballast": 1.0, "direction": self.direction,
-                    "u_target": ts}
-        elif mode == "best_angle":
-            if ballast_kg is None or ballast_kg == 0:
-                raise InputError("--ballast-kg 0: a neutral glider does not glide; give m0 != 0")
-            self.direction = 1.0 if ballast_kg > 0 else -1.0
-            lo, hi = self.sg.bounds(self.direction)
-            i = STEADY_VARS.index("m0")
-            lo[i] = hi[i] = float(ballast_kg)
-            prob = {"w_speed": 1.0, "w_ballast": 0.0, "direction": self.direction,
-                    "u_target": 0.0}
-        else:
-            raise InputError(f"mode {mode}: must be min_ballast or best_angle")
-        self.prob = prob
-        self.lbx, self.ubx = lo / self.scale, hi / self.scale
-        self.q = PROBLEM_PARAMS.pack(prob)
-        n_lim = len(self.sg.limit_names)
-        self.lbg = np.zeros(4 + n_lim)
-        self.ubg = np.concatenate([np.zeros(4), np.full(n_lim, np.inf)])
-        zs = ca.SX.sym("z", len(STEADY_VARS))
-        ps = ca.SX.sym("p", len(model.params) + len(PROBLEM_PARAMS))
-        nlp_f = self.sg.nlp  # built once
-        self.kkt = KKTSensitivity(None, self.lbg, self.ubg, solver=nlp_f)
-        x = STEADY_VARS.split(zs * self.scale)
-        p = model.params.split(ps[: len(model.params)])
-        uh = x.V * ca.cos(x.xi)
-        qn = PROBLEM_PARAMS.split(ps[len(model.params):])
-        obj = (-qn.w_speed * uh + qn.w_ballast * qn.direction * x.m0 / (p.mass * 0.01))
-        deg = 180 / math.pi
-        y = ca.vertcat(x.m0, 1e3 * x.m0 / p.rho, deg * x.xi, deg * x.theta, deg * x.alpha, x.V,
-                       uh, uh / KNOT, -x.V * ca.sin(x.xi), x.rp1, obj)
-        self._out = ca.Function("glide_outputs", [zs, ps],
-                                [y, ca.jacobian(y, zs), ca.jacobian(y, ps)])
-
-    @property
-    def p_nominal(self) -> np.ndarray:
-        return np.concatenate([self.model.p0, self.q])
-
-    def problem_names(self) -> dict:
-        from .steady import PROBLEM_PARAMS
-
-        out = {"__size__": (len(PROBLEM_PARAMS),)}
-        if self.mode == "min_ballast":
-            i = PROBLEM_PARAMS.index("u_target")
-            ts = self.prob["u_target"]
-            out.update({"target_speed_mps": (i, ts, 1.0, "m/s"),
-                        "target_speed_kn": (i, ts / KNOT, KNOT, "kn"),
-                        "u_target": (i, ts, 1.0, "m/s")})
-        return out
-
-    def bound_names(self) -> dict:
-        if self.mode == "best_angle":
-            i = self.vars.index("m0")
-            return {"ballast_kg": ("m0", self.lbx[i] * self.scale[i], 1.0 / self.scale[i], "kg")}
-        return {}
-
-    def bound_direction(self, params: list[Parameter], x=None) -> np.ndarray | None:
-        if not any(q.bound for q in params):
-            return None
-        B = np.zeros((len(self.scale), len(params)))
-        for j, q in enumerate(params):
-            if q.bound:
-                B[self.vars.index(q.bound[0]), j] = q.bound[1]
-        return B
-
-    def solve(self, pfull: np.ndarray, x0: np.ndarray | None = None, lam=None,
-              shift: np.ndarray | None = None) -> dict:
-        """One IPOPT solve (scaled x); ``shift`` moves the bounds (scaled)."""
-        lbx, ubx = self.lbx.copy(), self.ubx.copy()
-        if shift is not None:
-            lbx, ubx = lbx + shift, ubx + shift
-        if x0 is None:
-            x0 = self._x0(pfull)
-        args = {"x0": np.clip(x0, lbx, ubx), "p": pfull, "lbx": lbx, "ubx": ubx,
-                "lbg": self.lbg, "ubg": self.ubg}
-        sol = self.sg.nlp(**args)
-        st = self.sg.nlp.stats()
-        return {"ok": bool(st["success"]), "status": st["return_status"],
-                "x": np.array(sol["x"]).ravel(), "lam_g": np.array(sol["lam_g"]).ravel(),
-                "lam_x": np.array(sol["lam_x"]).ravel(), "f": float(sol["f"]),
-                "lbx": lbx, "ubx": ubx}
-
-    def _x0(self, pfull) -> np.ndarray:
-        p = pfull[: len(self.model.params)]
-        d = self.direction
-        m0g = (self.lbx[self.vars.index("m0")] * self.scale[self.vars.index("m0")]
-               if self.mode == "best_angle" else 0.5 * d * self.model.vehicle.ballast_capacity_kg)
-        z = self.sg.guess(m0g, -d * math.radians(35), p)
-        return np.array([z[0], z[1], -d * math.radians(35), z[2], m0g, 0.0]) / self.scale
-
-    def outputs(self, x: np.ndarray, pfull: np.ndarray):
-        y, jx, jp = self._out(x, pfull)
-        return np.array(y).ravel(), np.array(jx), np.array(jp)
-
-    def x_si_scale(self) -> np.ndarray:
-        return self.scale
-
-    def failure_message(self, pfull) -> str:
-        p = pfull[: len(self.model.params)]
-        if self.mode == "min_ballast":
-            return self.sg.diagnose_target(self.prob["u_target"], self.direction, p)
-        return f"no admissible steady glide with {self.lbx[4]:g} kg"
-
-
-class CycleProblem:
-    """The dive-climb cycle OCP of :class:`~glider_ocp.ocp.CycleOptimizer`.
-
-    The NLP's variables include the two phase durations (free final time); outputs are
-    functions of the nodes and durations: cycle_time_s = T1 + T2, horizontal_distance_m =
-    x(T), mean_horizontal_speed_kn = x(T) / T / kn, energy_j = E(T), dive_time_s,
-    climb_time_s, and the objective value.
-    """
-
-    name = "cycle"
-    output_names = ("cycle_time_s", "dive_time_s", "climb_time_s", "horizontal_distance_m",
-                    "mean_horizontal_speed_kn", "energy_j", "objective")
-    output_units = ("s", "s", "s", "m", "kn", "J", "-")
-
-    def __init__(self, model: GliderModel, optimizer=None, q: np.ndarray | None = None,
-                 objective: str = "speed", intervals: int = 200, method: str = "collocation",
-                 dof: str = "3dof", degree: int | None = None):
-        from .ocp import PROBLEM_PARAMS, make_optimizer
-
-        self.model = model
-        self.opt = optimizer or make_optimizer(model, objective, dof, method, intervals,
-                                               degree=degree)
-        self.q = self.opt.problem_values() if q is None else np.asarray(q, float)
-        self.qvars = PROBLEM_PARAMS
-        self.lbx, self.ubx = self.opt.bounds(model.p0, self.q)
-        self.lbg, self.ubg = self.opt.lbg, self.opt.ubg
-        npar = len(model.params)
-        Pb = ca.SX.sym("P", npar + len(PROBLEM_PARAMS))
-        lo, hi = self.opt.bounds_function(Pb[:npar], Pb[npar:])
-        self._bounds_jac = ca.Function("bounds_jac", [Pb],
-                                       [ca.jacobian(lo, Pb), ca.jacobian(hi, Pb)])
-        t0 = time.perf_counter()
-        self.kkt = KKTSensitivity(self.opt.nlp_dict, self.lbg, self.ubg, solver=self.opt.nlp)
-        self.kkt.prepare()  # the mixed derivatives, once per problem
-        L = self.opt.layout
-        N, nx, nu, nz = L["N"], L["nx"], L["nu"], L["nz"]
-        st = self.opt.problem.states
-        self.iT = nx * (N + 1) + nu * N + nz * N
-        n = self.opt.nlp_dict["x"].numel()
-        w = ca.SX.sym("w", n)
-        P = ca.SX.sym("P", len(model.params) + len(PROBLEM_PARAMS))
-        sx = st.scale
-        dist = w[N * nx + st.index("x")] * sx[st.index("x")]
-        energy = w[N * nx + st.index("energy")] * sx[st.index("energy")]
-        T1, T2 = 1000 * w[self.iT], 1000 * w[self.iT + 1]
-        y = ca.vertcat(T1 + T2, T1, T2, dist, dist / (T1 + T2) / KNOT, energy)
-        self._out = ca.Function("cycle_outputs", [w, P],
-                                [y, ca.jacobian(y, w), ca.jacobian(y, P)])
-        self.build_time = time.perf_counter() - t0
-        self._scale = np.ones(n)
-
-    @property
-    def p_nominal(self) -> np.ndarray:
-        return np.concatenate([self.model.p0, self.q])
-
-    def problem_names(self) -> dict:
-        qn = self.qvars
-        v = qn.unpack(self.q)
-        out = {"__size__": (len(qn),)}
-        for name, unit in (("depth", "m"), ("top_depth", "m"), ("target_speed", "mps"),
-                           ("energy_budget", "j"), ("time_budget", "s")):
-            out[f"{name}_{unit}"] = (qn.index(name), v[name], 1.0, unit)
-        out["target_speed_kn"] = (qn.index("target_speed"), v["target_speed"] / KNOT, KNOT, "kn")
-        return out
-
-    def bound_names(self) -> dict:
-        return {}
-
-    def bound_direction(self, params: list[Parameter], x: np.ndarray) -> np.ndarray | None:
-        """d(bound)/d(theta) of each variable on the side it sits nearer to (n x k).
-
-        The box limits of the cycle (pitch, moving-mass travel and speed, bladder, pump and
-        valve flow, depth band) are the variables' bounds and move with their parameters.
-        """
-        D = ca.DM(np.column_stack([q.direction for q in params]))
-        dl, du = (np.array(ca.mtimes(M, D)) for M in self._bounds_jac(self.p_nominal))
-        if not (dl.any() or du.any()):
-            return None
-        upper = np.abs(x - self.ubx) < np.abs(x - self.lbx)
-        return np.where(upper[:, None], du, dl)
-
-    def solve(self, pfull: np.ndarray, warm: bool = False, shift=None) -> dict:
-        npar = len(self.model.params)
-        res = self.opt.solve(pfull[:npar], pfull[npar:], warm=warm, verify=False)
-        if not res.ok:
-            return {"ok": False, "status": res.message}
-        lbx, ubx = self.opt.bounds(pfull[:npar], pfull[npar:])
-        return {"ok": True, "status": "ok", "x": res.w_opt, "lam_g": res.dual["lam_g"],
-                "lam_x": res.dual["lam_x"], "f": res.objective_value, "lbx": lbx,
-                "ubx": ubx, "result": res}
-
-    def tight_solve(self, pfull: np.ndarray, sol: dict) -> dict:
-        """Warm-started IPOPT re-solve at tol 1e-12 from ``sol`` (for the KKT polish)."""
-        if not hasattr(self, "_tight"):
-            # CycleOptimizer.nlpsol reuses the nominal solver's derivative functions
-            self._tight = self.opt.nlpsol("cycle_tight", {
-                "ipopt.tol": 1e-12, "ipopt.acceptable_tol": 1e-10, "ipopt.max_iter": 500,
-                "ipopt.warm_start_init_point": "yes", "ipopt.mu_init": 1e-8,
-                "ipopt.warm_start_bound_push": 1e-9, "ipopt.warm_start_mult_bound_push": 1e-9,
-                "ipopt.warm_start_slack_bound_push": 1e-9})
-        npar = len(self.model.params)
-        lbx, ubx = self.opt.bounds(pfull[:npar], pfull[npar:])
-        out = self._tight(x0=sol["x"], lam_x0=sol["lam_x"], lam_g0=sol["lam_g"], p=pfull,
-                          lbx=lbx, ubx=ubx, lbg=self.lbg, ubg=self.ubg)
-        ok = bool(self._tight.stats()["success"])
-        return {"ok": ok, "status": self._tight.stats()["return_status"],
-                "x": np.array(out["x"]).ravel(), "lam_g": np.array(out["lam_g"]).ravel(),
-                "lam_x": np.array(out["lam_x"]).ravel(), "lbx": lbx, "ubx": ubx}
-
-    def outputs(self, x, pfull):
-        y, jx, jp = self._out(x, pfull)
-        f, _, gf, gp = (np.array(v).ravel()
-                        for v in self.kkt._grad(x, pfull, 1.0, np.zeros(self.kkt.ng)))
-        return (np.concatenate([np.array(y).ravel(), f]), np.vstack([np.array(jx), gf[None]]),
-                np.vstack([np.array(jp), gp[None]]))
-
-    def x_si_scale(self) -> np.ndarray:
-        """SI value per scaled NLP variable."""
-        L = self.opt.layout
-        pr = self.opt.problem
-        N, nz = L["N"], L["nz"]
-        parts = [np.tile(pr.states.scale, N + 1), np.tile(pr.controls.scale, N),
-                 np.ones(nz * N), np.full(2, 1000.0)]
-        if L["sizing"]:
-            parts.append(np.array([1e-3, 1e-5]))
-        return np.concatenate(parts)
-
-    def failure_message(self, pfull) -> str:
-        return "the cycle optimisation failed"
-
-
-def sensitivity(problem, names: Sequence[str], sol: dict | None = None) -> SensitivityResult:
-    """Sensitivities of ``problem``'s optimum (solved here unless ``sol`` is given).
-
-    Where a weakly active constraint gives way on one side only, the derivative of an output
-    is one-sided: that ``jacobian`` entry is NaN and ``one_sided`` holds its right and left
-    values (``central()`` their mean); every other entry is two-sided.
-
-    Raises
-    ------
-    InfeasibleError
-        The solve fails, or the implicit function theorem's assumptions do not hold (the
-        reason in the message, the checks in ``result["assumptions"]``).
-    """
-    t0 = time.perf_counter()
-    params = resolve_parameters(problem.model, names, problem.problem_names(),
-                                problem.bound_names())
-    pfull = problem.p_nominal
-    if sol is None:
-        sol = problem.solve(pfull)
-    t_solve = time.perf_counter() - t0
-    if not sol["ok"]:
-        raise InfeasibleError(problem.failure_message(pfull) + f" ({sol['status']})",
-                              {"status": "infeasible"})
-    t1 = time.perf_counter()
-    try:
-        pt = problem.kkt.analyse(sol["x"], pfull, sol["lam_g"], sol["lam_x"], sol["lbx"],
-                                 sol["ubx"])
-    except SensitivityRefused as exc:
-        pt = None
-        first = exc
-    if pt is None and hasattr(problem, "tight_solve"):
-        # the Newton polish did not converge from IPOPT's point: tighten IPOPT instead
-        # (warm start, tol 1e-12), then analyse again
-        tight = problem.tight_solve(pfull, sol)
-        if tight["ok"]:
-            try:
-                pt = problem.kkt.analyse(tight["x"], pfull, tight["lam_g"], tight["lam_x"],
-                                         tight["lbx"], tight["ubx"])
-                pt.assumptions["polish"] = [*pt.assumptions["polish"],
-                                            "re-solved with IPOPT tol 1e-12 first"]
-            except SensitivityRefused as exc:
-                first = exc
-    if pt is None:
-        raise InfeasibleError(f"sensitivities refused: {first}",
-                              {"status": "refused", "assumptions": first.assumptions})
-    D = np.column_stack([q.direction for q in params]) if params else np.zeros((len(pfull), 0))
-    B = problem.bound_direction(params, pt.x) if params else None
-    y, jx, jp = problem.outputs(pt.x, pfull)
-    # one-sided derivatives that differ by less than KINK_TOL in elasticity count as equal
-    th = np.array([abs(q.nominal) or 1.0 for q in params])
-    floor = KINK_TOL * (np.abs(y)[:, None] + 1e-300) / th[None, :]
-    try:
-        s = problem.kkt.sensitivities(pt, D, B, [q.name for q in params], out_jac=jx,
-                                      out_floor=floor, one_sided="report")
-    except SensitivityRefused as exc:
-        msg = str(exc)
-        for i, o in enumerate(problem.output_names):
-            msg = msg.replace(f"d output {i} /", f"d {o} /")
-        raise InfeasibleError(f"sensitivities refused: {msg}",
-                              {"status": "refused", "assumptions": pt.assumptions}) from None
-    Jy = jx @ s["dx"] + jp @ D
-    one_sided: dict[str, dict[str, dict[str, float]]] = {}
-    if "kinked" in s and s["kinked"].any():
-        # a weakly active constraint gives way on one side only: no two-sided derivative
-        Jr, Jl = jx @ s["dx_right"] + jp @ D, jx @ s["dx_left"] + jp @ D
-        for i, j in zip(*np.nonzero(s["kinked"]), strict=True):
-            one_sided.setdefault(problem.output_names[i], {})[params[j].name] = {
-                "right": float(Jr[i, j]), "left": float(Jl[i, j])}
-        Jy = np.where(s["kinked"], np.nan, Jy)
-    t2 = time.perf_counter()
-    assumptions = dict(pt.assumptions)
-    assumptions["kkt_solve_residual"] = s["residual"]
-    i_obj = problem.output_names.index("objective")
-    env = s["df_envelope"]
-    rel = np.abs(env - Jy[i_obj]) / np.maximum(np.abs(env), 1e-12 * max(abs(y[i_obj]), 1e-300))
-    assumptions["envelope_check_max_rel_error"] = float(np.nanmax(rel)) if rel.size else 0.0
-    units = {"jacobian": "d output / d parameter, each in the unit its name states "
-                         "(deg, kn, kg, L ...); names without a unit suffix are SI",
-             "parameters": {q.name: q.unit for q in params},
-             "outputs": dict(zip(problem.output_names, problem.output_units, strict=True))}
-    return SensitivityResult(problem.name, dict(zip(problem.output_names, map(float, y),
-                                                    strict=True)),
-                             params, Jy, s["dx"] * problem.x_si_scale()[:, None], assumptions,
-                             env, {"solve_s": t_solve, "sensitivity_s": t2 - t1}, units,
-                             one_sided)
-
-
-# ---------------------------------------------------------------------------------------------
-# checks: finite differences, Monte Carlo
-# ---------------------------------------------------------------------------------------------
-
-def _perturbed(problem, params, j: int, h: float, pfull: np.ndarray):
-    q = params[j]
-    p = pfull + h * q.direction
-    shift = None
-    if q.bound is not None:
-        shift = np.zeros(len(problem.lbx))
-        shift[problem.vars.index(q.bound[0])] = h * q.bound[1]
-    return p, shift
-
-
-def _solve_at(problem, p, shift, x0=None, warm=False):
-    if isinstance(problem, GlideProblem):
-        return problem.solve(p, x0=x0, shift=shift)
-    return problem.solve(p, warm=warm)
-
-
-def finite_differences(problem, res: SensitivityResult, rel_step: float | None = None,
-                       warm_from: dict | None = None, tight: bool = False) -> np.ndarray:
-    """Central differences of re-solves: (y(theta + h) - y(theta - h)) / 2h, h = rel |theta|.
-
-    Warm-started from the nominal optimum (the cycle) or from its point (the glide).
-    ``tight`` (the cycle): re-solves at IPOPT tol 1e-12 (``tight_solve``, from ``warm_from``)
-    instead of the optimizer's 1e-7, which leaves the pump schedule and so the energy loose
-    by far more than the derivatives' size; default step 1e-4 then, else 1e-3.
-    Raises :class:`~glider_ocp.errors.InfeasibleError` when a re-solve fails.
-    """
-    tight = tight and hasattr(problem, "tight_solve") and warm_from is not None
-    rel_step = (1e-4 if tight else 1e-3) if rel_step is None else rel_step
-    pfull = problem.p_nominal
-    out = np.zeros_like(res.jacobian)
-    x_nom = warm_from["x"] if warm_from else None
-    for j, q in enumerate(res.parameters):
-        h = rel_step * (abs(q.nominal) if q.nominal else 1.0)
-        ys = []
-        for sgn in (1, -1):
-            p, shift = _perturbed(problem, res.parameters, j, sgn * h, pfull)
-            if tight:
-                s = problem.tight_solve(p, warm_from)
-            else:
-                if not isinstance(problem, GlideProblem) and warm_from is not None:
-                    problem.opt.last_solution = {k: warm_from[k] for k in ("x", "lam_x", "lam_g")}
-                s = _solve_at(problem, p, shift, x0=x_nom, warm=warm_from is not None)
-            if not s["ok"]:
-                raise InfeasibleError(f"finite-difference re-solve for {q.name} failed "
-                                      f"({s['status']})")
-            ys.append(problem.outputs(s["x"], p)[0])
-        out[:, j] = (ys[0] - ys[1]) / (2 * h)
-    return out
-
-
-def relative_error(J: np.ndarray, J_fd: np.ndarray, y: np.ndarray,
-                   params: list[Parameter]) -> np.ndarray:
-    """|J - J_fd| / max(|J_fd|, |J|, floor), floor = 1e-5 |y| / |theta|.
-
-    The floor counts derivatives whose elasticity is below 1e-5 as zero (their finite
-    differences are re-solve noise).
-    """
-    th = np.array([abs(q.nominal) or 1.0 for q in params])
-    floor = 1e-5 * (np.abs(y)[:, None] + 1e-12) / th[None, :]
-    return np.abs(J - J_fd) / np.maximum(np.maximum(np.abs(J_fd), np.abs(J)), floor)
-
-
-def monte_carlo(problem, res: SensitivityResult, std: dict[str, float], n: int,
-                seed: int = 0, progress: Callable[[int, int], None] | None = None,
-                warm_from: dict | None = None) -> dict:
-    """Sample the parameters (independent normals), re-solve warm-started, return the stds.
-
-    Returns ``{"std": output -> sample std, "mean": ..., "samples": n_ok, "failed": n_bad}``.
-    ``progress(done, total)`` is called after each re-solve (the command draws a bar).
-    """
-    rng = np.random.default_rng(seed)
-    pfull = problem.p_nominal
-    sig = np.array([std.get(q.name, 0.0) for q in res.parameters])
-    Y, bad = [], 0
-    x_nom = warm_from["x"] if warm_from else None
-    for k in range(n):
-        delta = rng.standard_normal(len(sig)) * sig
-        p = pfull.copy()
-        shift = None
-        for j in range(len(res.parameters)):
-            p2, sh = _perturbed(problem, res.parameters, j, delta[j], pfull)
-            p += p2 - pfull
-            if sh is not None:
-                shift = sh if shift is None else shift + sh
-        if not isinstance(problem, GlideProblem) and warm_from is not None:
-            problem.opt.last_solution = {kk: warm_from[kk] for kk in ("x", "lam_x", "lam_g")}
-        s = _solve_at(problem, p, shift, x0=x_nom, warm=warm_from is not None)
-        if s["ok"]:
-            Y.append(problem.outputs(s["x"], p)[0])
-        else:
-            bad += 1
-        if progress:
-            progress(k + 1, n)
-    Y = np.array(Y)
-    names = list(res.outputs)
-    if len(Y) < 2:
-        raise InfeasibleError(f"monte carlo: only {len(Y)} of {n} re-solves succeeded")
-    return {"std": dict(zip(names, map(float, Y.std(axis=0, ddof=1)), strict=True)),
-            "mean": dict(zip(names, map(float, Y.mean(axis=0)), strict=True)),
-            "samples": len(Y), "failed": int(bad)}
-
-
-# ---------------------------------------------------------------------------------------------
-# trajectory sensitivities of a simulation
-# ---------------------------------------------------------------------------------------------
-
-def trajectory_sensitivity(model: GliderModel, x0: np.ndarray, u: np.ndarray, dt: float,
-                           steps: int, p: np.ndarray | None = None, dof: str = "3dof",
-                           substeps: int = 1) -> dict[str, np.ndarray]:
-    """Final state of an RK4 simulation and its Jacobians w.r.t. x0 and p (exact AD).
-
-    The simulator is :func:`~glider_ocp.integrators.simulator` (``mapaccum`` of
-    :func:`~glider_ocp.integrators.rk4_step` on :class:`~glider_ocp.dynamics.GliderDynamics`),
-    the control held; d x_N / d x0 and d x_N / d p are ``ca.jacobian`` of its last column.
-
-    Returns ``{"xf", "dxf_dx0" (nx x nx), "dxf_dp" (nx x np), "sim"}``.
-    """
-    from .dynamics import GliderDynamics
-    from .integrators import rk4_step, simulator
-
-    dyn = GliderDynamics(model, dof)
-    sim = simulator(rk4_step(dyn.f, dt, substeps), steps)
-    nx, npar = len(dyn.states), len(model.params)
-    xs, ps = ca.MX.sym("x0", nx), ca.MX.sym("p", npar)
-    U = ca.DM(np.repeat(np.asarray(u, float).reshape(-1, 1), steps, axis=1))
-    xf = sim(xs, U, ps)[:, -1]
-    F = ca.Function("traj_sens", [xs, ps], [xf, ca.jacobian(xf, xs), ca.jacobian(xf, ps)])
-    pv = model.p0 if p is None else np.asarray(p, float)
-    a, b, c = F(np.asarray(x0, float), pv)
-    end = ca.Function("xf", [xs, ps], [xf])
-    return {"xf": np.array(a).ravel(), "dxf_dx0": np.array(b), "dxf_dp": np.array(c),
-            "final_state": end, "states": dyn.states.names}
-
-
-# ---------------------------------------------------------------------------------------------
-# the command's defaults, its --std and the ranking of parameters
-# ---------------------------------------------------------------------------------------------
-
-#: The parameters of ``glider-ocp sensitivity`` without ``--params``, per problem.
-DEFAULT_PARAMS = {"glide": ["K_D0", "K_D", "K_L", "K_M", "mass_kg", "rho_kgm3",
-                            "ballast_capacity_kg", "pitch_limit_deg", "target_speed_kn"],
-                  "cycle": ["K_D0", "K_D", "K_L", "K_M", "mass_kg", "rho_kgm3",
-                            "ballast_capacity_kg", "pitch_limit_deg", "moving_mass_kg", "depth_m"]}
-
-
-def parse_std(text: str | None, allowed: Sequence[str]) -> dict[str, float]:
-    """``"K_D0=0.5,mass_kg=0.1"`` -> {name: std}; InputError on bad syntax or names."""
-    if not text:
-        return {}
-    out = {}
-    for item in text.split(","):
-        item = item.strip()
-        if not item:
-            continue
-        if "=" not in item:
-            raise InputError(f"--std {item!r}: must be NAME=VALUE (e.g. K_D0=0.5)")
-        k, v = (s.strip() for s in item.split("=", 1))
-        try:
-            x = float(v)
-        except ValueError:
-            raise InputError(f"--std {item!r}: {v!r} is not a number") from None
-        if not (math.isfinite(x) and x >= 0):
-            raise InputError(f"--std {item!r}: must be a finite number >= 0")
-        if k not in allowed:
-            raise InputError(f"--std {k}: not among --params ({', '.join(allowed)})")
-        out[k] = x
-    return out
-
-
-def ranking(res: SensitivityResult, output: str | None = None) -> list[dict]:
-    """Parameters ranked by |elasticity| of one output (default: the headline output)."""
-    if output is None:
-        output = "ballast_kg" if res.problem == "glide" else "mean_horizontal_speed_kn"
-    i = res.output_names.index(output)
-    E = res.elasticity[i]
-    order = np.argsort(-np.nan_to_num(np.abs(E)))
-    return [{"parameter": res.parameters[j].name, "output": output,
-             "elasticity": float(E[j]), "derivative": float(res.jacobian[i, j])}
-            for j in order]
