@@ -6,10 +6,9 @@ import casadi as ca
 import numpy as np
 import pytest
 
-import glider_ocp.sensitivity.kkt as sens
-from glider_ocp.sensitivity import KKTSensitivity, SensitivityRefused
+from glider_ocp.sensitivity import KKTSensitivity, KKTSettings, SensitivityRefused
 
-N = 700  # n + m above DENSE_MAX: the sparse path
+N = 700  # n + m above KKTSettings.dense_max (600): the sparse path
 
 
 def _chain(duplicate: bool = True):
@@ -44,7 +43,7 @@ def _kkt(nlp, lbg, ubg):
     return KKTSensitivity(nlp, lbg, ubg, solver=tight)
 
 
-def test_sparse_path_with_dependent_constraints_matches_fd_and_dense(monkeypatch):
+def test_sparse_path_with_dependent_constraints_matches_fd_and_dense():
     nlp, lbg, ubg, lbx, ubx = _chain()
     kkt = _kkt(nlp, lbg, ubg)
     p0 = np.array([1.0, 1.5])
@@ -67,10 +66,11 @@ def test_sparse_path_with_dependent_constraints_matches_fd_and_dense(monkeypatch
         fd = (xp - xm) / (2 * h)
         assert np.abs(fd - dx[:, j]).max() <= 1e-5 * np.abs(fd).max()
     # the dense path (least squares, no rows dropped) gives the same derivatives
-    monkeypatch.setattr(sens, "DENSE_MAX", 10**6)
-    pt_d = kkt.analyse(sol["x"], p0, sol["lam_g"], sol["lam_x"], lbx, ubx)
+    kkt_d = KKTSensitivity(nlp, lbg, ubg, solver=kkt.solver,
+                           settings=KKTSettings(dense_max=10**6))
+    pt_d = kkt_d.analyse(sol["x"], p0, sol["lam_g"], sol["lam_x"], lbx, ubx)
     assert "dense" in pt_d.assumptions["linear_solver"]
-    dx_d = kkt.sensitivities(pt_d, D, names=["p0", "p1"])["dx"]
+    dx_d = kkt_d.sensitivities(pt_d, D, names=["p0", "p1"])["dx"]
     assert np.abs(dx_d - dx).max() <= 1e-8 * np.abs(dx).max()
 
 

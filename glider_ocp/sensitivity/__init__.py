@@ -4,7 +4,7 @@ In the style of a generic NLP differentiator with a thin adapter per problem:
 
 - :mod:`.kkt`: the KKT machinery (:class:`KKTSensitivity`, :class:`KKTPoint`, its
   factorisation, the one-sided derivatives' LCP, :class:`SensitivityRefusedError`), which
-  sees only an NLP {x, p, f, g}, its bounds and a solution.
+  sees only an NLP {x, p, f, g}, its bounds and a solution; its knobs in :class:`KKTSettings`.
 - :mod:`.problems`: the adapters :class:`GlideProblem` (the steady glide,
   :class:`~glider_ocp.steady.SteadyGlide`) and :class:`CycleProblem` (the dive-climb cycle OCP
   with free phase durations, :class:`~glider_ocp.ocp.CycleOptimizer`).
@@ -47,6 +47,7 @@ from .kkt import (
     SOLVE_TOL_REFINE,
     KKTPoint,
     KKTSensitivity,
+    KKTSettings,
     SensitivityRefused,
     SensitivityRefusedError,
 )
@@ -54,7 +55,7 @@ from .problems import CycleProblem, GlideProblem
 
 __all__ = ["DEFAULT_PARAMS", "DENSE_MAX", "KINK_TOL", "MAX_PREDICT", "SOLVE_TOL",
            "SOLVE_TOL_REFINE", "CycleProblem", "GlideProblem", "KKTPoint", "KKTSensitivity",
-           "Parameter", "SensitivityRefused", "SensitivityRefusedError",
+           "KKTSettings", "Parameter", "SensitivityRefused", "SensitivityRefusedError",
            "SensitivityResult", "finite_differences", "monte_carlo", "parse_std", "ranking",
            "relative_error", "resolve_parameters", "sensitivity", "trajectory_sensitivity",
            "vehicle_parameter_names"]

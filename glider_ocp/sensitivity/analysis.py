@@ -28,7 +28,7 @@ import numpy as np
 from ..errors import InfeasibleError, InputError
 from ..model import GliderModel
 from ..units import to_si
-from .kkt import KINK_TOL, SensitivityRefused
+from .kkt import SensitivityRefused
 
 __all__ = ["DEFAULT_PARAMS", "Parameter", "SensitivityResult", "finite_differences",
            "monte_carlo", "parse_std", "ranking", "relative_error", "resolve_parameters",
@@ -350,9 +350,9 @@ def sensitivity(problem, names: Sequence[str], sol: dict | None = None) -> Sensi
     D = np.column_stack([q.direction for q in params]) if params else np.zeros((len(pfull), 0))
     B = problem.bound_direction(params, pt.x) if params else None
     y, jx, jp = problem.outputs(pt.x, pfull)
-    # one-sided derivatives that differ by less than KINK_TOL in elasticity count as equal
+    # one-sided derivatives that differ by less than kink_tol in elasticity count as equal
     th = np.array([abs(q.nominal) or 1.0 for q in params])
-    floor = KINK_TOL * (np.abs(y)[:, None] + 1e-300) / th[None, :]
+    floor = problem.kkt.settings.kink_tol * (np.abs(y)[:, None] + 1e-300) / th[None, :]
     try:
         s = problem.kkt.sensitivities(pt, D, B, [q.name for q in params], out_jac=jx,
                                       out_floor=floor, one_sided="report")

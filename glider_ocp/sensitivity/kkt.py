@@ -28,13 +28,12 @@ rather than return numbers that may be wrong. Dense numpy linear algebra serves 
 (SVD for LICQ, eigenvalues of the reduced Hessian); larger ones get one sparse LDL'
 factorisation (``casadi.ldl``) of an equilibrated quasi-definite form of the KKT matrix,
 bordered as the active set grows, every solve refined against the exact KKT matrix and
-checked by its residual.
+checked by its residual. The knobs are the fields of :class:`KKTSettings`.
 """
 
 from __future__ import annotations
 
 import math
-import sys
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -42,23 +41,49 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
+from ..solvers import QUIET
+
 __all__ = ["DENSE_MAX", "KINK_TOL", "MAX_PREDICT", "SOLVE_TOL", "SOLVE_TOL_REFINE", "KKTPoint",
-           "KKTSensitivity", "SensitivityRefused", "SensitivityRefusedError"]
+           "KKTSensitivity", "KKTSettings", "SensitivityRefused", "SensitivityRefusedError"]
 
-
-#: Largest KKT system solved with dense numpy linear algebra.
+#: Largest KKT system solved with dense numpy linear algebra (default of
+#: :attr:`KKTSettings.dense_max`).
 DENSE_MAX = 600
-#: Largest relative residual of an accepted KKT solve.
+#: Largest relative residual of an accepted KKT solve (default of
+#: :attr:`KKTSettings.solve_tol`).
 SOLVE_TOL = 1e-8
 #: Relative residual the refinement of a sensitivity solve aims at (the sensitivities are then
-#: accurate to about 1e-9 relative).
+#: accurate to about 1e-9 relative; default of :attr:`KKTSettings.solve_tol_refine`).
 SOLVE_TOL_REFINE = 1e-10
-#: Most updates of the active set from the linearised KKT system per round.
+#: Most updates of the active set from the linearised KKT system per round (default of
+#: :attr:`KKTSettings.max_predict`).
 MAX_PREDICT = 6
 #: Largest relative difference of one-sided derivatives treated as none (see
-#: :meth:`KKTSensitivity.sensitivities`).
+#: :meth:`KKTSensitivity.sensitivities`; default of :attr:`KKTSettings.kink_tol`).
 KINK_TOL = 1e-6
-_DEBUG = False
+
+
+@dataclass(frozen=True)
+class KKTSettings:
+    """The knobs of :class:`KKTSensitivity` (defaults: the module constants).
+
+    ``dataclasses.replace(KKTSettings(), dense_max=10**6)`` gives a variant.
+    """
+
+    #: Largest KKT system (primal variables + active constraints) solved with dense numpy
+    #: linear algebra; larger ones get the sparse LDL' factorisation.
+    dense_max: int = DENSE_MAX
+    #: Largest relative residual sum|K x - b| / sum|b| of an accepted KKT solve; a larger one
+    #: refuses.
+    solve_tol: float = SOLVE_TOL
+    #: Relative residual the iterative refinement of a sensitivity solve aims at.
+    solve_tol_refine: float = SOLVE_TOL_REFINE
+    #: Most updates of the active set from the linearised KKT system per round of
+    #: :meth:`KKTSensitivity.analyse`.
+    max_predict: int = MAX_PREDICT
+    #: Largest relative difference of the right and left derivatives of an output treated as
+    #: none (the derivative is then two-sided, their mean).
+    kink_tol: float = KINK_TOL
 
 
 class SensitivityRefusedError(Exception):
@@ -114,8 +139,9 @@ class KKTPoint:
 class _KKTFactor:
     """Solves with the KKT matrix K = [[H, C'], [C, 0]] (n primal rows, m active constraints).
 
-    Dense (n + m <= :data:`DENSE_MAX`): numpy least squares on K (minimum-norm multipliers
-    when C has dependent rows), SVD of C for LICQ, eigenvalues of the reduced Hessian.
+    Dense (n + m <= ``dense_max``, :attr:`KKTSettings.dense_max`): numpy least squares on K
+    (minimum-norm multipliers when C has dependent rows), SVD of C for LICQ, eigenvalues of
+    the reduced Hessian.
 
     Sparse: one LDL' factorisation (``casadi.ldl``: AMD ordering, no pivoting) of the
     quasi-definite M = [[H_s + rho C_s'C_s, C_s'], [C_s, -eps I]] of the equilibrated K_s =
@@ -140,10 +166,10 @@ class _KKTFactor:
     EPS = 1e-8
     SCALING_PASSES = 3
 
-    def __init__(self, H: ca.DM, C: ca.DM):
+    def __init__(self, H: ca.DM, C: ca.DM, dense_max: int = DENSE_MAX):
         self.n, self.m0 = H.size1(), C.size1()
         self.m = self.m0
-        self.dense = self.n + self.m0 <= DENSE_MAX
+        self.dense = self.n + self.m0 <= dense_max
         self.nb, self.B = 0, None
         self.K = None
         if self.dense:
@@ -276,8 +302,6 @@ class _KKTFactor:
                 R = B - ca.mtimes(K, X)
                 res = np.array(ca.sum1(ca.fabs(R))).ravel() / scale
                 res = np.where(np.isfinite(res), res, np.inf)
-                if _DEBUG:
-                    print("  refine", np.array2string(res, precision=1), file=sys.stderr)
                 worse = res > prev_res
                 if worse.any() or not np.any((res > tol) & (res < 0.25 * prev_res)):
                     break
@@ -382,30 +406,34 @@ class KKTSensitivity:
         its own bound; the implied constraints must then not move, or move only inward
         where their multiplier is zero); the primal sensitivities are then unique, the
         multipliers not.
+    settings : KKTSettings, optional
+        Dense/sparse threshold, solve tolerances, active-set updates, one-sided tolerance
+        (default :class:`KKTSettings`, the module constants).
 
     Attributes
     ----------
     solver : casadi.Function
-        The ``nlpsol`` (``solver`` or, without it, a silent IPOPT one on ``nlp``).
+        The ``nlpsol`` (``solver`` or, without it, an IPOPT one on ``nlp`` with
+        :data:`~glider_ocp.solvers.QUIET`'s options).
     nlp_grad : casadi.Function
         The solver's ``nlp_grad``: (x, p, lam_f, lam_g) -> (f, g, grad_x L, grad_p L) of
         L = lam_f f + lam_g' g.
     """
 
     def __init__(self, nlp: dict | None, lbg, ubg, solver: ca.Function | None = None,
-                 tol_active: float = 1e-7, tol_mult: float = 1e-9, strict_licq: bool = False):
+                 tol_active: float = 1e-7, tol_mult: float = 1e-9, strict_licq: bool = False,
+                 settings: KKTSettings | None = None):
         self.lbg = np.asarray(lbg, float).ravel()
         self.ubg = np.asarray(ubg, float).ravel()
         self.tol_active, self.tol_mult, self.strict_licq = tol_active, tol_mult, strict_licq
+        self.settings = KKTSettings() if settings is None else settings
         self._nlp = nlp
         self._dir1: ca.Function | None = None
         self._dir_cache: dict[int, ca.Function] = {}
         if solver is None:
             if nlp is None:
                 raise ValueError("give nlp or solver")
-            solver = ca.nlpsol("kkt_nlp", "ipopt", nlp, {"print_time": False,
-                                                          "ipopt.print_level": 0,
-                                                          "ipopt.sb": "yes"})
+            solver = ca.nlpsol("kkt_nlp", "ipopt", nlp, QUIET.options())
         self.solver = solver
         self.nx, self.np_ = solver.size1_in("x0"), solver.size1_in("p")
         self.ng = solver.size1_out("g")
@@ -501,7 +529,7 @@ class KKTSensitivity:
 
     def factor(self, H: ca.DM, C: ca.DM) -> _KKTFactor:
         """A factorisation of K = [[H, C'], [C, 0]] with residual-checked solves."""
-        return _KKTFactor(H, C)
+        return _KKTFactor(H, C, self.settings.dense_max)
 
     # -- analysis ----------------------------------------------------------------------------
     def analyse(self, x, p, lam_g, lam_x, lbx, ubx, max_rounds: int = 8) -> KKTPoint:
@@ -520,7 +548,7 @@ class KKTSensitivity:
         a zero multiplier are *weakly active*: kept out of the set and treated in
         :meth:`sensitivities`. Refuses when the set does not settle or the polish fails.
         """
-        n = self.nx
+        n, cfg = self.nx, self.settings
         lo_g, hi_g = self.lbg, self.ubg
         x = np.asarray(x, float).copy()
         p = np.asarray(p, float)
@@ -561,7 +589,7 @@ class KKTSensitivity:
                 lam_g[i] += float(lam_x[j]) / col if col else 0.0
             # 1. the active set of the linearised system
             left_g, left_x = np.zeros(self.ng, bool), np.zeros(n, bool)
-            for _pred in range(MAX_PREDICT + 1):
+            for _pred in range(cfg.max_predict + 1):
                 eff_g, eff_x, bnd_g, bnd_x, A = prepare(act_g, act_x)
                 f, gv, gx = self._eval_light(x, p, lam_g)
                 layout = self._ready(state, eff_g, eff_x, x, p, lam_g, A)
@@ -581,13 +609,10 @@ class KKTSensitivity:
                     gv[i], lo_g[i], hi_g[i], lgn[i], self.tol_mult)]
                 leave_x = [int(j) for j in eff_x if lbx[j] < ubx[j] and _wrong_sign(
                     x[j], lbx[j], ubx[j], lxn[j], self.tol_mult)]
-                if _DEBUG:
-                    print("predict", _pred, enter_g.tolist(), enter_x.tolist(), leave_g, leave_x,
-                          file=sys.stderr)
                 if not (len(enter_g) or len(enter_x) or leave_g or leave_x):
                     break
                 # a constraint that re-enters after leaving: the prediction cycles
-                if _pred == MAX_PREDICT or left_g[enter_g].any() or left_x[enter_x].any():
+                if _pred == cfg.max_predict or left_g[enter_g].any() or left_x[enter_x].any():
                     raise SensitivityRefused("the active set does not settle on the linearised "
                                              "KKT system: the point is too far from a KKT point, "
                                              "or the optimum sits where the active set changes")
@@ -622,9 +647,6 @@ class KKTSensitivity:
                     if res_n < kkt_res:
                         break
                     t *= 0.5
-                if _DEBUG:
-                    print("polish", _round, _it, kkt_res, res_n, t, len(eff_g), len(eff_x),
-                          fresh, file=sys.stderr)
                 if not res_n < kkt_res:
                     if fresh:  # a Newton step that fails: the set is wrong
                         break
@@ -732,7 +754,7 @@ class KKTSensitivity:
             "factorisations": state["n_fact"],
             "linear_solver": fac.kind,
             "tolerances": {"active": self.tol_active, "multiplier": self.tol_mult,
-                           "one_sided": KINK_TOL},
+                           "one_sided": self.settings.kink_tol},
         }
         reasons = []
         if not licq and self.strict_licq:
@@ -760,7 +782,7 @@ class KKTSensitivity:
         if state["set"] != key:
             state["set"] = key
             imp = (np.zeros(0, int), np.zeros(0, int))
-            if self.nx + len(act_g) + len(act_x) > DENSE_MAX:
+            if self.nx + len(act_g) + len(act_x) > self.settings.dense_max:
                 eq = act_g[self.lbg[act_g] == self.ubg[act_g]]
                 ineq = act_g[self.lbg[act_g] < self.ubg[act_g]]
                 order = np.concatenate([eq, ineq])
@@ -823,11 +845,11 @@ class KKTSensitivity:
         problem (the constraint stays free where it moves inward, joins the set where it
         would be violated; its gradient bordered onto the KKT system). Where the right and
         left derivatives of the outputs (``out_jac`` (n_out x nx) dx, default dx itself)
-        agree within :data:`KINK_TOL` relative (or ``out_floor``, n_out x k, absolute), their
-        mean is returned. Otherwise the derivative is one-sided: ``one_sided="refuse"``
-        refuses, naming the constraint, the parameter and the two values; ``"report"``
-        returns ``dx`` as the mean and adds ``dx_right``, ``dx_left`` and ``kinked`` (n_out x
-        k, true where the two differ).
+        agree within :attr:`KKTSettings.kink_tol` relative (or ``out_floor``, n_out x k,
+        absolute), their mean is returned. Otherwise the derivative is one-sided:
+        ``one_sided="refuse"`` refuses, naming the constraint, the parameter and the two
+        values; ``"report"`` returns ``dx`` as the mean and adds ``dx_right``, ``dx_left``
+        and ``kinked`` (n_out x k, true where the two differ).
         """
         n = self.nx
         D = np.asarray(D, float).reshape(self.np_, -1)
@@ -839,11 +861,11 @@ class KKTSensitivity:
         layout = pt.layout or [("g", pt.active_g), ("x", pt.active_x)]
         rhs = -np.vstack([Lxp, *(gpD[idx, :] if kind == "g" else -dbx[idx, :]
                                  for kind, idx in layout)])
-        sol, res_cols = pt.factor.solve(rhs, tol=SOLVE_TOL_REFINE)
+        sol, res_cols = pt.factor.solve(rhs, tol=self.settings.solve_tol_refine)
         res = float(np.max(res_cols)) if k else 0.0
         dependent = "the active constraints are linearly dependent and move apart with the " \
                     "parameters (the active set changes)"
-        if not res < SOLVE_TOL:
+        if not res < self.settings.solve_tol:
             why = dependent if not pt.assumptions["licq"] else "the KKT solve is inaccurate"
             raise SensitivityRefused(f"{why} (relative residual {res:.3g})", pt.assumptions)
         dx = sol[:n]
@@ -893,8 +915,10 @@ class KKTSensitivity:
         n = dx.shape[0]
         nw = len(sig)
         m = pt.factor.K.size1() - n
-        Y, res_w = pt.factor.solve(np.vstack([Cw.T, np.zeros((m, nw))]), tol=SOLVE_TOL_REFINE)
-        if not np.max(res_w) < SOLVE_TOL:
+        cfg = self.settings
+        Y, res_w = pt.factor.solve(np.vstack([Cw.T, np.zeros((m, nw))]),
+                                   tol=cfg.solve_tol_refine)
+        if not np.max(res_w) < cfg.solve_tol:
             raise SensitivityRefused("the KKT solve for the weakly active constraints is "
                                      "inaccurate", pt.assumptions)
         Ys = Y[:n] * sig[None, :]
@@ -914,10 +938,10 @@ class KKTSensitivity:
         yr, yl = J @ right, J @ left
         diff = np.abs(yr - yl)
         size = np.maximum(np.abs(yr), np.abs(yl))
-        floor = (1e-3 * KINK_TOL * np.max(size, axis=0, keepdims=True)
+        floor = (1e-3 * cfg.kink_tol * np.max(size, axis=0, keepdims=True)
                  if out_floor is None else np.asarray(out_floor, float))
         rel = np.where(diff > floor, diff / np.maximum(size, 1e-300), 0.0)
-        bad = diff > KINK_TOL * size + floor
+        bad = diff > cfg.kink_tol * size + floor
         info = {"moving": int(movers.any(axis=1).sum()),
                 "max_relative_difference": float(np.max(rel))}
         info["one_sided_derivatives"] = int(bad.sum())

@@ -21,6 +21,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..model import GliderModel
+from ..solvers import TIGHT
 from ..units import KNOT
 from .kkt import KKTSensitivity
 
@@ -272,14 +273,11 @@ class CycleProblem:
         return self.solve(pfull, warm=warm_from is not None)
 
     def tight_solve(self, pfull: np.ndarray, sol: dict) -> dict:
-        """Warm-started IPOPT re-solve at tol 1e-12 from ``sol`` (for the KKT polish)."""
+        """Warm-started IPOPT re-solve at tol 1e-12 from ``sol`` (for the KKT polish), with
+        :data:`~glider_ocp.solvers.TIGHT`'s options."""
         if self._tight is None:
             # CycleOptimizer.nlpsol reuses the nominal solver's derivative functions
-            self._tight = self.opt.nlpsol("cycle_tight", {
-                "ipopt.tol": 1e-12, "ipopt.acceptable_tol": 1e-10, "ipopt.max_iter": 500,
-                "ipopt.warm_start_init_point": "yes", "ipopt.mu_init": 1e-8,
-                "ipopt.warm_start_bound_push": 1e-9, "ipopt.warm_start_mult_bound_push": 1e-9,
-                "ipopt.warm_start_slack_bound_push": 1e-9})
+            self._tight = self.opt.nlpsol("cycle_tight", TIGHT.options())
         npar = len(self.model.params)
         lbx, ubx = self.opt.bounds(pfull[:npar], pfull[npar:])
         out = self._tight(x0=sol["x"], lam_x0=sol["lam_x"], lam_g0=sol["lam_g"], p=pfull,
