@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import casadi as ca
 import numpy as np
 import pytest
 
 from glider_ocp.sensitivity import KKTSensitivity, KKTSettings, SensitivityRefused
+from glider_ocp.solvers import QUIET
 
 N = 700  # n + m above KKTSettings.dense_max (600): the sparse path
 
@@ -38,8 +41,7 @@ def _solve(kkt, p, lbg, ubg, lbx, ubx, x0=None):
 
 
 def _kkt(nlp, lbg, ubg):
-    tight = ca.nlpsol("chain", "ipopt", nlp, {"print_time": False, "ipopt.print_level": 0,
-                                              "ipopt.sb": "yes", "ipopt.tol": 1e-12})
+    tight = ca.nlpsol("chain", "ipopt", nlp, replace(QUIET, tol=1e-12).options())
     return KKTSensitivity(nlp, lbg, ubg, solver=tight)
 
 
