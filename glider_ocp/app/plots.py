@@ -20,7 +20,6 @@ from ..units import KNOT, LITRE
 
 if TYPE_CHECKING:
     from ..ocp import CycleResult
-    from ..sensitivity import SensitivityResult
     from ..simulation import SimulationResult
 
 
@@ -180,6 +179,10 @@ def plot_schedule(axes, res: CycleResult):
 
 # -- sensitivities ----------------------------------------------------------------------------
 # (plots of glider_ocp.sensitivity results)
+if TYPE_CHECKING:
+    from ..sensitivity import SensitivityResult
+
+
 def tornado_axes(res: SensitivityResult):
     """A figure and its axes sized for :func:`plot_tornado` of ``res`` (one bar per
     parameter)."""
