@@ -31,7 +31,10 @@ import casadi as ca
 import numpy as np
 
 from .errors import InputError
+from .hydro import QUADRATIC_NAMES
 from .model import GliderModel
+from .solvers import STEADY
+from .statics import force_balance, steady_guess, steady_residual  # noqa: F401 (merge)
 from .units import m3_to_l, mps_to_kn, rad_to_deg
 from .variables import Var, VarSet
 
@@ -51,31 +54,6 @@ PROBLEM_PARAMS = VarSet([
 ])
 #: Inequality constraints of the NLP, in order, with the limit each one expresses.
 LIMITS = ("target_speed", "pitch_limit", "aoa_limit", "moving_mass_travel", "ballast_capacity")
-
-
-def force_balance(L, D, xi, m0, g):
-    """Steady force balance [kg]: x and z residuals of lift L, drag D [N] on a path at xi.
-
-    x: (-D cos xi - L sin xi) / g = 0 and z: (D sin xi - L cos xi + m0 g) / g = 0, with m0
-    the net buoyancy mass (positive heavy). The one statement of it: the steady glide and the
-    flight-data calibration both use it.
-    """
-    return ((-D * ca.cos(xi) - L * ca.sin(xi)) / g,
-            (D * ca.sin(xi) - L * ca.cos(xi) + m0 * g) / g)
-
-
-def steady_residual(model: GliderModel, x: SimpleNamespace, p: SimpleNamespace):
-    """The four steady-glide equations (kinematics, x and z force, pitch moment)."""
-    L, D, M_h = model.hydro.forces(p, x.V, x.alpha, 0.0)
-    g = p.g
-    v1, v3 = x.V * ca.cos(x.alpha), x.V * ca.sin(x.alpha)
-    m_fixed = p.mass - p.moving_mass
-    munk = (p.added_mass_z - p.added_mass_x) * v1 * v3
-    ct, st = ca.cos(x.theta), ca.sin(x.theta)
-    moment = (M_h + munk - p.moving_mass * g * (x.rp1 * ct + p.moving_mass_z * st)
-              - m_fixed * g * (p.fixed_cg_x * ct + p.fixed_cg_z * st) - x.m0 * g * p.bladder_x * ct)
-    rx, rz = force_balance(L, D, x.xi, x.m0, g)
-    return ca.vertcat(x.theta - x.xi - x.alpha, rx, rz, moment / (p.moving_mass * g * 0.01))
 
 
 @dataclass
@@ -199,10 +177,7 @@ class SteadyGlide:
              + prob.w_ballast * prob.direction * x.m0 / (p.mass * 0.01))
         lim = self._limits_expr(x, p, prob)
         g = ca.vertcat(steady_residual(self.model, x, p), *[e for _, e in lim])
-        opts = {"ipopt.print_level": 0, "ipopt.sb": "yes", "print_time": False,
-                "ipopt.tol": 1e-10, "ipopt.acceptable_tol": 1e-8, "ipopt.max_iter": 200,
-                "error_on_fail": False, "ipopt.mu_strategy": "adaptive"}
-        opts.update(self._ipopt_options)
+        opts = STEADY.options(**self._ipopt_options)
         return ca.nlpsol("steady_glide", "ipopt",
                          {"x": zs, "p": ca.vertcat(ps, qs), "f": f, "g": g}, opts)
 
@@ -246,15 +221,20 @@ class SteadyGlide:
     def _p(self, p: np.ndarray | None) -> np.ndarray:
         return self.model.p0 if p is None else np.asarray(p, dtype=float)
 
+    @cached_property
+    def _guess_function(self) -> ca.Function:
+        m0, xi = ca.SX.sym("m0"), ca.SX.sym("xi")
+        ps, p = self.model.params.sym("p")
+        K = self.model.quadratic_function(self.model.design_speed, ps)
+        V, alpha, theta = steady_guess(dict(zip(QUADRATIC_NAMES, ca.vertsplit(K), strict=True)),
+                                       xi, m0, p.g)
+        return ca.Function("steady_guess", [m0, xi, ps], [ca.vertcat(V, alpha, theta, 0.0)])
+
     def guess(self, m0: float, xi: float, p: np.ndarray) -> np.ndarray:
-        """Initial guess from the quadratic equivalents: alpha from tan(xi) = -D/L."""
-        K = self.model.quadratic_coefficients()
-        t = math.tan(xi) if abs(math.tan(xi)) > 1e-3 else math.copysign(1e-3, xi)
-        alpha = -(K["K_D0"] + K["K_L0"] * t) / (K["K_L"] * t) if K["K_L"] > 0 else 0.0
-        alpha = float(np.clip(alpha, -0.3, 0.3))
-        kd = K["K_D0"] + K["K_D"] * alpha**2
-        V = math.sqrt(max(abs(m0) * self.model.values["g"] * abs(math.sin(xi)), 1e-6) / kd)
-        return np.array([V, alpha, xi + alpha, 0.0])
+        """Initial guess (V, alpha, theta, rp1 = 0) of the steady glide on path angle xi
+        [rad] with ballast m0 [kg] (:func:`glider_ocp.statics.steady_guess`, with the
+        quadratic equivalents at ``p``)."""
+        return np.array(self._guess_function(m0, xi, self._p(p))).ravel()
 
     def _result(self, xvec: np.ndarray, p: np.ndarray, status="ok", msg="", it=0, t=0.0):
         xd = STEADY_VARS.unpack(xvec)
@@ -293,13 +273,13 @@ class SteadyGlide:
         if (glide_angle is None) == (pitch is None):
             raise InputError("give exactly one of --glide-angle-deg and --pitch-deg")
         if ballast_kg == 0:
-            raise InputError("--ballast-kg 0: a neutral glider does not glide; give m0 != 0")
+            raise InputError.of("ballast_kg", 0, "a neutral glider does not glide; give m0 != 0")
         sign = 1.0 if ballast_kg > 0 else -1.0
         if glide_angle is not None:
             xi = glide_angle
             if not (-math.pi / 2 < xi < math.pi / 2) or xi == 0 or xi * sign > 0:
-                raise InputError(
-                    f"--glide-angle-deg {rad_to_deg(xi):g}: must be in (-90, 0) for a heavy "
+                raise InputError.of(
+                    "glide_angle_deg", f"{rad_to_deg(xi):g}", "must be in (-90, 0) for a heavy "
                     "glider (dive) or (0, 90) for a light one (climb)")
             if method == "ipopt":
                 lo, hi = STEADY_VARS.lower.copy(), STEADY_VARS.upper.copy()
@@ -386,7 +366,7 @@ class SteadyGlide:
         """The glide angle that maximises horizontal speed for a given ballast m0 [kg]."""
         p = self._p(p)
         if ballast_kg == 0:
-            raise InputError("--ballast-kg 0: a neutral glider does not glide; give m0 != 0")
+            raise InputError.of("ballast_kg", 0, "a neutral glider does not glide; give m0 != 0")
         d = 1.0 if ballast_kg > 0 else -1.0
         lo, hi = self.bounds(d)
         i = STEADY_VARS.index("m0")
@@ -396,7 +376,7 @@ class SteadyGlide:
         if not res.ok:
             lim = self.model.vehicle.ballast_limits
             if not lim[0] <= ballast_kg <= lim[1]:
-                res.message = (f"--ballast-kg {ballast_kg:g} is beyond the engine's range "
+                res.message = (f"ballast {ballast_kg:g} kg is beyond the engine's range "
                                f"[{lim[0]:.3g}, {lim[1]:.3g}] kg")
                 res.status = "infeasible"
             else:
@@ -421,7 +401,7 @@ class SteadyGlide:
         """
         p = self._p(p)
         if not target_speed > 0:
-            raise InputError(f"--target-speed-kn {mps_to_kn(target_speed):g}: must be > 0")
+            raise InputError.of("target_speed_kn", f"{mps_to_kn(target_speed):g}", "must be > 0")
         lo, hi = self.bounds(direction)
         prob = {"w_speed": 0.0, "w_ballast": 1.0, "direction": direction,
                 "u_target": target_speed}
@@ -441,12 +421,7 @@ class SteadyGlide:
                  if best.ok else "no steady glide is admissible at all")
         # lift the ballast, pitch and moving-mass limits together, then name each one the
         # target needs beyond what the vehicle has
-        q = p.copy()
-        half_l = 0.5 * p[names.index("length")]
-        q[names.index("ballast_capacity")] *= 20
-        q[names.index("pitch_limit")] = math.radians(89.0)
-        q[names.index("moving_mass_travel_min")] = -half_l
-        q[names.index("moving_mass_travel_max")] = half_l
+        q = self.model.lifted(p)
         rho = p[names.index("rho")]
         veh = self.model.vehicle
         have = veh.ballast_limits[1] if direction > 0 else -veh.ballast_limits[0]
