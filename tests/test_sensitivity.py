@@ -282,3 +282,19 @@ def test_cycle_sensitivity_refines_a_free_grid(monkeypatch):
 def test_unreachable_target_is_infeasible():
     with pytest.raises(InfeasibleError):
         run_sensitivity(_args(["--target-speed-kn", "9", "--params", "K_D0"]))
+
+
+@pytest.mark.parametrize("argv,msg", [
+    (["--params", "K_D0,nonsense"], "--params nonsense: unknown parameter; allowed:"),
+    (["--params", "K_D0", "--std", "K_D0:1"], "--std 'K_D0:1': must be NAME=VALUE"),
+    (["--params", "K_D0", "--std", "mass_kg=1"], "--std mass_kg: not among the parameters"),
+    (["--target-speed-kn", "-1", "--params", "K_D0"], "--target-speed-kn -1: must be > 0"),
+    (["--ballast-kg", "0", "--params", "K_D0"], "--ballast-kg 0: a neutral glider"),
+])
+def test_library_errors_name_the_option(capsys, argv, msg):
+    """The library names the quantity (InputError field); the CLI names the option given."""
+    from glider_ocp.app.cli import main
+
+    assert main(["sensitivity", *argv]) == 2
+    err = capsys.readouterr().err
+    assert msg in err and err.count("\n") == 1, err

@@ -115,6 +115,11 @@ def resolve_parameters(model: GliderModel, names: Sequence[str],
     (at the design speed) move the family's parasitic-drag (Cd0, b), induced-drag
     (Cd1_hull, c) and lift (ah, a) parameter by dp = 1 / (dK/dp), chain rule through
     :attr:`GliderModel.quadratic_function`; their K_L0 is zero by construction (refused).
+
+    Raises
+    ------
+    InputError
+        A name that is none of these (field ``params``).
     """
     from ..vehicle import FIELDS
 
@@ -145,13 +150,13 @@ def resolve_parameters(model: GliderModel, names: Sequence[str],
         elif name in _K_UNITS:
             carrier = _FAMILY_K.get(fam, {}).get(name)
             if carrier is None:
-                raise InputError(f"--params {name}: the {fam} family has no parameter that "
-                                 f"moves {name}; allowed: {', '.join(allowed)}")
+                raise InputError.of("params", name, f"the {fam} family has no parameter "
+                                    f"that moves {name}; allowed: {', '.join(allowed)}")
             J = _k_jacobian(model)
             row = J[list(_K_UNITS).index(name)]
             j = model.params.index(carrier)
             if row[j] == 0:
-                raise InputError(f"--params {name}: does not depend on {carrier} here")
+                raise InputError.of("params", name, f"does not depend on {carrier} here")
             d[j] = 1.0 / row[j]
             nom = model.quadratic_coefficients()[name]
             unit = _K_UNITS[name]
@@ -176,8 +181,8 @@ def resolve_parameters(model: GliderModel, names: Sequence[str],
             d[model.params.index(name)] = 1.0
             nom, unit, rule = vals[name], model.params[name].unit, "SI parameter"
         else:
-            raise InputError(f"--params {name}: unknown parameter; allowed: "
-                             f"{', '.join(allowed)}")
+            raise InputError.of("params", name, f"unknown parameter; allowed: "
+                                f"{', '.join(allowed)}")
         out.append(Parameter(name, unit, float(nom), d, rule, bound))
     return out
 
@@ -520,7 +525,8 @@ def trajectory_sensitivity(model: GliderModel, x0: np.ndarray, u: np.ndarray, dt
 # ---------------------------------------------------------------------------------------------
 
 def parse_std(text: str | None, allowed: Sequence[str]) -> dict[str, float]:
-    """``"K_D0=0.5,mass_kg=0.1"`` -> {name: std}; InputError on bad syntax or names."""
+    """``"K_D0=0.5,mass_kg=0.1"`` -> {name: std}; :class:`~glider_ocp.errors.InputError`
+    (field ``std``) on bad syntax or names."""
     if not text:
         return {}
     out = {}
@@ -529,15 +535,15 @@ def parse_std(text: str | None, allowed: Sequence[str]) -> dict[str, float]:
         if not item:
             continue
         if "=" not in item:
-            raise InputError(f"--std {item!r}: must be NAME=VALUE (e.g. K_D0=0.5)")
+            raise InputError.of("std", repr(item), "must be NAME=VALUE (e.g. K_D0=0.5)")
         k, v = (s.strip() for s in item.split("=", 1))
         try:
             x = float(v)
         except ValueError:
-            raise InputError(f"--std {item!r}: {v!r} is not a number") from None
+            raise InputError.of("std", repr(item), f"{v!r} is not a number") from None
         if not (math.isfinite(x) and x >= 0):
-            raise InputError(f"--std {item!r}: must be a finite number >= 0")
+            raise InputError.of("std", repr(item), "must be a finite number >= 0")
         if k not in allowed:
-            raise InputError(f"--std {k}: not among --params ({', '.join(allowed)})")
+            raise InputError.of("std", k, f"not among the parameters ({', '.join(allowed)})")
         out[k] = x
     return out

@@ -58,12 +58,13 @@ class GlideProblem:
         if mode == "min_ballast":
             ts = model.design_speed if target_speed is None else float(target_speed)
             if not ts > 0:
-                raise InputError(f"--target-speed-kn {ts / KNOT:g}: must be > 0")
+                raise InputError.of("target_speed_kn", f"{ts / KNOT:g}", "must be > 0")
             prob = {"w_speed": 0.0, "w_ballast": 1.0, "direction": self.direction,
                     "u_target": ts}
         elif mode == "best_angle":
             if ballast_kg is None or ballast_kg == 0:
-                raise InputError("--ballast-kg 0: a neutral glider does not glide; give m0 != 0")
+                raise InputError.of("ballast_kg", 0, "a neutral glider does not glide; give "
+                                    "m0 != 0")
             self.direction = 1.0 if ballast_kg > 0 else -1.0
             lo, hi = self.sg.bounds(self.direction)
             i = STEADY_VARS.index("m0")
