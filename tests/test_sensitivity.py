@@ -10,20 +10,19 @@ import numpy as np
 import pytest
 
 from glider_ocp import GliderModel, load_vehicle
+from glider_ocp.app.commands.sensitivity import add_arguments, build_problem
+from glider_ocp.app.commands.sensitivity import run as run_sensitivity
 from glider_ocp.errors import InfeasibleError, InputError
 from glider_ocp.sensitivity import (
     CycleProblem,
     GlideProblem,
     KKTSensitivity,
     SensitivityRefused,
-    add_sensitivity_arguments,
-    build_problem,
     finite_differences,
     monte_carlo,
     parse_std,
     relative_error,
     resolve_parameters,
-    run_sensitivity,
     sensitivity,
     trajectory_sensitivity,
 )
@@ -132,7 +131,7 @@ def test_propagation_agrees_with_monte_carlo(kiost):
            "mass_kg": 0.2}
     lin = res.propagate(std)
     n = 300
-    mc = monte_carlo(prob, res, std, n, seed=1, progress=False, warm_from=sol)
+    mc = monte_carlo(prob, res, std, n, seed=1, warm_from=sol)
     # sample std of n normals: relative standard error 1 / sqrt(2 (n - 1)) ~ 4 %
     tol = 4 / np.sqrt(2 * (n - 1))
     for key in ("ballast_kg", "glide_angle_deg", "pitch_deg"):
@@ -195,7 +194,7 @@ def _args(argv):
 
     parser = argparse.ArgumentParser()
     _common(parser)
-    add_sensitivity_arguments(parser)
+    add_arguments(parser)
     return parser.parse_args(argv)
 
 
@@ -283,3 +282,19 @@ def test_cycle_sensitivity_refines_a_free_grid(monkeypatch):
 def test_unreachable_target_is_infeasible():
     with pytest.raises(InfeasibleError):
         run_sensitivity(_args(["--target-speed-kn", "9", "--params", "K_D0"]))
+
+
+@pytest.mark.parametrize("argv,msg", [
+    (["--params", "K_D0,nonsense"], "--params nonsense: unknown parameter; allowed:"),
+    (["--params", "K_D0", "--std", "K_D0:1"], "--std 'K_D0:1': must be NAME=VALUE"),
+    (["--params", "K_D0", "--std", "mass_kg=1"], "--std mass_kg: not among the parameters"),
+    (["--target-speed-kn", "-1", "--params", "K_D0"], "--target-speed-kn -1: must be > 0"),
+    (["--ballast-kg", "0", "--params", "K_D0"], "--ballast-kg 0: a neutral glider"),
+])
+def test_library_errors_name_the_option(capsys, argv, msg):
+    """The library names the quantity (InputError field); the CLI names the option given."""
+    from glider_ocp.app.cli import main
+
+    assert main(["sensitivity", *argv]) == 2
+    err = capsys.readouterr().err
+    assert msg in err and err.count("\n") == 1, err

@@ -2,14 +2,16 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import casadi as ca
 import numpy as np
 import pytest
 
-import glider_ocp.sensitivity as sens
-from glider_ocp.sensitivity import KKTSensitivity, SensitivityRefused
+from glider_ocp.sensitivity import KKTSensitivity, KKTSettings, SensitivityRefused
+from glider_ocp.solvers import QUIET
 
-N = 700  # n + m above DENSE_MAX: the sparse path
+N = 700  # n + m above KKTSettings.dense_max (600): the sparse path
 
 
 def _chain(duplicate: bool = True):
@@ -39,12 +41,11 @@ def _solve(kkt, p, lbg, ubg, lbx, ubx, x0=None):
 
 
 def _kkt(nlp, lbg, ubg):
-    tight = ca.nlpsol("chain", "ipopt", nlp, {"print_time": False, "ipopt.print_level": 0,
-                                              "ipopt.sb": "yes", "ipopt.tol": 1e-12})
+    tight = ca.nlpsol("chain", "ipopt", nlp, replace(QUIET, tol=1e-12).options())
     return KKTSensitivity(nlp, lbg, ubg, solver=tight)
 
 
-def test_sparse_path_with_dependent_constraints_matches_fd_and_dense(monkeypatch):
+def test_sparse_path_with_dependent_constraints_matches_fd_and_dense():
     nlp, lbg, ubg, lbx, ubx = _chain()
     kkt = _kkt(nlp, lbg, ubg)
     p0 = np.array([1.0, 1.5])
@@ -67,10 +68,11 @@ def test_sparse_path_with_dependent_constraints_matches_fd_and_dense(monkeypatch
         fd = (xp - xm) / (2 * h)
         assert np.abs(fd - dx[:, j]).max() <= 1e-5 * np.abs(fd).max()
     # the dense path (least squares, no rows dropped) gives the same derivatives
-    monkeypatch.setattr(sens, "DENSE_MAX", 10**6)
-    pt_d = kkt.analyse(sol["x"], p0, sol["lam_g"], sol["lam_x"], lbx, ubx)
+    kkt_d = KKTSensitivity(nlp, lbg, ubg, solver=kkt.solver,
+                           settings=KKTSettings(dense_max=10**6))
+    pt_d = kkt_d.analyse(sol["x"], p0, sol["lam_g"], sol["lam_x"], lbx, ubx)
     assert "dense" in pt_d.assumptions["linear_solver"]
-    dx_d = kkt.sensitivities(pt_d, D, names=["p0", "p1"])["dx"]
+    dx_d = kkt_d.sensitivities(pt_d, D, names=["p0", "p1"])["dx"]
     assert np.abs(dx_d - dx).max() <= 1e-8 * np.abs(dx).max()
 
 
