@@ -64,7 +64,7 @@ import numpy as np
 from .. import statics
 from ..errors import InfeasibleError, InputError
 from ..hydro import HydroModel, family_from_quadratic
-from ..model import GliderModel
+from ..model import FAMILY_CARRIERS, TRIM_UNITS, GliderModel, si_unit
 from ..statics import force_balance
 from ..units import cc_to_m3, deg_to_rad
 from ..variables import Var, VarSet
@@ -76,29 +76,31 @@ SAMPLE_VARS = VarSet([
     Var("V", "m/s", 0.0, 5.0, 0.3, "speed through the water"),
     Var("alpha", "rad", -0.5, 0.5, 0.05, "angle of attack"),
 ])
+#: The fittable parameters: the family coefficients carrying K_D0, K_D and K_L (the model's
+#: :data:`~glider_ocp.model.FAMILY_CARRIERS`, in that order) and the buoyancy trim
+#: (:data:`~glider_ocp.model.TRIM_UNITS`).
+FAMILY_PARAMS = {fam: tuple(c.values()) for fam, c in FAMILY_CARRIERS.items()}
+COMMON_PARAMS = tuple(TRIM_UNITS)
+_FIT_RANGE = {  # name -> (lower, upper, nominal scale, description); units from the catalogue
+    "K_D0": (0.0, np.inf, 1.0, "quadratic parasitic drag"),
+    "K_D": (0.0, np.inf, 10.0, "quadratic induced drag"),
+    "K_L": (0.0, np.inf, 100.0, "quadratic lift slope"),
+    "Cd0": (0.0, np.inf, 0.1, "Merckelbach parasitic drag coefficient"),
+    "Cd1_hull": (0.0, np.inf, 10.0, "Merckelbach hull induced drag"),
+    "ah": (0.0, np.inf, 3.0, "Merckelbach hull lift slope"),
+    "a": (0.0, np.inf, 0.2, "Seaglider lift coefficient"),
+    "b": (0.0, np.inf, 0.01, "Seaglider drag coefficient"),
+    "c": (0.0, np.inf, 0.03, "Seaglider induced drag"),
+    "volume_offset": (-0.01, 0.01, 1e-4, "buoyancy trim offset of the volume"),
+    "hull_compressibility": (0.0, 1e-8, 5e-10, "hull compressibility eps"),
+    "mass": (0.0, np.inf, 50.0, "mass in air"),
+}
 #: Public names of the fittable parameters, with unit and nominal scale.
-FIT_VARS = VarSet([
-    Var("K_D0", "kg/m", 0.0, np.inf, 1.0, "quadratic parasitic drag"),
-    Var("K_D", "kg/m/rad^2", 0.0, np.inf, 10.0, "quadratic induced drag"),
-    Var("K_L", "kg/m/rad", 0.0, np.inf, 100.0, "quadratic lift slope"),
-    Var("Cd0", "-", 0.0, np.inf, 0.1, "Merckelbach parasitic drag coefficient"),
-    Var("Cd1_hull", "1/rad^2", 0.0, np.inf, 10.0, "Merckelbach hull induced drag"),
-    Var("ah", "1/rad", 0.0, np.inf, 3.0, "Merckelbach hull lift slope"),
-    Var("a", "1/rad", 0.0, np.inf, 0.2, "Seaglider lift coefficient"),
-    Var("b", "Pa^(1/4)", 0.0, np.inf, 0.01, "Seaglider drag coefficient"),
-    Var("c", "1/rad^2", 0.0, np.inf, 0.03, "Seaglider induced drag"),
-    Var("volume_offset", "m^3", -0.01, 0.01, 1e-4, "buoyancy trim offset of the volume"),
-    Var("hull_compressibility", "1/Pa", 0.0, 1e-8, 5e-10, "hull compressibility eps"),
-    Var("mass", "kg", 0.0, np.inf, 50.0, "mass in air"),
-])
-FAMILY_PARAMS = {"quadratic": ("K_D0", "K_D", "K_L"), "merckelbach": ("Cd0", "Cd1_hull", "ah"),
-                 "seaglider": ("a", "b", "c")}
-COMMON_PARAMS = ("volume_offset", "hull_compressibility", "mass")
+FIT_VARS = VarSet([Var(n, si_unit(n), *_FIT_RANGE[n])
+                   for n in (*(k for c in FAMILY_PARAMS.values() for k in c), *COMMON_PARAMS)])
 #: Default fit: the parasitic drag and the buoyancy trim, the pair the depth rate identifies
 #: (the lift slope needs a measured speed: add it with --fit).
-DEFAULT_FIT = {"quadratic": ("K_D0", "volume_offset"),
-               "merckelbach": ("Cd0", "volume_offset"),
-               "seaglider": ("b", "volume_offset")}
+DEFAULT_FIT = {fam: (c["K_D0"], "volume_offset") for fam, c in FAMILY_CARRIERS.items()}
 EXCLUSION_RULES = ("bad_row", "surface", "low_pitch", "inflection", "stall")
 
 

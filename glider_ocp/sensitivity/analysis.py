@@ -26,7 +26,8 @@ import casadi as ca
 import numpy as np
 
 from ..errors import InfeasibleError, InputError
-from ..model import GliderModel
+from ..hydro import QUADRATIC_NAMES
+from ..model import FAMILY_CARRIERS, QUADRATIC_UNITS, SCALED_PARAMETERS, GliderModel
 from ..units import to_si
 from .kkt import SensitivityRefused
 
@@ -43,22 +44,6 @@ DEFAULT_PARAMS = {"glide": ["K_D0", "K_D", "K_L", "K_M", "mass_kg", "rho_kgm3",
 # ---------------------------------------------------------------------------------------------
 # parameters by public name
 # ---------------------------------------------------------------------------------------------
-
-#: Summary names (``glider-ocp vehicle --json``) that are derived, with their rule.
-_SUMMARY = {
-    "mass_kg": ("mass", 1.0, "kg"),
-    "rho_kgm3": ("rho", 1.0, "kg/m^3"),
-    "depth_rating_m": ("depth_rating", 1.0, "m"),
-    "pitch_limit_deg": ("pitch_limit", math.pi / 180, "deg"),
-    "aoa_limit_deg": ("aoa_limit", math.pi / 180, "deg"),
-    "design_speed_mps": ("design_speed", 1.0, "m/s"),
-}
-#: The family parameter that carries each equivalent quadratic coefficient.
-_FAMILY_K = {"merckelbach": {"K_D0": "Cd0", "K_D": "Cd1_hull", "K_L": "ah"},
-             "seaglider": {"K_D0": "b", "K_D": "c", "K_L": "a"}}
-_K_UNITS = {"K_D0": "kg/m", "K_D": "kg/m/rad^2", "K_L0": "kg/m", "K_L": "kg/m/rad",
-            "K_M0": "kg", "K_M": "kg/rad", "K_q": "kg m^2/s"}
-
 
 @dataclass(frozen=True)
 class Parameter:
@@ -82,8 +67,9 @@ def vehicle_parameter_names(model: GliderModel) -> list[str]:
     from ..vehicle import FIELDS
 
     fam = model.vehicle.family
-    names = [*(n for n in _K_UNITS if n in model.params or n in _FAMILY_K.get(fam, {})),
-             *_SUMMARY, "displaced_volume_m3", "ballast_capacity_kg"]
+    carried = FAMILY_CARRIERS[fam]
+    names = [*(n for n in QUADRATIC_UNITS if n in model.params or n in carried),
+             *SCALED_PARAMETERS, "displaced_volume_m3", "ballast_capacity_kg"]
     names += [k for k in model.vehicle.values if k in FIELDS and k not in names]
     names += [n for n in model.params.names if n not in names]
     return list(dict.fromkeys(names))
@@ -143,26 +129,26 @@ def resolve_parameters(model: GliderModel, names: Sequence[str],
             var, nom, fac, unit = bounds[name]
             bound = (var, fac)
             rule = f"moves the bounds of {var}"
-        elif name in _K_UNITS and ((name in model.params and fam == "quadratic")
+        elif name in QUADRATIC_UNITS and ((name in model.params and fam == "quadratic")
                                    or name in ("K_M0", "K_M", "K_q")):
             d[model.params.index(name)] = 1.0
-            nom, unit, rule = vals[name], _K_UNITS[name], "primary"
-        elif name in _K_UNITS:
-            carrier = _FAMILY_K.get(fam, {}).get(name)
+            nom, unit, rule = vals[name], QUADRATIC_UNITS[name], "primary"
+        elif name in QUADRATIC_UNITS:
+            carrier = FAMILY_CARRIERS[fam].get(name)
             if carrier is None:
                 raise InputError.of("params", name, f"the {fam} family has no parameter "
                                     f"that moves {name}; allowed: {', '.join(allowed)}")
             J = _k_jacobian(model)
-            row = J[list(_K_UNITS).index(name)]
+            row = J[QUADRATIC_NAMES.index(name)]
             j = model.params.index(carrier)
             if row[j] == 0:
                 raise InputError.of("params", name, f"does not depend on {carrier} here")
             d[j] = 1.0 / row[j]
             nom = model.quadratic_coefficients()[name]
-            unit = _K_UNITS[name]
+            unit = QUADRATIC_UNITS[name]
             rule = f"derived: moves {carrier} by 1/(d{name}/d{carrier}) at the design speed"
-        elif name in _SUMMARY:
-            si, fac, unit = _SUMMARY[name]
+        elif name in SCALED_PARAMETERS:
+            si, fac, unit = SCALED_PARAMETERS[name]
             d[model.params.index(si)] = fac
             nom, rule = vals[si] / fac, "primary" if fac == 1.0 else f"{si} per {unit}"
         elif name == "displaced_volume_m3":
