@@ -9,6 +9,7 @@ dataclass: ``replace(COLD, max_iter=200)`` gives a variant, ``settings.options()
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass, field, replace
 from types import MappingProxyType
 
@@ -16,12 +17,15 @@ __all__ = [
     "COLD",
     "FALLBACK",
     "FIT",
+    "OCP_BASE",
     "QUIET",
     "STEADY",
     "TIGHT",
     "WARM",
     "IpoptSettings",
+    "Solve",
     "preset",
+    "solve_with_fallback",
 ]
 
 
@@ -133,3 +137,47 @@ def preset(name: str) -> IpoptSettings:
         return _PRESETS[name]
     except KeyError:
         raise ValueError(f"IPOPT preset {name!r}: one of {', '.join(_PRESETS)}") from None
+
+
+@dataclass
+class Solve:
+    """One solve, possibly in two attempts (see :func:`solve_with_fallback`)."""
+
+    #: The solver's outputs (``x``, ``f``, ``g``, ``lam_x``, ``lam_g``, ...) of the last attempt.
+    sol: dict
+    #: ``solver.stats()`` of the last attempt (``success``, ``return_status``, ...).
+    stats: dict
+    #: IPOPT iterations of all attempts together.
+    iterations: int
+    #: Wall time [s] of all attempts together.
+    wall_time: float
+    #: Whether the fall-back solver ran.
+    fell_back: bool = False
+
+    @property
+    def success(self) -> bool:
+        return bool(self.stats["success"])
+
+
+def solve_with_fallback(solver, fallback=None, **args) -> Solve:
+    """Solve with ``solver``; when that does not succeed, solve again with ``fallback`` (if
+    given) from the same start ``args``. Iterations and wall time add up over both attempts.
+
+    Parameters
+    ----------
+    solver, fallback : casadi.Function
+        ``nlpsol`` instances on the same NLP (the fall-back typically :data:`FALLBACK`'s).
+    **args
+        The solver's inputs (``x0``, ``p``, ``lbx``, ``ubx``, ``lbg``, ``ubg``, ...).
+    """
+    t0 = time.perf_counter()
+    sol = solver(**args)
+    stats = solver.stats()
+    iterations = int(stats.get("iter_count", 0))
+    fell_back = False
+    if not stats["success"] and fallback is not None:
+        sol = fallback(**args)
+        stats = fallback.stats()
+        iterations += int(stats.get("iter_count", 0))
+        fell_back = True
+    return Solve(sol, stats, iterations, time.perf_counter() - t0, fell_back)
