@@ -1721,7 +1721,7 @@ DEFAULT_PARAMS = {"glide": ["K_D0", "K_D", "K_L", "K_M", "mass_kg", "rho_kgm3",
 
 def add_sensitivity_arguments(parser) -> None:
     """Options of ``glider-ocp sensitivity`` (with those of ``glide`` and ``optimize``)."""
-    from .ocp import add_optimize_arguments
+    from .app.commands.optimize import add_optimize_arguments
 
     parser.add_argument("--problem", choices=("glide", "cycle"), default="glide",
                         help="glide: the steady glide (default); cycle: the cycle OCP")

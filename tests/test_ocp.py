@@ -17,7 +17,9 @@ from glider_ocp.ocp import (
     CycleOptimizer,
     CycleProblem,
     MultipleShooting,
+    RefinementPolicy,
     make_optimizer,
+    refinement_steps,
     solve_cycle,
 )
 from glider_ocp.units import kn_to_mps, mps_to_kn
@@ -118,18 +120,19 @@ def test_energy_cycle_holds_its_speed(speed_cycle, kiost):
     assert res.energy / res.distance < fastest.energy / fastest.distance
 
 
-def test_failed_check_is_solved_again_at_a_higher_degree(monkeypatch):
+def test_failed_check_is_solved_again_at_a_higher_degree():
     """A cycle that fails the re-simulation check at the default degree is solved once more
-    at FALLBACK_DEGREE from it. With degree 1 as the default, Seaglider's 1000 m cycle at 100
-    intervals misses by about 11 m; the returned cycle is degree 3's, and it passes."""
+    at FALLBACK_DEGREE from it. With degree 1 as the policy's default, Seaglider's 1000 m cycle
+    at 100 intervals misses by about 11 m; the returned cycle is degree 3's, and it passes."""
     import glider_ocp.ocp as ocp
 
     sg542 = GliderModel(load_vehicle("seaglider_sg542"))
     coarse = make_optimizer(sg542, "speed", intervals=100, degree=1)
     failed = coarse.solve(q=coarse.problem_values(depth=1000.0))
     assert failed.status == "verification_failed" and failed.resim_final_error > 5.0
-    monkeypatch.setattr(ocp, "COLLOCATION_DEGREE", 1)
-    res, opt = solve_cycle(sg542, "speed", {"depth": 1000.0}, intervals=100)
+    first_degree_1 = RefinementPolicy(default_degree=1)
+    res, opt = solve_cycle(sg542, "speed", {"depth": 1000.0}, intervals=100,
+                           policy=first_degree_1)
     assert res.ok, res.message
     assert opt.method.degree == ocp.FALLBACK_DEGREE
     assert res.resim_final_error < 0.1 and res.iterations > failed.iterations
@@ -140,7 +143,7 @@ def test_failed_check_is_solved_again_at_a_higher_degree(monkeypatch):
     q = {"depth": 1000.0, "target_speed": kn_to_mps(0.8)}
     e1, _ = solve_cycle(sg542, "energy", q, intervals=100, degree=1)
     assert e1.status == "verification_failed"
-    e, eopt = solve_cycle(sg542, "energy", q, intervals=100)
+    e, eopt = solve_cycle(sg542, "energy", q, intervals=100, policy=first_degree_1)
     assert e.ok and eopt.method.degree == ocp.FALLBACK_DEGREE, e.message
     assert mps_to_kn(e.mean_horizontal_speed) == pytest.approx(0.8, abs=1e-4)
 
@@ -150,7 +153,7 @@ def test_failed_check_is_solved_again_on_a_finer_grid(kiost, capsys, monkeypatch
     about 6 m. With the grid left free it is solved again on GRID_REFINEMENT x 10 intervals,
     from the coarse cycle, and gives the cycle a cold solve on that grid finds; a grid the
     caller fixed is kept; when every attempt fails, the message names them."""
-    import glider_ocp.ocp as ocp
+    import glider_ocp.app.commands.optimize as optimize_command
 
     q = {"depth": 400.0}
     coarse, _ = solve_cycle(kiost, "speed", q, intervals=10, degree=2)
@@ -167,7 +170,7 @@ def test_failed_check_is_solved_again_on_a_finer_grid(kiost, capsys, monkeypatch
     assert bad.status == "verification_failed"
     assert "tried 20 intervals at degree 1, 40 intervals at degree 1" in bad.message
     # the CLI: without --intervals the grid is free, and the JSON names the one solved
-    monkeypatch.setattr(ocp, "DEFAULT_INTERVALS", 10)
+    monkeypatch.setattr(optimize_command, "DEFAULT_INTERVALS", 10)
     code = main(["optimize", "--depth", "400", "--degree", "2", "--json"])
     out = json.loads(capsys.readouterr()[0])
     assert code == 0 and out["intervals"] == 20 and out["status"] == "ok"
@@ -364,7 +367,7 @@ def test_stage_derivatives_equal_whole_nlp_ad(kiost, objective, method):
     for key, name, args in (("grad_f", "nlp_grad_f", [x, p]), ("jac_g", "nlp_jac_g", [x, p]),
                             ("hess_lag", "nlp_hess_l", [x, p, 0.7, lam])):
         # .call: a single-output Function called directly returns the matrix itself
-        mine = np.array(ca.densify(opt._derivatives[key].call(args)[-1]))
+        mine = np.array(ca.densify(opt.derivatives[key].call(args)[-1]))
         theirs = np.array(ca.densify(ref.get_function(name).call(args)[-1]))
         if key == "hess_lag":
             mine, theirs = np.triu(mine), np.triu(theirs)
@@ -412,3 +415,55 @@ def test_sizing_matches_the_steady_requirement(kiost):
     d = res.to_dict()
     assert d["pump_flow_ccs"] <= kiost.values["pump_flow"] * 1e6 * (1 + 1e-6)
     assert d["bladder_capacity_l"] == pytest.approx(1000 * res.capacity)
+
+
+def test_ipopt_presets_are_the_former_option_dicts(kiost):
+    """The cold, fall-back and warm solvers take the solvers presets, with the values of the
+    option dicts they replace (the dict form of ipopt_options still laid over each)."""
+    from glider_ocp import solvers
+    from glider_ocp.ocp import COLD_OPTIONS, IPOPT_OPTIONS
+
+    base = {"print_time": False, "error_on_fail": False, "show_eval_warnings": False,
+            "ipopt.print_level": 0, "ipopt.sb": "yes", "ipopt.tol": 1e-7,
+            "ipopt.acceptable_tol": 1e-5, "ipopt.acceptable_iter": 8,
+            "ipopt.max_iter": 600, "ipopt.linear_solver": "mumps",
+            "ipopt.mumps_scaling": 0, "ipopt.honor_original_bounds": "yes"}
+    cold = {"ipopt.mu_strategy": "adaptive",
+            "ipopt.adaptive_mu_globalization": "never-monotone-mode",
+            "ipopt.max_iter": 80, "ipopt.max_wall_time": 30.0}
+    fallback = {"ipopt.mu_strategy": "monotone", "ipopt.mumps_scaling": 1,
+                "ipopt.max_wall_time": 120.0}
+    warm = {"ipopt.warm_start_init_point": "yes", "ipopt.mu_init": 1e-6,
+            "ipopt.mu_strategy": "adaptive",
+            "ipopt.warm_start_bound_push": 1e-9, "ipopt.warm_start_mult_bound_push": 1e-9,
+            "ipopt.warm_start_slack_bound_push": 1e-9,
+            "ipopt.linear_solver": "mumps", "ipopt.mumps_scaling": 1,
+            "ipopt.max_wall_time": 30.0}
+    assert solvers.OCP_BASE.options() == base == IPOPT_OPTIONS
+    assert solvers.COLD.options() == {**base, **cold} == {**IPOPT_OPTIONS, **COLD_OPTIONS}
+    assert solvers.FALLBACK.options() == {**base, **fallback}
+    assert solvers.WARM.options() == {**base, **warm}
+    opt = CycleOptimizer(CycleProblem(kiost), Collocation(10),
+                         ipopt_options={"ipopt.max_iter": 5})
+    so = opt.solver_options
+    assert so["cold"] == {**base, **cold, "ipopt.max_iter": 5}
+    assert so["fallback"] == {**base, **fallback, "ipopt.max_iter": 5}
+    assert so["warm"] == {**base, **warm, "ipopt.max_iter": 5}
+    fixed = CycleOptimizer(CycleProblem(kiost), Collocation(10),
+                           ipopt_options={"ipopt.mu_strategy": "monotone"})
+    assert fixed.solver_options["fallback"] is None
+    preset = CycleOptimizer(CycleProblem(kiost), Collocation(10), ipopt_options=solvers.FALLBACK)
+    assert preset.solver_options["cold"] == {**base, **fallback}
+    assert preset.solver_options["fallback"] is None
+
+
+def test_refinement_policy():
+    """refinement_steps is the default policy's steps; a policy's fields replace the
+    module defaults."""
+    assert refinement_steps("collocation", 100, None, False) == [(100, 3)]
+    assert refinement_steps("collocation", 100, None, True) == [(100, 3), (200, 3)]
+    assert refinement_steps("collocation", 100, 2, True) == [(200, 2)]
+    assert refinement_steps("shooting", 100, None, True) == [(200, None)]
+    assert refinement_steps("shooting", 100, None, False) == []
+    policy = RefinementPolicy(fallback_degree=4, grid_refinement=3, refine_grid=True)
+    assert policy.steps("collocation", 20, None) == [(20, 4), (60, 4)]

@@ -254,8 +254,9 @@ def test_cycle_sensitivity_checks_its_optimum_and_falls_back(monkeypatch):
     with degree 1 as the default on a coarse grid (20 intervals, 400 m: off by about 19 m at
     degree 1, 5 cm at degree 3). A degree given that fails the check gives no numbers."""
     import glider_ocp.ocp as ocp
+    import glider_ocp.ocp.strategy as ocp_strategy
 
-    monkeypatch.setattr(ocp, "COLLOCATION_DEGREE", 1)
+    monkeypatch.setattr(ocp_strategy, "COLLOCATION_DEGREE", 1)
     argv = ["--problem", "cycle", "--depth", "400", "--intervals", "20", "--params", "K_D0"]
     out = run_sensitivity(_args(argv))
     check = out["verification"]

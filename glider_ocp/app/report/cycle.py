@@ -4,17 +4,15 @@ from __future__ import annotations
 
 import math
 
+from ...ocp import solve_cycle
 from ...steady import SteadyGlide
 from ...units import m3_to_l, mps_to_kn
-from ..plots import new_axes
+from ..plots import new_axes, plot_schedule
 from .context import ReportContext
 
 
 def section_cycle(ctx: ReportContext) -> str:
     """The speed-optimal cycle beside the controller's, and the 2 kn sizing."""
-    from ...ocp import solve_cycle
-    from ..plots import plot_schedule
-
     m = ctx.model
     depth = min(250.0, 0.9 * m.values["depth_rating"])
     res, opt = solve_cycle(m, "speed", {"depth": depth}, intervals=100)
@@ -64,5 +62,3 @@ def section_cycle(ctx: ReportContext) -> str:
         text += f"No sizing: {siz.message}\n\n"
     ctx.results["cycle"] = out
     return text
-
-

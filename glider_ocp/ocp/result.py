@@ -1,0 +1,104 @@
+"""The result of a cycle solve: the schedule, its figures and its re-simulation check."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..units import KNOT, m3_to_cc, m3_to_l, mps_to_kn
+from ..variables import VarSet
+from .problem import OCP_CONTROLS
+
+
+@dataclass
+class CycleResult:
+    """An optimal cycle with its status and its re-simulation check.
+
+    ``status``: ``"ok"``, ``"infeasible"``, ``"solver_failed"`` or ``"verification_failed"``.
+    Numbers other than the diagnosis are only meaningful with ``"ok"``; :meth:`to_dict`
+    drops them otherwise.
+    """
+
+    status: str
+    objective: str
+    message: str = ""
+    t: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    X: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    U: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    states: VarSet | None = None
+    cycle_time: float = math.nan
+    distance: float = math.nan
+    energy: float = math.nan
+    max_constraint_violation: float = math.nan
+    resim_final_error: float = math.nan
+    iterations: int = 0
+    solve_time: float = 0.0
+    capacity: float = math.nan
+    pump_flow: float = math.nan
+    rho: float = math.nan
+    objective_value: float = math.nan
+    w_opt: np.ndarray | None = None
+    dual: dict | None = None
+    #: the vehicle and problem parameters it was solved for (SI)
+    p: np.ndarray | None = None
+    q: np.ndarray | None = None
+
+    @property
+    def ok(self) -> bool:
+        return self.status == "ok"
+
+    @property
+    def mean_horizontal_speed(self) -> float:
+        return self.distance / self.cycle_time
+
+    def x(self, name: str) -> np.ndarray:
+        """A state's time series (SI)."""
+        return self.X[self.states.index(name)]
+
+    def to_dict(self) -> dict[str, object]:
+        """The CLI's JSON object."""
+        out: dict[str, object] = {"status": self.status, "objective": self.objective,
+                                  "message": self.message}
+        if not self.ok and self.status != "verification_failed":
+            return out
+        out.update({
+            "cycle_time_s": self.cycle_time,
+            "horizontal_distance_m": self.distance,
+            "mean_horizontal_speed_kn": mps_to_kn(self.mean_horizontal_speed),
+            "energy_j": self.energy,
+            "energy_per_km_j": self.energy / (self.distance / 1000.0),
+            "max_constraint_violation": self.max_constraint_violation,
+            "resim_final_error": self.resim_final_error,
+            "iterations": self.iterations,
+            "solve_time_s": self.solve_time,
+        })
+        if self.objective == "sizing":
+            out["bladder_capacity_l"] = m3_to_l(self.capacity)
+            out["pump_flow_ccs"] = m3_to_cc(self.pump_flow)
+        return out
+
+    def columns(self) -> dict[str, np.ndarray]:
+        """The schedule as named columns with units (CSV)."""
+        u = np.hstack([self.U, self.U[:, -1:]])
+        th, uu, ww = self.x("theta"), self.x("u"), self.x("w")
+        xdot = uu * np.cos(th) + ww * np.sin(th)
+        zdot = -uu * np.sin(th) + ww * np.cos(th)
+        return {
+            "time_s": self.t,
+            "pump_flow_ccs": m3_to_cc(u[OCP_CONTROLS.index("q_pump")]),
+            "valve_flow_ccs": m3_to_cc(u[OCP_CONTROLS.index("q_valve")]),
+            "ballast_volume_l": m3_to_l(self.x("dV")),
+            "moving_mass_m": self.x("rp1"),
+            "moving_mass_rate_mps": u[OCP_CONTROLS.index("rp1_rate")],
+            "pitch_deg": np.rad2deg(th),
+            "aoa_deg": np.rad2deg(np.arctan2(ww, uu)),
+            "depth_m": self.x("z"),
+            "x_m": self.x("x"),
+            "speed_mps": np.hypot(uu, ww),
+            "horizontal_speed_mps": xdot,
+            "vertical_speed_mps": zdot,
+            "horizontal_speed_kn": xdot / KNOT,
+            "energy_j": self.x("energy"),
+        }

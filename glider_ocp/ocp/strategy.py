@@ -1,0 +1,331 @@
+"""How a cycle request is solved: which transcription, from which start, what to try when a
+cycle fails its check, and what to tell the user when none flies.
+
+:func:`solve_cycle` solves the speed-optimal cycle first (the robust one to find from straight
+steady glides) and continues the other objectives from it; a cycle that fails the CVODES
+re-simulation check is solved again on the finer transcriptions of a
+:class:`RefinementPolicy`; a failed request is diagnosed by :func:`diagnose_cycle`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from ..model import GliderModel
+from ..solvers import IpoptSettings
+from ..steady import SteadyGlide
+from ..units import m3_to_l, mps_to_kn
+from .grid import phase_grid
+from .optimizer import CycleOptimizer
+from .problem import NO_TIME_BUDGET, PROBLEM_PARAMS, CycleProblem
+from .result import CycleResult
+from .transcription import (
+    COLLOCATION_DEGREE,
+    RK4_MAX_STEP,
+    Collocation,
+    MultipleShooting,
+    check_degree,
+)
+
+#: An energy cycle is attempted up to this factor of the fastest cycle's mean speed.
+FASTEST_MARGIN = 1.02
+#: Sizing keeps the cycle within this factor of the fastest cycle's time.
+SIZING_TIME_FACTOR = 1.5
+#: When the default degree's cycle fails the re-simulation check, :func:`solve_cycle` solves
+#: it once more at this degree, from the failed cycle (Seaglider's sizing for 0.88 kn at
+#: 500 m and 100 intervals misses by 4.6 m at degree 2, passes at degree 3).
+FALLBACK_DEGREE = 3
+#: Intervals of the CLI's cycle problems when ``--intervals`` is not given.
+DEFAULT_INTERVALS = 100
+#: A cycle that still fails the re-simulation check at :data:`FALLBACK_DEGREE` is solved
+#: once more on this many times the intervals, when the grid is not the user's (Seaglider's
+#: sizing for 0.8 kn at 1000 m misses by 3.3 m at 100 intervals: about 80 s an interval).
+GRID_REFINEMENT = 2
+
+
+@dataclass(frozen=True)
+class RefinementPolicy:
+    """The transcriptions :func:`solve_cycle` tries in turn on a cycle that fails the
+    re-simulation check."""
+
+    #: Collocation degree of the first solve when the caller leaves the degree free.
+    default_degree: int = COLLOCATION_DEGREE
+    #: Collocation degree of the next solve, when the caller left the degree free.
+    fallback_degree: int = FALLBACK_DEGREE
+    #: Factor on the intervals of the solve after that, when the grid is free.
+    grid_refinement: int = GRID_REFINEMENT
+    #: Is the grid free (the caller did not fix the intervals)?
+    refine_grid: bool = False
+
+    def steps(self, method: str, intervals: int,
+              degree: int | None) -> list[tuple[int, int | None]]:
+        """The finer transcriptions, (intervals, degree), to try in turn: the fall-back
+        degree when the collocation degree is free (``degree`` None), then
+        ``grid_refinement`` x the intervals when the grid is free. What the caller fixed is
+        kept (a degree None in a step: the caller's, None)."""
+        auto = degree is None and method == "collocation"
+        steps = [(intervals, self.fallback_degree)] if auto else []
+        if self.refine_grid:
+            steps.append((self.grid_refinement * intervals,
+                          self.fallback_degree if auto else degree))
+        return steps
+
+
+def refinement_steps(method: str, intervals: int, degree: int | None,
+                     refine_grid: bool) -> list[tuple[int, int | None]]:
+    """The finer transcriptions, (intervals, degree), to try in turn on a cycle that fails
+    the re-simulation check: :data:`FALLBACK_DEGREE` when the collocation degree is the
+    default (``degree`` None), then :data:`GRID_REFINEMENT` x the intervals when the grid is
+    free (``refine_grid``). What the caller fixed is kept. (The default
+    :class:`RefinementPolicy`'s :meth:`~RefinementPolicy.steps`.)"""
+    return RefinementPolicy(refine_grid=refine_grid).steps(method, intervals, degree)
+
+
+def shooting_substeps(model: GliderModel, intervals: int, depth: float = 250.0,
+                      max_step: float = RK4_MAX_STEP) -> int:
+    """RK4 substeps per shooting interval that keep the step below ``max_step`` [s].
+
+    The heave / short-period mode of a glider is fast (eigenvalues near -3 1/s for the KIOST
+    glider), and explicit RK4 is stable only for h |lambda| < 2.8. The cycle time is
+    estimated from the steady glide at full ballast and the engine's swing times.
+    """
+    sg = SteadyGlide(model).max_speed(1.0)
+    w = sg.vertical_speed if sg.ok else 0.3
+    v = model.values
+    T = (2 * depth / max(w, 0.05) + v["ballast_capacity"] / v["pump_flow"]
+         + v["ballast_capacity"] / v["valve_flow"])
+    longest = 0.5 * T * float(phase_grid(intervals // 2).max())
+    return max(2, math.ceil(1.5 * longest / max_step))  # 50 % margin on the estimate
+
+
+def make_optimizer(model: GliderModel, objective: str, dof: str = "3dof",
+                   method: str = "collocation", intervals: int = 200,
+                   ipopt_options: dict | IpoptSettings | None = None,
+                   depth_hint: float = 250.0,
+                   degree: int | None = None) -> CycleOptimizer:
+    """A built optimizer for one problem, transcription and solver.
+
+    ``depth_hint`` [m] only sizes the RK4 substeps of the shooting method; ``degree`` is the
+    collocation's (None: :data:`COLLOCATION_DEGREE`; checked whatever the method, although
+    shooting has no use for it).
+    """
+    degree = check_degree(COLLOCATION_DEGREE if degree is None else degree)
+    if method == "shooting":
+        meth = MultipleShooting(intervals, shooting_substeps(model, intervals, depth_hint))
+    else:
+        meth = Collocation(intervals, degree)
+    return CycleOptimizer(CycleProblem(model, objective, dof), meth, ipopt_options)
+
+
+def best_steady_glides(sg: SteadyGlide, p: np.ndarray) -> list:
+    """The fastest admissible steady dive and climb (those that exist). A cycle's mean
+    horizontal speed stays below the faster (they differ when the neutral point is off the
+    bladder's middle, as on Seaglider)."""
+    return [g for g in (sg.max_speed(1.0, p), sg.max_speed(-1.0, p)) if g.ok]
+
+
+def diagnose_cycle(problem: CycleProblem, res: CycleResult, p: np.ndarray, q: np.ndarray,
+                   best: CycleResult | None = None) -> str:
+    """A user-facing reason for a failed cycle request, with the closest feasible value."""
+    model = problem.model
+    qv = PROBLEM_PARAMS.unpack(q)
+    sg = SteadyGlide(model)
+    tgt = qv["target_speed"]
+    speeds = [g.horizontal_speed for g in best_steady_glides(sg, p)]
+    steady_best = mps_to_kn(max(speeds)) if speeds else math.nan
+    hint = ""
+    if problem.dof == "6dof" and res.status in ("solver_failed", "infeasible"):
+        # the uncontrolled lateral modes make the 6-DOF KKT system ill-conditioned (measured
+        # on the default cycle: 100, 160 and 200 intervals solve)
+        hint = ("; the 6-DOF cycle is the harder problem: try --model 3dof, or --intervals "
+                "100 (the default) if you changed it")
+    reach = ""
+    if best is not None and best.ok:
+        reach = (f"; the fastest cycle reaches a mean of "
+                 f"{mps_to_kn(best.mean_horizontal_speed):.2f} kn: ask for at most that, "
+                 "or lift the pitch or ballast limits")
+    if problem.objective == "sizing":
+        # the steady dive with the capacity free (it is what sizing chooses)
+        free = np.array(p, float)
+        free[model.params.index("ballast_capacity")] *= 100.0
+        dive = sg.min_ballast(tgt, 1.0, free)
+        if dive.ok:
+            rho = model.numeric(p).rho
+            steady = (f"a steady dive holds it with {abs(dive.x['m0']):.3g} kg "
+                      f"({m3_to_l(abs(dive.x['m0']) / rho):.3g} L) of ballast")
+        else:
+            steady = f"steady dives: {dive.message}"
+        if res.status == "solver_failed" or dive.ok:
+            # not shown infeasible, or not for want of capacity: claim no more than known
+            return (f"no sizing cycle found ({res.message}) although {steady}; the cycle is "
+                    f"held within {qv['time_budget']:.0f} s (by default {SIZING_TIME_FACTOR:g} "
+                    f"x the fastest cycle's time; a longer --time-budget-s may help){hint}")
+        return (f"no bladder capacity holds {mps_to_kn(tgt):.2f} kn on the straight legs "
+                f"within the pitch, angle-of-attack and moving-mass limits: "
+                f"{sg.diagnose_target(tgt, 1.0, p)}")
+    if problem.objective == "energy" and res.status == "solver_failed":
+        # not shown infeasible: say what the steady glides say of the target, claim no more
+        st = [sg.min_ballast(tgt, d, p, diagnose=False).ok for d in (1.0, -1.0)]
+        steady = ("steady dives and climbs both reach it" if all(st) else
+                  "a steady climb reaches it, a dive does not" if st[1] else
+                  "a steady dive reaches it, a climb does not" if st[0] else
+                  "neither a steady dive nor a climb reaches it")
+        return (f"the energy cycle did not converge ({res.message}), so it is not known "
+                f"whether a mean of {mps_to_kn(tgt):.2f} kn can be held ({steady}){reach}"
+                f"{hint}")
+    if problem.objective == "energy":
+        msg = sg.min_ballast(tgt, 1.0, p)
+        why = msg.message if not msg.ok else (
+            "the inflections cost more time than the straight legs can make up")
+        return (f"a mean horizontal speed of {mps_to_kn(tgt):.2f} kn is out of reach: {why}"
+                f"{reach} (steady glide at best: {steady_best:.2f} kn)")
+    tb, eb = qv["time_budget"], qv["energy_budget"]
+    if best is not None and best.ok and res.status == "infeasible":
+        # the budgets: the fastest cycle without them is a schedule known to fly; it fits
+        # any budgets at least as large as its own time and energy
+        need = []
+        if best.cycle_time > tb:
+            need.append(f"--time-budget-s {math.ceil(best.cycle_time)}")
+        if problem.objective == "range" and best.energy > eb:
+            need.append(f"--energy-budget-j {math.ceil(best.energy)}")
+        if need:
+            budgets = [f"{tb:.0f} s"] + ([f"{eb:.0f} J"] if problem.objective == "range"
+                                         else [])
+            return (f"no {problem.objective} cycle to {qv['depth']:g} m found within "
+                    f"{' and '.join(budgets)}: the fastest cycle "
+                    f"({mps_to_kn(best.mean_horizontal_speed):.2f} kn) takes "
+                    f"{best.cycle_time:.0f} s and uses {best.energy:.0f} J of pump energy, so "
+                    f"it flies with {' and '.join(need)} (a slower cycle may need less "
+                    "energy; a shallower --depth needs less of both)")
+    return (f"{problem.objective} cycle not found ({res.message}); the steady glide reaches "
+            f"{steady_best:.2f} kn within the limits{hint}")
+
+
+def solve_cycle(model: GliderModel, objective: str, q_values: dict, dof: str = "3dof",
+                method: str = "collocation", intervals: int = 200,
+                p: np.ndarray | None = None, guess: str = "steady",
+                degree: int | None = None,
+                speed_result: CycleResult | None = None,
+                refine_grid: bool = False,
+                policy: RefinementPolicy | None = None) -> tuple[CycleResult, CycleOptimizer]:
+    """Solve one cycle problem; other objectives than speed start from the speed optimum.
+
+    The speed-optimal cycle is the robust one to find from straight steady glides; energy,
+    range and sizing cycles are then continued from it (a homotopy in the objective). When
+    that fails the request is diagnosed (:func:`diagnose_cycle`). ``guess`` is the initial
+    guess of the speed solve (see :meth:`CycleOptimizer.solve`). ``speed_result``: the
+    speed-optimal cycle of the same vehicle, grid and depth band, when already solved (it is
+    then not solved again; one solved for other vehicle parameters, another depth band or on
+    another grid or model is ignored).
+
+    A cycle that fails the re-simulation check is solved again, from it, while there is a
+    finer transcription to try (``policy``, by default :class:`RefinementPolicy`'s):
+    ``degree`` None (collocation) means the policy's ``default_degree``
+    (:data:`COLLOCATION_DEGREE`), then its ``fallback_degree`` (:data:`FALLBACK_DEGREE`);
+    ``refine_grid`` (or the policy's) then allows ``grid_refinement``
+    (:data:`GRID_REFINEMENT`) times the intervals (the CLI sets it when ``--intervals`` is
+    not given). A degree or grid the caller fixed is kept. The returned optimizer is the one
+    of the returned cycle; times and iterations add up over the attempts.
+    """
+    p = model.p0 if p is None else p
+    policy = RefinementPolicy() if policy is None else policy
+    if refine_grid and not policy.refine_grid:
+        policy = replace(policy, refine_grid=True)
+    first_degree = policy.default_degree if degree is None else degree
+
+    def refine(res: CycleResult, opt: CycleOptimizer, q: np.ndarray):
+        def grid(o: CycleOptimizer) -> str:
+            return f"{o.method.intervals} intervals" + (
+                f" at degree {o.method.degree}" if method == "collocation" else "")
+
+        tried = [grid(opt)]
+        for n, d in policy.steps(method, intervals, degree):
+            if res.status != "verification_failed":
+                break
+            finer = make_optimizer(model, opt.problem.objective, dof, method, n,
+                                   degree=policy.default_degree if d is None else d)
+            again = finer.solve(p, q, start=res)
+            again.solve_time += res.solve_time
+            again.iterations += res.iterations
+            tried.append(grid(finer))
+            if again.status in ("ok", "verification_failed"):
+                res, opt = again, finer
+            else:  # the next step starts from the last cycle that flew, as this one did
+                res.solve_time, res.iterations = again.solve_time, again.iterations
+                res.message += f" (on {tried[-1]}: {again.status} {again.message})"
+        if res.status == "verification_failed" and len(tried) > 1:
+            res.message += f" (tried {', '.join(tried)})"
+        return res, opt
+
+    speed = make_optimizer(model, "speed", dof, method, intervals, degree=first_degree)
+    q = speed.problem_values(**{k: v for k, v in q_values.items() if v is not None})
+    tgt = PROBLEM_PARAMS.unpack(q)["target_speed"]
+    glides = best_steady_glides(SteadyGlide(model), p)
+    steady = max(glides, key=lambda g: g.horizontal_speed) if glides else None
+    if objective == "energy" and len(glides) == 2 and tgt > steady.horizontal_speed:
+        # faster on average than both best steady glides: say so without a solve
+        res = CycleResult("infeasible", objective)
+        leg = "dive" if steady is glides[0] else "climb"
+        res.message = (f"a mean horizontal speed of {mps_to_kn(tgt):.2f} kn is out of reach: "
+                       f"even the steady glide peaks at {mps_to_kn(steady.horizontal_speed):.2f}"
+                       f" kn ({leg}) within the limits ({', '.join(steady.active_limits)}), and "
+                       "the turns cost more")
+        return res, speed
+    band = [PROBLEM_PARAMS.index("depth"), PROBLEM_PARAMS.index("top_depth")]
+    i_tb = PROBLEM_PARAMS.index("time_budget")
+    budget = q[i_tb] < NO_TIME_BUDGET
+    q_free = q.copy()
+    q_free[i_tb] = NO_TIME_BUDGET
+    if (speed_result is not None and speed_result.ok and objective != "speed"
+            and speed_result.X.shape == (len(speed.problem.states), intervals + 1)
+            and speed_result.p is not None and np.array_equal(speed_result.p, p)
+            and np.array_equal(speed_result.q[band], q[band])):
+        first = speed_result
+    else:
+        # the fastest cycle first, without a time budget: it is also the answer within a
+        # budget that it keeps, and otherwise the reference of the diagnosis (verified only
+        # where it is the answer: against the budget, once it is known to keep it)
+        first = speed.solve(p, q_free if budget else q,
+                            verify=objective == "speed" and not budget, guess=guess)
+    fastest = first
+    if budget and first.ok:
+        if first.cycle_time > q[i_tb]:
+            first = speed.solve(p, q, verify=objective == "speed", start=fastest)
+            if fastest is not speed_result:  # the attempts of this call add up
+                first.solve_time += fastest.solve_time
+                first.iterations += fastest.iterations
+        elif objective == "speed":
+            speed.verify(first, p, q)
+    if (objective == "speed" and first.status in ("infeasible", "solver_failed")) or (
+            objective == "range" and first.status == "infeasible"):
+        # range adds the energy budget to the speed problem's constraints: it fails too
+        res = first if objective == "speed" else CycleResult(
+            first.status, objective, solve_time=first.solve_time, iterations=first.iterations)
+        best = None
+        if fastest is not first and fastest.ok:
+            speed.verify(fastest, p, q_free)  # the message says it flies: check that
+            best = fastest if fastest.ok else None
+        res.message = diagnose_cycle(CycleProblem(model, objective, dof), first, p, q,
+                                     best=best)
+        return res, speed
+    if objective == "speed":
+        return refine(first, speed, q)
+    if objective == "energy" and first.ok and tgt > FASTEST_MARGIN * first.mean_horizontal_speed:
+        # beyond the fastest cycle's mean (a local optimum, hence the margin) the energy
+        # problem is infeasible: IPOPT would take hundreds of iterations to say so
+        res = CycleResult("infeasible", objective)
+        res.message = diagnose_cycle(CycleProblem(model, objective, dof), res, p, q, best=first)
+        return res, speed
+    opt = make_optimizer(model, objective, dof, method, intervals, degree=first_degree)
+    if objective == "sizing" and q_values.get("time_budget") is None and first.ok:
+        # the least capacity is reached by ever longer turns at the bottom: keep the cycle
+        # within SIZING_TIME_FACTOR times the fastest one's
+        q = speed.problem_values(**{**q_values,
+                                    "time_budget": SIZING_TIME_FACTOR * first.cycle_time})
+    res = opt.solve(p, q, start=first)
+    if res.status in ("infeasible", "solver_failed"):
+        res.message = diagnose_cycle(opt.problem, res, p, q, best=first)
+    return refine(res, opt, q)
