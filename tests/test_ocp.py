@@ -397,3 +397,24 @@ def test_refinement_policy():
     assert refinement_steps("shooting", 100, None, False) == []
     policy = RefinementPolicy(fallback_degree=4, grid_refinement=3, refine_grid=True)
     assert policy.steps("collocation", 20, None) == [(20, 4), (60, 4)]
+
+
+def test_solve_with_fallback_counts_both_attempts():
+    """A cold attempt that does not succeed is repeated by the fall-back from the same start;
+    iterations add up; a success needs no fall-back."""
+    import casadi as ca
+
+    from glider_ocp.solvers import QUIET, solve_with_fallback
+
+    x = ca.SX.sym("x", 2)
+    nlp = {"x": x, "f": (1 - x[0]) ** 2 + 100 * (x[1] - x[0] ** 2) ** 2}
+    short = ca.nlpsol("short", "ipopt", nlp, QUIET.options(**{"ipopt.max_iter": 2}))
+    full = ca.nlpsol("full", "ipopt", nlp, QUIET.options())
+    run = solve_with_fallback(short, full, x0=[-1.2, 1.0])
+    assert run.success and run.fell_back
+    assert run.iterations == 2 + full.stats()["iter_count"] and run.wall_time > 0
+    np.testing.assert_allclose(np.array(run.sol["x"]).ravel(), [1.0, 1.0], atol=1e-6)
+    alone = solve_with_fallback(full, short, x0=[-1.2, 1.0])
+    assert alone.success and not alone.fell_back
+    failed = solve_with_fallback(short, None, x0=[-1.2, 1.0])
+    assert not failed.success and failed.iterations == 2
