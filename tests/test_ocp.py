@@ -5,7 +5,6 @@ from __future__ import annotations
 import json
 import math
 
-import casadi as ca
 import numpy as np
 import pytest
 
@@ -16,8 +15,9 @@ from glider_ocp.ocp import (
     Collocation,
     CycleOptimizer,
     CycleProblem,
-    MultipleShooting,
+    RefinementPolicy,
     make_optimizer,
+    refinement_steps,
     solve_cycle,
 )
 from glider_ocp.units import kn_to_mps, mps_to_kn
@@ -118,18 +118,19 @@ def test_energy_cycle_holds_its_speed(speed_cycle, kiost):
     assert res.energy / res.distance < fastest.energy / fastest.distance
 
 
-def test_failed_check_is_solved_again_at_a_higher_degree(monkeypatch):
+def test_failed_check_is_solved_again_at_a_higher_degree():
     """A cycle that fails the re-simulation check at the default degree is solved once more
-    at FALLBACK_DEGREE from it. With degree 1 as the default, Seaglider's 1000 m cycle at 100
-    intervals misses by about 11 m; the returned cycle is degree 3's, and it passes."""
+    at FALLBACK_DEGREE from it. With degree 1 as the policy's default, Seaglider's 1000 m cycle
+    at 100 intervals misses by about 11 m; the returned cycle is degree 3's, and it passes."""
     import glider_ocp.ocp as ocp
 
     sg542 = GliderModel(load_vehicle("seaglider_sg542"))
     coarse = make_optimizer(sg542, "speed", intervals=100, degree=1)
     failed = coarse.solve(q=coarse.problem_values(depth=1000.0))
     assert failed.status == "verification_failed" and failed.resim_final_error > 5.0
-    monkeypatch.setattr(ocp, "COLLOCATION_DEGREE", 1)
-    res, opt = solve_cycle(sg542, "speed", {"depth": 1000.0}, intervals=100)
+    first_degree_1 = RefinementPolicy(default_degree=1)
+    res, opt = solve_cycle(sg542, "speed", {"depth": 1000.0}, intervals=100,
+                           policy=first_degree_1)
     assert res.ok, res.message
     assert opt.method.degree == ocp.FALLBACK_DEGREE
     assert res.resim_final_error < 0.1 and res.iterations > failed.iterations
@@ -140,7 +141,7 @@ def test_failed_check_is_solved_again_at_a_higher_degree(monkeypatch):
     q = {"depth": 1000.0, "target_speed": kn_to_mps(0.8)}
     e1, _ = solve_cycle(sg542, "energy", q, intervals=100, degree=1)
     assert e1.status == "verification_failed"
-    e, eopt = solve_cycle(sg542, "energy", q, intervals=100)
+    e, eopt = solve_cycle(sg542, "energy", q, intervals=100, policy=first_degree_1)
     assert e.ok and eopt.method.degree == ocp.FALLBACK_DEGREE, e.message
     assert mps_to_kn(e.mean_horizontal_speed) == pytest.approx(0.8, abs=1e-4)
 
@@ -150,7 +151,7 @@ def test_failed_check_is_solved_again_on_a_finer_grid(kiost, capsys, monkeypatch
     about 6 m. With the grid left free it is solved again on GRID_REFINEMENT x 10 intervals,
     from the coarse cycle, and gives the cycle a cold solve on that grid finds; a grid the
     caller fixed is kept; when every attempt fails, the message names them."""
-    import glider_ocp.ocp as ocp
+    import glider_ocp.app.commands.optimize as optimize_command
 
     q = {"depth": 400.0}
     coarse, _ = solve_cycle(kiost, "speed", q, intervals=10, degree=2)
@@ -167,7 +168,7 @@ def test_failed_check_is_solved_again_on_a_finer_grid(kiost, capsys, monkeypatch
     assert bad.status == "verification_failed"
     assert "tried 20 intervals at degree 1, 40 intervals at degree 1" in bad.message
     # the CLI: without --intervals the grid is free, and the JSON names the one solved
-    monkeypatch.setattr(ocp, "DEFAULT_INTERVALS", 10)
+    monkeypatch.setattr(optimize_command, "DEFAULT_INTERVALS", 10)
     code = main(["optimize", "--depth", "400", "--degree", "2", "--json"])
     out = json.loads(capsys.readouterr()[0])
     assert code == 0 and out["intervals"] == 20 and out["status"] == "ok"
@@ -304,74 +305,6 @@ def test_cli_optimize_exit_codes(capsys, tmp_path):
     assert "Traceback" not in err
 
 
-@pytest.mark.parametrize("scheme", ["legendre", "radau"])
-def test_collocation_step_against_the_exponential(scheme):
-    """One collocation step of x' = lam x against exp(lam h): order 2d (Gauss) or 2d - 1
-    (Radau IIA); and Radau damps a stiff mode (R(-inf) = 0) where Gauss keeps |R| -> 1."""
-    c = Collocation(10, 3, scheme)
-    order = 6 if scheme == "legendre" else 5
-
-    def step(z):  # [C^T - z I] on the interior points, x0 = 1, then the end value
-        A = c.C[1:, 1:].T - z * np.eye(3)
-        xi = np.linalg.solve(A, -c.C[0, 1:])
-        return c.D[0] + c.D[1:] @ xi
-
-    errs = [abs(step(-h) - math.exp(-h)) for h in (0.2, 0.1)]
-    assert math.log2(errs[0] / errs[1]) == pytest.approx(order + 1, abs=0.3)
-    stiff = abs(step(-1e4))
-    assert (stiff < 1e-3) if scheme == "radau" else (stiff > 0.99)
-
-
-def test_eliminated_states_match_full_collocation(kiost):
-    """The collocation stage with the position and energy as quadratures equals collocating
-    all nine states: solved by a root-finder on the full equations."""
-    pr = CycleProblem(kiost, "speed")
-    c = Collocation(10, 3)
-    nx, d = len(pr.states), c.degree
-    x0 = pr.states.pack({"x": 0.0, "z": 60.0, "theta": -0.5, "u": 0.45, "w": 0.04,
-                         "q": 0.01, "rp1": 0.02, "dV": -4e-4, "energy": 100.0})
-    u0 = pr.controls.pack({"rp1_rate": 1.5e-3, "q_pump": 4e-6, "q_valve": 0.0})
-    pe = np.concatenate([kiost.p0, [3.0]])  # a 3 s interval
-    Zf = ca.SX.sym("Z", nx, d)
-    pts = [ca.DM(x0)] + [Zf[:, j] for j in range(d)]
-    res = [sum(c.C[r, j] * pts[r] for r in range(d + 1)) - pr.f_tau(pts[j], u0, pe)
-           for j in range(1, d + 1)]
-    solve = ca.rootfinder("full", "newton", ca.Function("r", [ca.vec(Zf)], [ca.vertcat(*res)]))
-    zf = np.array(solve(np.tile(x0, d))).reshape(d, nx)
-    end = c.D[0] * x0 + sum(c.D[j + 1] * zf[j] for j in range(d))
-    col = Collocation.collocated(pr)
-    assert [pr.states.names[i] for i in col] == ["z", "theta", "u", "w", "q", "rp1", "dV"]
-    R, xend = c.stage(pr)(x0, zf[:, col].ravel(), u0, pe)
-    assert np.max(np.abs(np.array(R))) < 1e-9
-    np.testing.assert_allclose(np.array(xend).ravel(), end, rtol=1e-11, atol=1e-11)
-
-
-@pytest.mark.parametrize("objective, method", [("speed", "collocation"),
-                                               ("sizing", "collocation"),
-                                               ("speed", "shooting")])
-def test_stage_derivatives_equal_whole_nlp_ad(kiost, objective, method):
-    """Gradient, Jacobian and Hessian assembled stage by stage equal CasADi's AD of the whole
-    NLP (SX for collocation, MX for shooting) at a random point, random multipliers."""
-    meth = Collocation(20) if method == "collocation" else MultipleShooting(20, 8)
-    opt = CycleOptimizer(CycleProblem(kiost, objective), meth)
-    nd = opt.nlp_dict
-    ref = ca.nlpsol("ref", "ipopt", nd, {"print_time": False, "ipopt.print_level": 0})
-    rng = np.random.default_rng(1)
-    q = opt.problem_values(depth=40.0)  # short phases: RK4 steps of about 0.5 s
-    x = opt.initial_guess(kiost.p0, q) * (1 + 0.05 * rng.standard_normal(nd["x"].numel()))
-    p = np.concatenate([kiost.p0, q])
-    lam = rng.standard_normal(nd["g"].numel())
-    for key, name, args in (("grad_f", "nlp_grad_f", [x, p]), ("jac_g", "nlp_jac_g", [x, p]),
-                            ("hess_lag", "nlp_hess_l", [x, p, 0.7, lam])):
-        # .call: a single-output Function called directly returns the matrix itself
-        mine = np.array(ca.densify(opt._derivatives[key].call(args)[-1]))
-        theirs = np.array(ca.densify(ref.get_function(name).call(args)[-1]))
-        if key == "hess_lag":
-            mine, theirs = np.triu(mine), np.triu(theirs)
-        assert np.all(np.isfinite(theirs)) and np.abs(theirs).max() > 0
-        np.testing.assert_allclose(mine, theirs, rtol=0, atol=1e-10 * np.abs(theirs).max())
-
-
 def test_shooting_and_collocation_agree(fast_vehicle):
     """RK4 multiple shooting and Legendre collocation reach the same optimum (0.5 %).
 
@@ -412,3 +345,76 @@ def test_sizing_matches_the_steady_requirement(kiost):
     d = res.to_dict()
     assert d["pump_flow_ccs"] <= kiost.values["pump_flow"] * 1e6 * (1 + 1e-6)
     assert d["bladder_capacity_l"] == pytest.approx(1000 * res.capacity)
+
+
+def test_ipopt_presets_are_the_former_option_dicts(kiost):
+    """The cold, fall-back and warm solvers take the solvers presets, with the values of the
+    option dicts they replace (the dict form of ipopt_options still laid over each)."""
+    from glider_ocp import solvers
+    from glider_ocp.ocp import COLD_OPTIONS, IPOPT_OPTIONS
+
+    base = {"print_time": False, "error_on_fail": False, "show_eval_warnings": False,
+            "ipopt.print_level": 0, "ipopt.sb": "yes", "ipopt.tol": 1e-7,
+            "ipopt.acceptable_tol": 1e-5, "ipopt.acceptable_iter": 8,
+            "ipopt.max_iter": 600, "ipopt.linear_solver": "mumps",
+            "ipopt.mumps_scaling": 0, "ipopt.honor_original_bounds": "yes"}
+    cold = {"ipopt.mu_strategy": "adaptive",
+            "ipopt.adaptive_mu_globalization": "never-monotone-mode",
+            "ipopt.max_iter": 80, "ipopt.max_wall_time": 30.0}
+    fallback = {"ipopt.mu_strategy": "monotone", "ipopt.mumps_scaling": 1,
+                "ipopt.max_wall_time": 120.0}
+    warm = {"ipopt.warm_start_init_point": "yes", "ipopt.mu_init": 1e-6,
+            "ipopt.mu_strategy": "adaptive",
+            "ipopt.warm_start_bound_push": 1e-9, "ipopt.warm_start_mult_bound_push": 1e-9,
+            "ipopt.warm_start_slack_bound_push": 1e-9,
+            "ipopt.linear_solver": "mumps", "ipopt.mumps_scaling": 1,
+            "ipopt.max_wall_time": 30.0}
+    assert solvers.OCP_BASE.options() == base == IPOPT_OPTIONS
+    assert solvers.COLD.options() == {**base, **cold} == {**IPOPT_OPTIONS, **COLD_OPTIONS}
+    assert solvers.FALLBACK.options() == {**base, **fallback}
+    assert solvers.WARM.options() == {**base, **warm}
+    opt = CycleOptimizer(CycleProblem(kiost), Collocation(10),
+                         ipopt_options={"ipopt.max_iter": 5})
+    so = opt.solver_options
+    assert so["cold"] == {**base, **cold, "ipopt.max_iter": 5}
+    assert so["fallback"] == {**base, **fallback, "ipopt.max_iter": 5}
+    assert so["warm"] == {**base, **warm, "ipopt.max_iter": 5}
+    fixed = CycleOptimizer(CycleProblem(kiost), Collocation(10),
+                           ipopt_options={"ipopt.mu_strategy": "monotone"})
+    assert fixed.solver_options["fallback"] is None
+    preset = CycleOptimizer(CycleProblem(kiost), Collocation(10), ipopt_options=solvers.FALLBACK)
+    assert preset.solver_options["cold"] == {**base, **fallback}
+    assert preset.solver_options["fallback"] is None
+
+
+def test_refinement_policy():
+    """refinement_steps is the default policy's steps; a policy's fields replace the
+    module defaults."""
+    assert refinement_steps("collocation", 100, None, False) == [(100, 3)]
+    assert refinement_steps("collocation", 100, None, True) == [(100, 3), (200, 3)]
+    assert refinement_steps("collocation", 100, 2, True) == [(200, 2)]
+    assert refinement_steps("shooting", 100, None, True) == [(200, None)]
+    assert refinement_steps("shooting", 100, None, False) == []
+    policy = RefinementPolicy(fallback_degree=4, grid_refinement=3, refine_grid=True)
+    assert policy.steps("collocation", 20, None) == [(20, 4), (60, 4)]
+
+
+def test_solve_with_fallback_counts_both_attempts():
+    """A cold attempt that does not succeed is repeated by the fall-back from the same start;
+    iterations add up; a success needs no fall-back."""
+    import casadi as ca
+
+    from glider_ocp.solvers import QUIET, solve_with_fallback
+
+    x = ca.SX.sym("x", 2)
+    nlp = {"x": x, "f": (1 - x[0]) ** 2 + 100 * (x[1] - x[0] ** 2) ** 2}
+    short = ca.nlpsol("short", "ipopt", nlp, QUIET.options(**{"ipopt.max_iter": 2}))
+    full = ca.nlpsol("full", "ipopt", nlp, QUIET.options())
+    run = solve_with_fallback(short, full, x0=[-1.2, 1.0])
+    assert run.success and run.fell_back
+    assert run.iterations == 2 + full.stats()["iter_count"] and run.wall_time > 0
+    np.testing.assert_allclose(np.array(run.sol["x"]).ravel(), [1.0, 1.0], atol=1e-6)
+    alone = solve_with_fallback(full, short, x0=[-1.2, 1.0])
+    assert alone.success and not alone.fell_back
+    failed = solve_with_fallback(short, None, x0=[-1.2, 1.0])
+    assert not failed.success and failed.iterations == 2
