@@ -13,6 +13,8 @@ import time
 from dataclasses import dataclass, field, replace
 from types import MappingProxyType
 
+from .errors import check_interrupt
+
 __all__ = [
     "COLD",
     "FALLBACK",
@@ -172,11 +174,13 @@ def solve_with_fallback(solver, fallback=None, **args) -> Solve:
     """
     t0 = time.perf_counter()
     sol = solver(**args)
+    check_interrupt()  # CasADi's IPOPT turns Ctrl-C into a failed solve: stop, not fall back
     stats = solver.stats()
     iterations = int(stats.get("iter_count", 0))
     fell_back = False
     if not stats["success"] and fallback is not None:
         sol = fallback(**args)
+        check_interrupt()
         stats = fallback.stats()
         iterations += int(stats.get("iter_count", 0))
         fell_back = True

@@ -146,12 +146,15 @@ def test_failed_check_is_solved_again_at_a_higher_degree():
     assert mps_to_kn(e.mean_horizontal_speed) == pytest.approx(0.8, abs=1e-4)
 
 
-def test_failed_check_is_solved_again_on_a_finer_grid(kiost, capsys, monkeypatch):
+def test_failed_check_is_solved_again_on_a_finer_grid(kiost):
     """KIOST's 400 m cycle on 10 intervals at degree 2 misses the CVODES re-simulation by
     about 6 m. With the grid left free it is solved again on GRID_REFINEMENT x 10 intervals,
     from the coarse cycle, and gives the cycle a cold solve on that grid finds; a grid the
     caller fixed is kept; when every attempt fails, the message names them."""
-    import glider_ocp.app.commands.optimize as optimize_command
+    from glider_ocp.app.cli import build_parser
+    from glider_ocp.app.commands.optimize import run as optimize
+    from glider_ocp.errors import InfeasibleError
+    from glider_ocp.ocp import RefinementPolicy
 
     q = {"depth": 400.0}
     coarse, _ = solve_cycle(kiost, "speed", q, intervals=10, degree=2)
@@ -167,15 +170,16 @@ def test_failed_check_is_solved_again_on_a_finer_grid(kiost, capsys, monkeypatch
     bad, _ = solve_cycle(kiost, "speed", q, intervals=20, degree=1, refine_grid=True)
     assert bad.status == "verification_failed"
     assert "tried 20 intervals at degree 1, 40 intervals at degree 1" in bad.message
-    # the CLI: without --intervals the grid is free, and the JSON names the one solved
-    monkeypatch.setattr(optimize_command, "DEFAULT_INTERVALS", 10)
-    code = main(["optimize", "--depth", "400", "--degree", "2", "--json"])
-    out = json.loads(capsys.readouterr()[0])
-    assert code == 0 and out["intervals"] == 20 and out["status"] == "ok"
-    code = main(["optimize", "--depth", "400", "--degree", "2", "--intervals", "10",
-                 "--json"])
-    out = json.loads(capsys.readouterr()[0])
-    assert code == 3 and out["intervals"] == 10 and out["status"] == "verification_failed"
+    # the command: without --intervals the grid is free, and the JSON names the one solved
+    policy = RefinementPolicy(default_intervals=10)
+    out = optimize(build_parser().parse_args(["optimize", "--depth", "400", "--degree", "2"]),
+                   policy)
+    assert out["intervals"] == 20 and out["status"] == "ok"
+    with pytest.raises(InfeasibleError) as e:
+        optimize(build_parser().parse_args(["optimize", "--depth", "400", "--degree", "2",
+                                            "--intervals", "10"]), policy)
+    out = e.value.result
+    assert out["intervals"] == 10 and out["status"] == "verification_failed"
 
 
 def test_a_failed_refinement_step_does_not_end_the_chain(kiost, monkeypatch):

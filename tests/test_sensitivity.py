@@ -247,34 +247,32 @@ def test_cycle_options_reach_the_sensitivity_problem(kiost):
                                     "9", "--intervals", "20"]))
 
 
-def test_cycle_sensitivity_checks_its_optimum_and_falls_back(monkeypatch):
+def test_cycle_sensitivity_checks_its_optimum_and_falls_back():
     """As optimize, the CLI re-simulates the nominal cycle (CVODES) and, when the default
     degree's cycle fails the check, takes the sensitivities at FALLBACK_DEGREE: forced here
     with degree 1 as the default on a coarse grid (20 intervals, 400 m: off by about 19 m at
     degree 1, 5 cm at degree 3). A degree given that fails the check gives no numbers."""
     import glider_ocp.ocp as ocp
-    import glider_ocp.ocp.strategy as ocp_strategy
 
-    monkeypatch.setattr(ocp_strategy, "COLLOCATION_DEGREE", 1)
+    policy = ocp.RefinementPolicy(default_degree=1)
     argv = ["--problem", "cycle", "--depth", "400", "--intervals", "20", "--params", "K_D0"]
-    out = run_sensitivity(_args(argv))
+    out = run_sensitivity(_args(argv), policy)
     check = out["verification"]
     assert check["status"] == "ok" and check["collocation_degree"] == ocp.FALLBACK_DEGREE
     assert check["resim_final_error"] < 1.0
     with pytest.raises(InfeasibleError, match="re-simulation with CVODES misses") as exc:
-        run_sensitivity(_args([*argv, "--degree", "1"]))
+        run_sensitivity(_args([*argv, "--degree", "1"]), policy)
     assert exc.value.result["verification"]["resim_final_error"] > 5.0
 
 
-def test_cycle_sensitivity_refines_a_free_grid(monkeypatch):
+def test_cycle_sensitivity_refines_a_free_grid():
     """Without --intervals, a cycle that fails the check on the default grid is solved on
     GRID_REFINEMENT x as many intervals (KIOST, 400 m, degree 2: off by about 6 m on 10
     intervals, within 1 m on 20), and the verification names that grid."""
     import glider_ocp.ocp as ocp
 
-    monkeypatch.setattr(ocp, "DEFAULT_INTERVALS", 10)
     out = run_sensitivity(_args(["--problem", "cycle", "--depth", "400", "--degree", "2",
-                                 "--params", "K_D0"]))
+                                 "--params", "K_D0"]), ocp.RefinementPolicy(default_intervals=10))
     check = out["verification"]
     assert check["status"] == "ok" and check["intervals"] == 20
     assert check["collocation_degree"] == 2 and check["resim_final_error"] < 1.0

@@ -126,6 +126,18 @@ def _main(argv: Sequence[str] | None) -> int:
     except KeyboardInterrupt:
         print("glider-ocp: interrupted; nothing written", file=sys.stderr)
         return 130
+    except Exception as exc:
+        if INTERRUPT.is_set():  # e.g. CVODES fails when Ctrl-C reaches its right-hand side
+            print("glider-ocp: interrupted; nothing written", file=sys.stderr)
+            return 130
+        if os.environ.get("GLIDER_OCP_DEBUG"):
+            raise
+        msg = " ".join(str(exc).split())[:300]
+        print(f"glider-ocp: internal error ({type(exc).__name__}: {msg}); nothing written; "
+              "GLIDER_OCP_DEBUG=1 shows the traceback; please report it", file=sys.stderr)
+        if want_json:
+            print(dumps({"status": "failed", "message": f"{type(exc).__name__}: {msg}"}))
+        return 1
     try:
         print(dumps(out) if want_json else _human(out))
         sys.stdout.flush()

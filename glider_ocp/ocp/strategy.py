@@ -10,7 +10,9 @@ re-simulation check is solved again on the finer transcriptions of a
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, replace
+from typing import TypeVar
 
 import numpy as np
 
@@ -29,6 +31,9 @@ from .transcription import (
     MultipleShooting,
     check_degree,
 )
+
+#: The state a refinement loop carries (a cycle and its optimizer, or a sensitivity problem).
+T = TypeVar("T")
 
 #: An energy cycle is attempted up to this factor of the fastest cycle's mean speed.
 FASTEST_MARGIN = 1.02
@@ -59,6 +64,8 @@ class RefinementPolicy:
     grid_refinement: int = GRID_REFINEMENT
     #: Is the grid free (the caller did not fix the intervals)?
     refine_grid: bool = False
+    #: Intervals of the first solve when the caller leaves the grid free (the CLI's).
+    default_intervals: int = DEFAULT_INTERVALS
 
     def steps(self, method: str, intervals: int,
               degree: int | None) -> list[tuple[int, int | None]]:
@@ -72,6 +79,16 @@ class RefinementPolicy:
             steps.append((self.grid_refinement * intervals,
                           self.fallback_degree if auto else degree))
         return steps
+
+    def refine(self, method: str, intervals: int, degree: int | None, state: T,
+               attempt: Callable[[int, int | None, T], T], failed: Callable[[T], bool]) -> T:
+        """The one refinement loop (of :func:`solve_cycle` and of the sensitivity command):
+        ``state = attempt(n, d, state)`` for each of :meth:`steps` while ``failed(state)``."""
+        for n, d in self.steps(method, intervals, degree):
+            if not failed(state):
+                break
+            state = attempt(n, d, state)
+        return state
 
 
 def refinement_steps(method: str, intervals: int, degree: int | None,
@@ -242,9 +259,9 @@ def solve_cycle(model: GliderModel, objective: str, q_values: dict, dof: str = "
                 f" at degree {o.method.degree}" if method == "collocation" else "")
 
         tried = [grid(opt)]
-        for n, d in policy.steps(method, intervals, degree):
-            if res.status != "verification_failed":
-                break
+
+        def attempt(n: int, d: int | None, state):
+            res, opt = state
             finer = make_optimizer(model, opt.problem.objective, dof, method, n,
                                    degree=policy.default_degree if d is None else d)
             again = finer.solve(p, q, start=res)
@@ -252,10 +269,14 @@ def solve_cycle(model: GliderModel, objective: str, q_values: dict, dof: str = "
             again.iterations += res.iterations
             tried.append(grid(finer))
             if again.status in ("ok", "verification_failed"):
-                res, opt = again, finer
-            else:  # the next step starts from the last cycle that flew, as this one did
-                res.solve_time, res.iterations = again.solve_time, again.iterations
-                res.message += f" (on {tried[-1]}: {again.status} {again.message})"
+                return again, finer
+            # the next step starts from the last cycle that flew, as this one did
+            res.solve_time, res.iterations = again.solve_time, again.iterations
+            res.message += f" (on {tried[-1]}: {again.status} {again.message})"
+            return res, opt
+
+        res, opt = policy.refine(method, intervals, degree, (res, opt), attempt,
+                                 lambda state: state[0].status == "verification_failed")
         if res.status == "verification_failed" and len(tried) > 1:
             res.message += f" (tried {', '.join(tried)})"
         return res, opt

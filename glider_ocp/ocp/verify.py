@@ -13,6 +13,7 @@ import casadi as ca
 import numpy as np
 
 from ..actuators import ballast_range
+from ..errors import check_interrupt
 from ..integrators import cvodes_integrator
 from .problem import PROBLEM_PARAMS, CycleProblem
 from .result import CycleResult
@@ -68,6 +69,7 @@ class CycleVerifier:
         dt = np.diff(res.t)
         Pext = np.vstack([np.repeat(p[:, None], N, axis=1), dt[None, :]])
         Xr = np.array(self.simulator(x0=res.X[:, 0], u=res.U, p=Pext)["xf"])
+        check_interrupt()  # Ctrl-C inside CVODES: stop the run
         Xr = np.hstack([res.X[:, :1], Xr])
         st = pr.states
         err = max(abs(Xr[st.index("x"), -1] - res.X[st.index("x"), -1]),

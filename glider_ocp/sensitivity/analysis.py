@@ -25,7 +25,7 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
-from ..errors import InfeasibleError, InputError
+from ..errors import InfeasibleError, InputError, check_interrupt
 from ..hydro import QUADRATIC_NAMES
 from ..model import FAMILY_CARRIERS, QUADRATIC_UNITS, SCALED_PARAMETERS, GliderModel
 from ..units import to_si
@@ -450,6 +450,7 @@ def monte_carlo(problem, res: SensitivityResult, std: dict[str, float], n: int,
     sig = np.array([std.get(q.name, 0.0) for q in res.parameters])
     Y, bad = [], 0
     for k in range(n):
+        check_interrupt()
         delta = rng.standard_normal(len(sig)) * sig
         p = pfull.copy()
         shift = None

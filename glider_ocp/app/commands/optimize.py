@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import math
+from dataclasses import replace
 
 from ...errors import InfeasibleError, InputError
 from ...ocp import (
@@ -15,6 +16,7 @@ from ...ocp import (
     MAX_DEGREE,
     NO_TIME_BUDGET,
     RANGE_TIME_BUDGET,
+    RefinementPolicy,
     solve_cycle,
 )
 from ...units import kn_to_mps
@@ -71,8 +73,10 @@ def add_optimize_arguments(parser: argparse.ArgumentParser,
                              "the sea-trial controller (default steady)")
 
 
-def run(args: argparse.Namespace) -> dict:
-    """``glider-ocp optimize``: solve, verify, write the schedule and plots."""
+def run(args: argparse.Namespace, policy: RefinementPolicy | None = None) -> dict:
+    """``glider-ocp optimize``: solve, verify, write the schedule and plots. ``policy``:
+    the grid and degree defaults and their refinement (default :class:`RefinementPolicy`;
+    the grid is refined only when ``--intervals`` is not given)."""
     objective = "sizing" if args.problem == "sizing" else args.objective
     if args.time_budget_s is None:
         # distance per cycle grows without bound in time (ever shallower glides): range needs
@@ -94,11 +98,11 @@ def run(args: argparse.Namespace) -> dict:
     tgt = None if args.target_speed_kn is None else kn_to_mps(args.target_speed_kn)
     qv = {"depth": args.depth, "top_depth": args.top_depth, "target_speed": tgt,
           "energy_budget": args.energy_budget_j, "time_budget": args.time_budget_s}
-    intervals = DEFAULT_INTERVALS if args.intervals is None else args.intervals
+    policy = replace(policy or RefinementPolicy(), refine_grid=args.intervals is None)
+    intervals = policy.default_intervals if args.intervals is None else args.intervals
     res, opt = solve_cycle(model, objective, qv, args.model, args.method, intervals,
                            guess=getattr(args, "guess", "steady"),
-                           degree=getattr(args, "degree", None),
-                           refine_grid=args.intervals is None)
+                           degree=getattr(args, "degree", None), policy=policy)
     out = res.to_dict()
     out.update({"method": args.method, "intervals": opt.method.intervals})
     if args.method == "collocation":

@@ -13,12 +13,14 @@ from __future__ import annotations
 import argparse
 import sys
 from collections.abc import Callable
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 
 from ...errors import InfeasibleError, InputError
 from ...model import GliderModel
+from ...ocp import NO_TIME_BUDGET, RANGE_TIME_BUDGET, RefinementPolicy, make_optimizer
 from ...sensitivity import (
     DEFAULT_PARAMS,
     CycleProblem,
@@ -65,20 +67,21 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="show the Monte-Carlo progress bar even when stderr is no TTY")
 
 
-def build_problem(model: GliderModel, args: argparse.Namespace) -> GlideProblem | CycleProblem:
-    """The glide or cycle problem the CLI arguments describe."""
+def build_problem(model: GliderModel, args: argparse.Namespace,
+                  policy: RefinementPolicy | None = None) -> GlideProblem | CycleProblem:
+    """The glide or cycle problem the CLI arguments describe (a cycle's grid and degree,
+    when not given, are ``policy``'s defaults)."""
     if args.problem == "glide":
         if getattr(args, "ballast_kg", None) is not None:
             return GlideProblem(model, "best_angle", ballast_kg=args.ballast_kg)
         ts = None if args.target_speed_kn is None else args.target_speed_kn * KNOT
         return GlideProblem(model, "min_ballast", target_speed=ts,
                             direction=1.0 if args.direction == "dive" else -1.0)
-    # read at call time: the grid's default is a knob of the ocp module
-    from ...ocp import DEFAULT_INTERVALS, NO_TIME_BUDGET, RANGE_TIME_BUDGET, make_optimizer
-
-    intervals = DEFAULT_INTERVALS if args.intervals is None else args.intervals
+    policy = policy or RefinementPolicy()
+    intervals = policy.default_intervals if args.intervals is None else args.intervals
+    degree = getattr(args, "degree", None)
     opt = make_optimizer(model, args.objective, args.model, args.method, intervals,
-                         degree=getattr(args, "degree", None))
+                         degree=policy.default_degree if degree is None else degree)
     tgt = None if args.target_speed_kn is None else args.target_speed_kn * KNOT
     budget = args.time_budget_s  # as optimize: 1 h for range, else practically none
     if budget is None:
@@ -87,8 +90,10 @@ def build_problem(model: GliderModel, args: argparse.Namespace) -> GlideProblem 
     return CycleProblem(model, opt, q)
 
 
-def run(args: argparse.Namespace) -> dict:
-    """``glider-ocp sensitivity``: sensitivities, elasticities, propagation, checks, files."""
+def run(args: argparse.Namespace, policy: RefinementPolicy | None = None) -> dict:
+    """``glider-ocp sensitivity``: sensitivities, elasticities, propagation, checks, files.
+    A cycle is verified and refined as ``optimize`` does it (``policy``, default
+    :class:`RefinementPolicy`; the grid only when ``--intervals`` is not given)."""
     if args.monte_carlo < 0:
         raise InputError(f"--monte-carlo {args.monte_carlo}: must be >= 0")
     if args.monte_carlo and not args.std:
@@ -96,7 +101,8 @@ def run(args: argparse.Namespace) -> dict:
     names = ([s.strip() for s in args.params.split(",") if s.strip()] if args.params
              else None)
     model = model_of(args)
-    problem = build_problem(model, args)
+    policy = replace(policy or RefinementPolicy(), refine_grid=args.intervals is None)
+    problem = build_problem(model, args, policy)
     if names is None:
         allowed = set(vehicle_parameter_names(model)) | set(problem.problem_names())
         names = [n for n in DEFAULT_PARAMS[problem.name] if n in allowed]
@@ -110,17 +116,17 @@ def run(args: argparse.Namespace) -> dict:
     # as optimize: a cycle that fails the re-simulation check on the default transcription
     # is solved again at the fall-back degree, then on the finer grid, where the user left
     # them free; the sensitivities are taken of the first optimum that passes
-    from ...ocp import DEFAULT_INTERVALS, refinement_steps
 
-    free_grid = getattr(args, "intervals", None) is None
-    base = DEFAULT_INTERVALS if free_grid else args.intervals
-    for n, d in refinement_steps(args.method, base, getattr(args, "degree", None), free_grid):
-        if not (check and check["status"] == "verification_failed"):
-            break
+    def attempt(n: int, d: int | None, state):
         args.intervals, args.degree = n, d
-        problem = build_problem(model, args)
-        sol = problem.solve(problem.p_nominal)
-        check = verify_cycle(problem, sol)
+        again = build_problem(model, args, policy)
+        s = again.solve(again.p_nominal)
+        return again, s, verify_cycle(again, s)
+
+    base = policy.default_intervals if args.intervals is None else args.intervals
+    problem, sol, check = policy.refine(
+        args.method, base, getattr(args, "degree", None), (problem, sol, check), attempt,
+        lambda state: bool(state[2]) and state[2]["status"] == "verification_failed")
     if check and check["status"] != "ok":
         # as optimize: no numbers for a cycle that does not fly as planned
         raise InfeasibleError(sol["result"].message, {"status": check["status"],
