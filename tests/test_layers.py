@@ -57,12 +57,14 @@ def _imports(path: Path, root: Path = PKG) -> set[str]:
                 name = ".".join(base + ([node.module] if node.module else []))
             else:
                 name = node.module or ""
-            found.add(name)
-            # "from . import x" imports the submodule x
-            found |= {f"{name}.{a.name}" for a in node.names
-                      if (root.parent / Path(*f"{name}.{a.name}".split("."))).with_suffix(
-                          ".py").exists()
-                      or (root.parent / Path(*f"{name}.{a.name}".split("."))).is_dir()}
+            # "from . import x" imports the submodule x (not a name of the package itself)
+            subs = {f"{name}.{a.name}" for a in node.names
+                    if (root.parent / Path(*f"{name}.{a.name}".split("."))).with_suffix(
+                        ".py").exists()
+                    or (root.parent / Path(*f"{name}.{a.name}".split("."))).is_dir()}
+            found |= subs
+            if len(subs) < len(node.names):
+                found.add(name)
     return {n for n in found if n == "glider_ocp" or n.startswith("glider_ocp.")}
 
 
@@ -143,9 +145,10 @@ def test_the_checker_sees_late_and_relative_imports(tmp_path):
     (root / "app" / "__init__.py").write_text("")
     (root / "app" / "cli.py").write_text("")
     (root / "model.py").write_text("import math\n\n\ndef f():\n    from .app import cli\n"
-                                   "    from .units import KNOT\n    return cli, KNOT\n")
+                                   "    from .units import KNOT\n    from . import units\n"
+                                   "    return cli, KNOT, units\n")
     (root / "units.py").write_text("")
     deps = _imports(root / "model.py", root)
-    assert {"glider_ocp.app", "glider_ocp.app.cli", "glider_ocp.units"} <= deps
-    assert "math" not in deps
+    assert {"glider_ocp.app.cli", "glider_ocp.units"} <= deps
+    assert "math" not in deps and "glider_ocp" not in deps  # "from . import units": a module
     assert _top("glider_ocp.app.cli") == "app" and RANK["app"] > RANK["model"]

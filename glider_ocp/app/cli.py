@@ -91,6 +91,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     finally:
         if main_thread:
             signal.signal(signal.SIGINT, old)
+        INTERRUPT.clear()  # the request was this run's
 
 
 def _main(argv: Sequence[str] | None) -> int:
