@@ -91,10 +91,10 @@ def test_unchanged_model_not_regenerated(export, kiost):
 
 
 def test_bad_input(tmp_path):
-    with pytest.raises(InputError, match="--targets"):
+    with pytest.raises(InputError, match="^targets "):
         export_c(GliderModel(load_vehicle("kiost_ug400")), tmp_path, "dynamics,warp")
     args = argparse.Namespace(vehicle="kiost_ug400", out=None, json=True)
-    with pytest.raises(InputError, match="--out"):
+    with pytest.raises(InputError, match="--out DIR is required"):
         run_export(args)
 
 

@@ -64,7 +64,7 @@ def test_mapping_units_and_depth_rate(tmp_path):
 def test_constant_density_option(tmp_path):
     text = "t,depth,pitch,vbd\n" + "".join(f"{t},{0.2 * t},25,150\n" for t in range(15))
     cols = "time_s=t,depth_m=depth,pitch_deg=pitch,buoyancy_change_cc=vbd"
-    with pytest.raises(InputError, match="--density"):
+    with pytest.raises(InputError, match="no density_kgm3 column; give --density"):
         load_flight_record(_write(tmp_path, text), cols)
     rec = load_flight_record(_write(tmp_path, text), cols, density=1020.0)
     assert np.all(rec.density == 1020.0)

@@ -117,7 +117,7 @@ def model_parameters(model: GliderModel, family: str | None = None) -> tuple[str
     vals.setdefault("volume_offset", 0.0)
     fam = family or model.vehicle.family
     if fam not in FAMILIES:
-        raise InputError(f"--family {fam}: must be one of {', '.join(FAMILIES)}")
+        raise InputError(f"family {fam}: must be one of {', '.join(FAMILIES)}", field="family")
     if fam != model.vehicle.family:
         K = model.quadratic_coefficients()
         area = vals.get("reference_area", vals["wing_area"] or 0.1)
@@ -148,13 +148,13 @@ def parse_fit_names(text: str | Sequence[str] | None, family: str) -> list[str]:
     allowed = list(FAMILY_PARAMS[family]) + list(COMMON_PARAMS)
     for n in names:
         if n not in allowed:
-            raise InputError(f"--fit {n}: not a fittable parameter of the {family} family; "
+            raise InputError(f"fit {n}: not a fittable parameter of the {family} family; "
                              f"allowed: {', '.join(allowed)} (volume_offset in m^3, "
-                             "hull_compressibility in 1/Pa, mass in kg)")
+                             "hull_compressibility in 1/Pa, mass in kg)", field="fit")
     if len(set(names)) != len(names):
-        raise InputError(f"--fit {','.join(names)}: a name is repeated")
+        raise InputError(f"fit {','.join(names)}: a name is repeated", field="fit")
     if not names:
-        raise InputError("--fit: give at least one parameter")
+        raise InputError("fit: give at least one parameter", field="fit")
     return names
 
 
@@ -650,9 +650,9 @@ def calibrate(rec: FlightRecord, model: GliderModel, fit: Sequence[str] | str | 
     w_all = rec.depth_rate
     idx = np.flatnonzero(used)
     if idx.size < max(10, 3 * len(names)):
-        raise InputError(f"--data {rec.source}: only {idx.size} samples pass the exclusion rules "
+        raise InputError(f"data {rec.source}: only {idx.size} samples pass the exclusion rules "
                          f"({', '.join(f'{k} {v}' for k, v in excluded.items())}); need at "
-                         f"least {max(10, 3 * len(names))}")
+                         f"least {max(10, 3 * len(names))}", field="data")
     th, rho, P, dV = (a[idx] for a in (rec.pitch, rec.density, rec.pressure,
                                        rec.buoyancy_change))
     wm = w_all[idx]
@@ -673,8 +673,9 @@ def calibrate(rec: FlightRecord, model: GliderModel, fit: Sequence[str] | str | 
     Z, R, conv = fmod.steady_newton(names, p0, th, rho, P, dV, data=D)
     good = conv & (np.sign(R[:, 4]) == np.sign(th)) & (Z[:, 0] > 1e-3)
     if good.sum() < max(10, 3 * len(names)):
-        raise InputError(f"--data {rec.source}: no steady glide at the starting coefficients "
-                         f"for {n - good.sum()} of {n} used samples; check the vehicle")
+        raise InputError(f"data {rec.source}: no steady glide at the starting coefficients "
+                         f"for {n - good.sum()} of {n} used samples; check the vehicle",
+                         field="data")
     # samples with no steady solution at the start are excluded (stall rule)
     if not good.all():
         excluded["stall"] += int((~good).sum())

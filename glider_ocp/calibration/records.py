@@ -168,9 +168,11 @@ def parse_columns(text: str | None) -> dict[str, str]:
         name, sep, col = item.partition("=")
         name, col = name.strip(), col.strip()
         if not sep or not name or not col:
-            raise InputError(f"--columns {item!r}: must be NAME=COLUMN, e.g. time_s=time_unix_s")
+            raise InputError(f"columns {item!r}: must be NAME=COLUMN, e.g. time_s=time_unix_s",
+                             field="columns")
         if name not in CANONICAL:
-            raise InputError(f"--columns {name}: unknown name; allowed: {', '.join(CANONICAL)}")
+            raise InputError(f"columns {name}: unknown name; allowed: {', '.join(CANONICAL)}",
+                             field="columns")
         out[name] = col
     return out
 
@@ -180,20 +182,20 @@ def _read_table(path: str | Path) -> tuple[list[str], list[list[str]], str]:
     try:
         text = Path(path).read_text(encoding="utf-8-sig")
     except FileNotFoundError:
-        raise InputError(f"--data {src}: no such file") from None
+        raise InputError(f"data {src}: no such file", field="data") from None
     except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(f"--data {src}: cannot read: {exc}") from None
+        raise InputError(f"data {src}: cannot read: {exc}", field="data") from None
     return (*_parse_text(text, src), src)
 
 
 def _parse_text(text: str, src: str) -> tuple[list[str], list[list[str]]]:
     rows = [r for r in csv.reader(io.StringIO(text)) if r and any(c.strip() for c in r)]
     if not rows:
-        raise InputError(f"--data {src}: empty file; need a header line and data rows")
+        raise InputError(f"data {src}: empty file; need a header line and data rows", field="data")
     header = [h.strip() for h in rows[0]]
     body = rows[1:]
     if not body:
-        raise InputError(f"--data {src}: no data rows after the header")
+        raise InputError(f"data {src}: no data rows after the header", field="data")
     return header, body
 
 
@@ -209,8 +211,9 @@ def _column(src: str, header: list[str], body: list[list[str]], name: str, col: 
         try:
             out[i] = float(raw)
         except ValueError:
-            raise InputError(f"--data {src}: line {i + 2}: column {col} ({name}) = {raw!r}: "
-                             "must be a number (blank or NaN for a missing value)") from None
+            raise InputError(f"data {src}: line {i + 2}: column {col} ({name}) = {raw!r}: "
+                             "must be a number (blank or NaN for a missing value)",
+                             field="data") from None
     return out
 
 
@@ -241,21 +244,23 @@ def _build_record(header, body, src, columns, density) -> FlightRecord:
     cmap = parse_columns(columns) if isinstance(columns, str) or columns is None else dict(columns)
     for name in cmap:
         if name not in CANONICAL:
-            raise InputError(f"--columns {name}: unknown name; allowed: {', '.join(CANONICAL)}")
+            raise InputError(f"columns {name}: unknown name; allowed: {', '.join(CANONICAL)}",
+                             field="columns")
     names = {n: cmap.get(n, n) for n in CANONICAL}
     have = set(header)
     for n, col in cmap.items():
         if col not in have:
-            raise InputError(f"--data {src}: column {col} (for {n}) missing; have "
-                             f"{', '.join(header)}")
+            raise InputError(f"data {src}: column {col} (for {n}) missing; have "
+                             f"{', '.join(header)}", field="data")
 
     def get(n, optional=False):
         col = names[n]
         if col not in have:
             if optional:
                 return None
-            raise InputError(f"--data {src}: column {n} missing ({CANONICAL[n]}); have "
-                             f"{', '.join(header)}; map one with --columns {n}=COLUMN")
+            raise InputError(f"data {src}: column {n} missing ({CANONICAL[n]}); have "
+                             f"{', '.join(header)}; map one with --columns {n}=COLUMN",
+                             field="data")
         return _column(src, header, body, n, col)
 
     t = get("time_s")
@@ -265,15 +270,16 @@ def _build_record(header, body, src, columns, density) -> FlightRecord:
     p_dbar = get("pressure_dbar", optional=True)
     p_bar = get("pressure_bar", optional=True)
     if depth is None and p_dbar is None and p_bar is None:
-        raise InputError(f"--data {src}: no depth_m, pressure_dbar or pressure_bar column; "
-                         f"have {', '.join(header)}; map one with --columns")
+        raise InputError(f"data {src}: no depth_m, pressure_dbar or pressure_bar column; "
+                         f"have {', '.join(header)}; map one with --columns", field="data")
     rho = get("density_kgm3", optional=True)
     if rho is None:
         if density is None:
-            raise InputError(f"--data {src}: no density_kgm3 column; give --density RHO "
-                             "(kg/m^3, 900..1100) or map one with --columns")
+            raise InputError(f"data {src}: no density_kgm3 column; give --density RHO "
+                             "(kg/m^3, 900..1100) or map one with --columns", field="data")
         if not (isinstance(density, int | float) and 900.0 <= density <= 1100.0):
-            raise InputError(f"--density {density!r}: must be a number in [900, 1100] kg/m^3")
+            raise InputError(f"density {density!r}: must be a number in [900, 1100] kg/m^3",
+                             field="density")
         rho = np.full(t.size, float(density))
     speed = get("speed_mps", optional=True)
 
@@ -308,8 +314,8 @@ def _build_record(header, body, src, columns, density) -> FlightRecord:
     valid &= ~dens
     if valid.sum() < MIN_ROWS:
         reasons = ", ".join(f"{k} {v}" for k, v in counts.items() if v)
-        raise InputError(f"--data {src}: only {int(valid.sum())} usable rows of {n} "
-                         f"(masked: {reasons or 'none'}); need at least {MIN_ROWS}")
+        raise InputError(f"data {src}: only {int(valid.sum())} usable rows of {n} "
+                         f"(masked: {reasons or 'none'}); need at least {MIN_ROWS}", field="data")
     rho_mean = float(np.mean(rho[valid]))
     if pressure is None:
         pressure = rho_mean * G0 * depth

@@ -152,7 +152,7 @@ def reconstruct_speed(rec: FlightRecord, model: GliderModel, family: str | None 
     The steady and dynamic estimates use the vehicle's coefficients (or ``values``).
     """
     if method not in METHODS:
-        raise InputError(f"--method {method}: must be one of {', '.join(METHODS)}")
+        raise InputError(f"method {method}: must be one of {', '.join(METHODS)}", field="method")
     fm = FlightModel(model, family, values)
     n = len(rec)
     v = rec.valid

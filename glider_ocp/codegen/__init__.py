@@ -237,7 +237,7 @@ def export_c(model: GliderModel, out: Path, targets=DEFAULT_TARGETS, *,
     targets = check_targets(targets)
     out = Path(out)
     if out.exists() and not out.is_dir():
-        raise InputError(f"--out {out}: exists and is not a folder")
+        raise InputError(f"out {out}: exists and is not a folder", field="out")
     exp = VehicleExport(model, ocp_intervals, ocp_solver)
     mhash = model_hash(model, targets, {k: v for k, v in exp.options.items()
                                         if "ocp" in targets or not k.startswith("ocp")})

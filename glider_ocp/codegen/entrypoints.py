@@ -182,9 +182,11 @@ class VehicleExport:
     def __init__(self, model: GliderModel, ocp_intervals: int = DEFAULT_OCP_INTERVALS,
                  ocp_solver: str = DEFAULT_OCP_SOLVER):
         if ocp_solver not in OCP_SOLVERS:
-            raise InputError(f"--ocp-solver {ocp_solver}: must be one of {', '.join(OCP_SOLVERS)}")
+            raise InputError(f"ocp_solver {ocp_solver}: must be one of {', '.join(OCP_SOLVERS)}",
+                             field="ocp_solver")
         if ocp_intervals < 10 or ocp_intervals % 2:
-            raise InputError(f"--ocp-intervals {ocp_intervals}: must be an even number >= 10")
+            raise InputError(f"ocp_intervals {ocp_intervals}: must be an even number >= 10",
+                             field="ocp_intervals")
         self.model = model
         self.ocp_intervals = int(ocp_intervals)
         self.ocp_solver = ocp_solver
@@ -532,6 +534,6 @@ def check_targets(targets) -> list[str]:
         targets = [t.strip() for t in targets.split(",") if t.strip()]
     bad = [t for t in targets if t not in TARGETS]
     if bad or not targets:
-        raise InputError(f"--targets {','.join(targets)}: each must be one of "
-                         f"{', '.join(TARGETS)}")
+        raise InputError(f"targets {','.join(targets)}: each must be one of "
+                         f"{', '.join(TARGETS)}", field="targets")
     return [t for t in TARGETS if t in targets]

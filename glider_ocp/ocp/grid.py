@@ -55,7 +55,8 @@ class CycleGrid:
     def __post_init__(self):
         n = self.intervals
         if n < MIN_INTERVALS or n % 2:
-            raise InputError(f"--intervals {n}: must be an even number >= {MIN_INTERVALS}")
+            raise InputError(f"intervals {n}: must be an even number >= {MIN_INTERVALS}",
+                             field="intervals")
         object.__setattr__(self, "intervals", int(n))
 
     @property

@@ -326,7 +326,7 @@ class CycleOptimizer:
         (:func:`~glider_ocp.solvers.solve_with_fallback`).
         """
         if guess not in GUESSES:
-            raise InputError(f"--guess {guess}: must be one of {', '.join(GUESSES)}")
+            raise InputError(f"guess {guess}: must be one of {', '.join(GUESSES)}", field="guess")
         pr = self.problem
         p = pr.model.p0 if p is None else np.asarray(p, float)
         q = self.problem_values() if q is None else np.asarray(q, float)

@@ -87,8 +87,9 @@ class CycleProblem:
 
     def __post_init__(self):
         if self.objective not in OBJECTIVES:
-            raise InputError(f"--objective {self.objective}: must be one of "
-                             f"{', '.join(OBJECTIVES[:3])} (or --problem sizing)")
+            raise InputError(f"objective {self.objective}: must be one of "
+                             f"{', '.join(OBJECTIVES[:3])} (or --problem sizing)",
+                             field="objective")
 
     @cached_property
     def dynamics(self) -> GliderDynamics:
@@ -134,12 +135,14 @@ class CycleProblem:
             target_speed = model.design_speed
         rating = model.values["depth_rating"]
         if not top_depth + 10.0 <= depth <= rating:
-            raise InputError(f"--depth {depth:g}: must be between {top_depth + 10:g} m and the "
-                             f"vehicle's rating {rating:g} m")
+            raise InputError(f"depth {depth:g}: must be between {top_depth + 10:g} m and the "
+                             f"vehicle's rating {rating:g} m", field="depth")
         if not target_speed > 0:
-            raise InputError(f"--target-speed-kn {mps_to_kn(target_speed):g}: must be > 0")
+            raise InputError(f"target_speed_kn {mps_to_kn(target_speed):g}: must be > 0",
+                             field="target_speed_kn")
         if not energy_budget > 0:
-            raise InputError(f"--energy-budget-j {energy_budget:g}: must be > 0")
+            raise InputError(f"energy_budget_j {energy_budget:g}: must be > 0",
+                             field="energy_budget_j")
         return PROBLEM_PARAMS.pack({"depth": depth, "top_depth": top_depth,
                                     "target_speed": target_speed,
                                     "energy_budget": energy_budget,

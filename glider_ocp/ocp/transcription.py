@@ -37,7 +37,8 @@ def check_degree(degree) -> int:
     """The collocation degree, or :class:`InputError` naming the allowed range."""
     if isinstance(degree, bool) or not isinstance(degree, (int, np.integer)) \
             or not 1 <= degree <= MAX_DEGREE:
-        raise InputError(f"--degree {degree}: must be an integer from 1 to {MAX_DEGREE}")
+        raise InputError(f"degree {degree}: must be an integer from 1 to {MAX_DEGREE}",
+                         field="degree")
     return int(degree)
 
 
