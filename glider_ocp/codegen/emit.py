@@ -63,8 +63,8 @@ EXAMPLE = "glider_example"
 BENCH_CHUNK_S, BENCH_TOTAL_S, BENCH_MIN_CHUNKS = 5e-4, 0.25, 3
 #: Modules (or packages) of glider_ocp whose source enters the model hash (a change
 #: regenerates the code); the codegen package itself and its templates always do.
-_HASHED_MODULES = ("model", "hydro", "dynamics", "actuators", "steady", "simulation",
-                   "integrators", "ocp", "variables")
+_HASHED_MODULES = ("model", "hydro", "statics", "dynamics", "actuators", "steady", "simulation",
+                   "integrators", "ocp", "variables", "solvers")
 
 _EXTERN_C_END = '#ifdef __cplusplus\n} /* extern "C" */\n#endif'
 _WORK_ARGS = "casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w"
