@@ -30,6 +30,18 @@ def new_axes(nrows: int = 1, ncols: int = 1, size=(6.4, 4.0)):
     return fig, axes.ravel() if axes.size > 1 else axes[0, 0]
 
 
+def _dress(ax, xlabel: str, ylabel: str, title: str, legend: bool = False,
+           fontsize: str | None = None):
+    """Axis labels (with units), title, optional legend and a light grid; returns ``ax``."""
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.set_title(title)
+    if legend:
+        ax.legend(loc="best", fontsize=fontsize)
+    ax.grid(True, alpha=0.3)
+    return ax
+
+
 def plot_hull(ax, hull: MyringHull, label: str = ""):
     """Myring profile r(x), mirrored."""
     x, r = hull.profile(400)
@@ -120,11 +132,7 @@ def plot_depth(ax, result: SimulationResult):
     c = result.series
     ax.plot(c["time_s"], c["depth_m"], lw=1.2)
     ax.invert_yaxis()
-    ax.set_xlabel("time [s]")
-    ax.set_ylabel("depth [m]")
-    ax.set_title(f"Depth ({result.model})")
-    ax.grid(True, alpha=0.3)
-    return ax
+    return _dress(ax, "time [s]", "depth [m]", f"Depth ({result.model})")
 
 
 def plot_pitch(ax, result: SimulationResult):
@@ -134,12 +142,7 @@ def plot_pitch(ax, result: SimulationResult):
     tgt = result.info.get("pitch_deg", 40.0)
     ref = np.where(c["phase"] == 1, tgt, np.where(c["phase"] == 0, -tgt, 0.0))
     ax.plot(c["time_s"], ref, "k--", lw=0.8, label="target")
-    ax.set_xlabel("time [s]")
-    ax.set_ylabel("pitch [deg]")
-    ax.set_title("Pitch")
-    ax.legend(loc="best")
-    ax.grid(True, alpha=0.3)
-    return ax
+    return _dress(ax, "time [s]", "pitch [deg]", "Pitch", legend=True)
 
 
 def plot_speed(ax, result: SimulationResult):
@@ -148,12 +151,7 @@ def plot_speed(ax, result: SimulationResult):
     ax.plot(c["time_s"], c["speed_mps"] / KNOT, lw=1.2, label="true speed")
     ax.plot(c["time_s"], c["eq15_speed_mps"] / KNOT, lw=0.8, alpha=0.8,
             label="eq. (15) from depth and pitch")
-    ax.set_xlabel("time [s]")
-    ax.set_ylabel("speed [kn]")
-    ax.set_title("Speed")
-    ax.legend(loc="best")
-    ax.grid(True, alpha=0.3)
-    return ax
+    return _dress(ax, "time [s]", "speed [kn]", "Speed", legend=True)
 
 
 # -- optimal cycles ---------------------------------------------------------------------------
@@ -229,10 +227,8 @@ def plot_depth_rate(ax, res: FitResult):
     u = res.used
     ax.plot(t[u], res.w_measured[u], ".", ms=1, color="k", label="measured (used)")
     ax.plot(t, res.w_model, "-", lw=0.6, color="C1", label="model")
-    ax.set_xlabel("time [s]")
-    ax.set_ylabel("depth rate w [m/s], down +")
-    ax.legend(loc="best", fontsize="small")
-    return ax
+    return _dress(ax, "time [s]", "depth rate w [m/s], down +",
+                  "Depth rate: measured and flight model", legend=True, fontsize="small")
 
 
 def plot_fit_speed(ax, res: FitResult):
@@ -241,10 +237,8 @@ def plot_fit_speed(ax, res: FitResult):
     ax.plot(t, res.speed_model, "-", lw=0.6, color="C1", label="model")
     if res.speed_measured is not None:
         ax.plot(t, res.speed_measured, ".", ms=1, color="k", label="measured")
-    ax.set_xlabel("time [s]")
-    ax.set_ylabel("speed [m/s]")
-    ax.legend(loc="best", fontsize="small")
-    return ax
+    return _dress(ax, "time [s]", "speed [m/s]", "Speed through the water", legend=True,
+                  fontsize="small")
 
 
 def plot_speed_scatter(ax, res: FitResult):
