@@ -17,7 +17,7 @@ import math
 #: ``bad_input``: the request itself is wrong; ``unavailable`` / ``unsupported``: a part of
 #: the request this machine or method cannot do; ``failed``: any other failure.
 STATUSES = ("ok", "infeasible", "solver_failed", "verification_failed", "refused",
-            "incomplete", "bad_input", "unavailable", "unsupported", "failed", "converged")
+            "incomplete", "bad_input", "unavailable", "unsupported", "failed")
 
 
 def jsonable(obj):

@@ -91,7 +91,7 @@ def test_unchanged_model_not_regenerated(export, kiost):
 
 
 def test_bad_input(tmp_path):
-    with pytest.raises(InputError, match="^targets "):
+    with pytest.raises(InputError, match=r"^targets "):
         export_c(GliderModel(load_vehicle("kiost_ug400")), tmp_path, "dynamics,warp")
     args = argparse.Namespace(vehicle="kiost_ug400", out=None, json=True)
     with pytest.raises(InputError, match="--out DIR is required"):

@@ -89,7 +89,7 @@ def test_simulation_guess_reaches_the_same_optimum(speed_cycle, kiost):
     r2 = opt.solve(None, q, guess="simulation")
     assert r2.ok, r2.message
     assert r2.mean_horizontal_speed == pytest.approx(r.mean_horizontal_speed, rel=5e-3)
-    with pytest.raises(InputError, match="^guess "):
+    with pytest.raises(InputError, match=r"^guess "):
         opt.solve(None, q, guess="random")
 
 
@@ -288,9 +288,9 @@ def test_unreachable_mean_speed_is_diagnosed(kiost):
 
 def test_bad_requests(kiost):
     opt = make_optimizer(kiost, "speed", intervals=20)
-    with pytest.raises(InputError, match="^depth 500: must be between"):
+    with pytest.raises(InputError, match=r"^depth 500: must be between"):
         opt.problem_values(depth=500.0)
-    with pytest.raises(InputError, match="^intervals 21"):
+    with pytest.raises(InputError, match=r"^intervals 21"):
         make_optimizer(kiost, "speed", intervals=21)
 
 

@@ -242,7 +242,7 @@ def test_cycle_options_reach_the_sensitivity_problem(kiost):
                                        "20"]))
     assert (prob.opt.method.name, prob.opt.method.intervals, prob.opt.method.degree) == (
         "collocation", 20, 3)
-    with pytest.raises(InputError, match="^degree 9"):
+    with pytest.raises(InputError, match=r"^degree 9"):
         build_problem(kiost, _args(["--problem", "cycle", "--method", "shooting", "--degree",
                                     "9", "--intervals", "20"]))
 
