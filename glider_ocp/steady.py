@@ -56,6 +56,14 @@ PROBLEM_PARAMS = VarSet([
 LIMITS = ("target_speed", "pitch_limit", "aoa_limit", "moving_mass_travel", "ballast_capacity")
 
 
+def _check_ballast(ballast_kg: float) -> None:
+    """A ballast m0 [kg] a steady glide can have: finite and not zero."""
+    if not math.isfinite(ballast_kg):
+        raise InputError.of("ballast_kg", ballast_kg, "must be a finite number (kg)")
+    if ballast_kg == 0:
+        raise InputError.of("ballast_kg", 0, "a neutral glider does not glide; give m0 != 0")
+
+
 @dataclass
 class GlideResult:
     """A steady glide with its status.
@@ -271,9 +279,8 @@ class SteadyGlide:
         """
         p = self._p(p)
         if (glide_angle is None) == (pitch is None):
-            raise InputError("give exactly one of --glide-angle-deg and --pitch-deg")
-        if ballast_kg == 0:
-            raise InputError.of("ballast_kg", 0, "a neutral glider does not glide; give m0 != 0")
+            raise InputError("give exactly one of the glide angle and the pitch")
+        _check_ballast(ballast_kg)
         sign = 1.0 if ballast_kg > 0 else -1.0
         if glide_angle is not None:
             xi = glide_angle
@@ -365,8 +372,7 @@ class SteadyGlide:
     def best_angle(self, ballast_kg: float, p: np.ndarray | None = None) -> GlideResult:
         """The glide angle that maximises horizontal speed for a given ballast m0 [kg]."""
         p = self._p(p)
-        if ballast_kg == 0:
-            raise InputError.of("ballast_kg", 0, "a neutral glider does not glide; give m0 != 0")
+        _check_ballast(ballast_kg)
         d = 1.0 if ballast_kg > 0 else -1.0
         lo, hi = self.bounds(d)
         i = STEADY_VARS.index("m0")
@@ -400,8 +406,9 @@ class SteadyGlide:
         reachable.
         """
         p = self._p(p)
-        if not target_speed > 0:
-            raise InputError.of("target_speed_kn", f"{mps_to_kn(target_speed):g}", "must be > 0")
+        if not (math.isfinite(target_speed) and target_speed > 0):
+            raise InputError.of("target_speed_kn", f"{mps_to_kn(target_speed):g}",
+                                "must be a finite number > 0")
         lo, hi = self.bounds(direction)
         prob = {"w_speed": 0.0, "w_ballast": 1.0, "direction": direction,
                 "u_target": target_speed}

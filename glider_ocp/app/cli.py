@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import re
 import signal
 import sys
 import threading
@@ -25,8 +26,13 @@ from .files import dumps, output_transaction
 class _Parser(argparse.ArgumentParser):
     """argparse with a one-line error and exit status 2."""
 
-    def error(self, message: str):  # pragma: no cover - exercised through the CLI tests
-        raise InputError(message)
+    def error(self, message: str):
+        # "argument --depth: --depth inf: must be ..." -> "--depth inf: must be ..."
+        m = re.match(r"argument (-[-\w]+)(?:/-[-\w]+)?: (.*)", message, re.S)
+        if m:
+            opt, rest = m.groups()
+            message = rest if rest.startswith(opt) else f"{opt}: {rest}"
+        raise InputError(" ".join(message.split()))
 
 
 def build_parser() -> argparse.ArgumentParser:

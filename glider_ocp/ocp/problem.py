@@ -134,6 +134,10 @@ class CycleProblem:
         if target_speed is None:
             target_speed = model.design_speed
         rating = model.values["depth_rating"]
+        if not 1.5 <= top_depth <= rating - 10.0:
+            raise InputError(f"top_depth {top_depth:g}: must be between 1.5 m (below the surface "
+                             f"layer) and {rating - 10:g} m (10 m above the vehicle's rating "
+                             f"{rating:g} m)", field="top_depth")
         if not top_depth + 10.0 <= depth <= rating:
             raise InputError(f"depth {depth:g}: must be between {top_depth + 10:g} m and the "
                              f"vehicle's rating {rating:g} m", field="depth")

@@ -16,6 +16,7 @@ from ...model import GliderModel
 from ...vehicle import FAMILIES, load_vehicle
 from ..files import prepare_out, save_figure, write_csv
 from ..plots import new_axes, plot_depth_rate, plot_fit_speed, plot_speed_scatter
+from .common import finite
 
 NAME = "fit"
 HELP = "calibrate the flight model on data"
@@ -28,7 +29,7 @@ def add_data_arguments(parser: argparse.ArgumentParser) -> None:
                         help="NAME=COLUMN,... mapping headers onto time_s, depth_m, "
                              "pressure_dbar, pressure_bar, pitch_deg, buoyancy_change_cc, "
                              "density_kgm3, speed_mps")
-    parser.add_argument("--density", type=float, default=None,
+    parser.add_argument("--density", type=finite("--density"), default=None,
                         help="constant density [kg/m^3] when the file has none")
     parser.add_argument("--family", choices=FAMILIES, default=None,
                         help="hydrodynamic family (default: the vehicle's)")

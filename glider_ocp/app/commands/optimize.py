@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import math
 from dataclasses import replace
 
 from ...errors import InfeasibleError, InputError
@@ -22,7 +21,7 @@ from ...ocp import (
 from ...units import kn_to_mps
 from ..files import prepare_out, save_figure, write_csv
 from ..plots import new_axes, plot_schedule
-from .common import model_of
+from .common import finite, model_of
 
 NAME = "optimize"
 HELP = "optimal ballast and pitch schedules over cycles"
@@ -47,15 +46,16 @@ def add_optimize_arguments(parser: argparse.ArgumentParser,
                                  "speed")
     parser.add_argument("--objective", choices=("speed", "energy", "range"), default="speed",
                         help="for --problem cycle (default speed)")
-    parser.add_argument("--depth", type=float, default=250.0, help="bottom of the cycle [m]")
-    parser.add_argument("--top-depth", type=float, default=3.0,
+    parser.add_argument("--depth", type=finite("--depth"), default=250.0,
+                        help="bottom of the cycle [m] (default 250)")
+    parser.add_argument("--top-depth", type=finite("--top-depth"), default=3.0,
                         help="top of the cycle [m] (default 3, below the surface layer)")
-    parser.add_argument("--target-speed-kn", type=float, default=None,
+    parser.add_argument("--target-speed-kn", type=finite("--target-speed-kn"), default=None,
                         help="mean (energy) or straight-leg (sizing) horizontal speed [kn] "
                              "(default: the vehicle's design speed)")
-    parser.add_argument("--energy-budget-j", type=float, default=2e4,
+    parser.add_argument("--energy-budget-j", type=finite("--energy-budget-j"), default=2e4,
                         help="pump energy per cycle for --objective range [J]")
-    parser.add_argument("--time-budget-s", type=float, default=None,
+    parser.add_argument("--time-budget-s", type=finite("--time-budget-s"), default=None,
                         help="longest cycle time [s] (default 3600 for range, else none)")
     parser.add_argument("--model", choices=("3dof", "6dof"), default="3dof")
     parser.add_argument("--method", choices=("shooting", "collocation"), default="collocation")
@@ -83,13 +83,6 @@ def run(args: argparse.Namespace, policy: RefinementPolicy | None = None) -> dic
         # a finite cycle time; the others do not
         args.time_budget_s = {"range": RANGE_TIME_BUDGET,
                               "sizing": None}.get(objective, NO_TIME_BUDGET)
-    for name, val in (("--depth", args.depth), ("--energy-budget-j", args.energy_budget_j),
-                      ("--time-budget-s", args.time_budget_s), ("--top-depth", args.top_depth)):
-        if val is not None and not math.isfinite(val):
-            raise InputError(f"{name} {val}: must be a finite number")
-    if args.top_depth < 1.5:
-        raise InputError(f"--top-depth {args.top_depth:g}: must be >= 1.5 m (below the surface "
-                         "layer)")
     if args.target_speed_kn is not None and not args.target_speed_kn > 0:
         raise InputError(f"--target-speed-kn {args.target_speed_kn:g}: must be > 0")
     if args.time_budget_s is not None and args.time_budget_s <= 0:

@@ -37,7 +37,7 @@ from ...sensitivity import (
 from ...units import KNOT
 from ..files import format_float, prepare_out, save_figure, write_text
 from ..plots import plot_tornado, tornado_axes
-from .common import model_of
+from .common import finite, model_of
 from .optimize import add_cycle_arguments
 
 NAME = "sensitivity"
@@ -48,7 +48,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of ``glider-ocp sensitivity`` (with those of ``glide`` and ``optimize``)."""
     parser.add_argument("--problem", choices=("glide", "cycle"), default="glide",
                         help="glide: the steady glide (default); cycle: the cycle OCP")
-    parser.add_argument("--ballast-kg", type=float, default=None,
+    parser.add_argument("--ballast-kg", type=finite("--ballast-kg"), default=None,
                         help="glide: best angle for this ballast [kg] (else least ballast)")
     parser.add_argument("--direction", choices=("dive", "climb"), default="dive",
                         help="glide with --target-speed-kn (default dive)")

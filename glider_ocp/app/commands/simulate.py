@@ -11,6 +11,7 @@ from ...simulation import ControllerConfig, SimulationResult, simulate
 from ...vehicle import load_vehicle
 from ..files import prepare_out, save_figure, write_csv
 from ..plots import new_axes, plot_depth, plot_pitch, plot_speed
+from .common import finite
 
 NAME = "simulate"
 HELP = "simulate dive-climb cycles"
@@ -18,20 +19,21 @@ HELP = "simulate dive-climb cycles"
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     d = ControllerConfig()
-    parser.add_argument("--depth", type=float, default=250.0,
+    parser.add_argument("--depth", type=finite("--depth"), default=250.0,
                         help="inflection depth [m] (default 250)")
-    parser.add_argument("--pitch-deg", type=float, default=40.0,
+    parser.add_argument("--pitch-deg", type=finite("--pitch-deg"), default=40.0,
                         help="pitch to hold on dive and climb [deg] (default 40)")
     parser.add_argument("--model", default="3dof", help="3dof or 6dof (default 3dof)")
     parser.add_argument("--cycles", type=int, default=1, help="dive/climb cycles (default 1)")
-    parser.add_argument("--dt", type=float, default=0.1, help="RK4 step [s] (default 0.1)")
-    parser.add_argument("--heading-deg", type=float, default=0.0,
+    parser.add_argument("--dt", type=finite("--dt"), default=0.1, help="RK4 step [s] (default 0.1)")
+    parser.add_argument("--heading-deg", type=finite("--heading-deg"), default=0.0,
                         help="heading to hold [deg] (6dof; default 0)")
-    parser.add_argument("--ballast-fraction", type=float, default=d.ballast_fraction,
+    parser.add_argument("--ballast-fraction", type=finite("--ballast-fraction"),
+                        default=d.ballast_fraction,
                         help="fraction of the engine's swing used (default 1)")
-    parser.add_argument("--kp-pitch", type=float, default=d.kp_pitch,
+    parser.add_argument("--kp-pitch", type=finite("--kp-pitch"), default=d.kp_pitch,
                         help=f"pitch gain [m/rad] (default {d.kp_pitch:g})")
-    parser.add_argument("--ki-pitch", type=float, default=d.ki_pitch,
+    parser.add_argument("--ki-pitch", type=finite("--ki-pitch"), default=d.ki_pitch,
                         help=f"pitch integral gain [m/(rad s)] (default {d.ki_pitch:g})")
 
 
