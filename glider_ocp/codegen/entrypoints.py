@@ -26,6 +26,7 @@ from ..errors import InfeasibleError, InputError
 from ..hydro import QUADRATIC_NAMES
 from ..integrators import rk4_step
 from ..model import GliderModel
+from ..ocp import MAX_INTERVALS
 from ..simulation import (
     CONTROLLER_PARAMS,
     CONTROLLER_STATES,
@@ -184,9 +185,9 @@ class VehicleExport:
         if ocp_solver not in OCP_SOLVERS:
             raise InputError(f"ocp_solver {ocp_solver}: must be one of {', '.join(OCP_SOLVERS)}",
                              field="ocp_solver")
-        if ocp_intervals < 10 or ocp_intervals % 2:
-            raise InputError(f"ocp_intervals {ocp_intervals}: must be an even number >= 10",
-                             field="ocp_intervals")
+        if ocp_intervals < 10 or ocp_intervals % 2 or ocp_intervals > MAX_INTERVALS:
+            raise InputError(f"ocp_intervals {ocp_intervals}: must be an even number in [10, "
+                             f"{MAX_INTERVALS}]", field="ocp_intervals")
         self.model = model
         self.ocp_intervals = int(ocp_intervals)
         self.ocp_solver = ocp_solver

@@ -30,7 +30,7 @@ diagnosis of a failed request) in :mod:`.strategy`.
 from __future__ import annotations
 
 from ..solvers import COLD, FALLBACK, OCP_BASE
-from .grid import CycleGrid, phase_grid, time_grid
+from .grid import MAX_INTERVALS, MIN_INTERVALS, CycleGrid, phase_grid, time_grid
 from .guesses import GUESSES
 from .optimizer import CycleOptimizer
 from .problem import (
@@ -90,6 +90,8 @@ __all__ = [
     "GUESSES",
     "IPOPT_OPTIONS",
     "MAX_DEGREE",
+    "MAX_INTERVALS",
+    "MIN_INTERVALS",
     "NO_TIME_BUDGET",
     "OBJECTIVES",
     "OCP_ACTUATOR_STATES",

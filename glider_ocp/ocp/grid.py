@@ -16,6 +16,10 @@ from ..errors import InputError
 
 #: Fewest intervals of a cycle grid (an even number: half of them per phase).
 MIN_INTERVALS = 10
+#: Most intervals of a cycle grid: 1000 intervals take 12 s and 0.2 GB for the 3-DOF speed
+#: cycle on this package's reference machine (2 cores), 6-DOF about three times that; 2000
+#: keeps a solve within about a minute and a gigabyte.
+MAX_INTERVALS = 2000
 
 
 def phase_grid(n: int, ratio: float | None = None) -> np.ndarray:
@@ -56,6 +60,10 @@ class CycleGrid:
         n = self.intervals
         if n < MIN_INTERVALS or n % 2:
             raise InputError(f"intervals {n}: must be an even number >= {MIN_INTERVALS}",
+                             field="intervals")
+        if n > MAX_INTERVALS:
+            raise InputError(f"intervals {n}: must be at most {MAX_INTERVALS} (the NLP grows "
+                             "with the grid: 1000 intervals take about 12 s and 0.2 GB)",
                              field="intervals")
         object.__setattr__(self, "intervals", int(n))
 

@@ -16,6 +16,8 @@ from ..files import prepare_out, save_figure, write_csv
 from ..plots import new_axes, plot_speed_ballast, plot_speed_path_angle
 from .common import model_of
 
+#: Most points per polar curve: 5000 take about 3 s.
+MAX_POINTS = 20000
 NAME = "polar"
 HELP = "glide polars as CSV and PNG (paper Figs. 5-8)"
 
@@ -27,8 +29,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> dict:
     if args.out is None:
         raise InputError("polar: --out DIR is required (it writes CSV and PNG)")
-    if args.points < 10:
-        raise InputError(f"--points {args.points}: must be >= 10")
+    if not 10 <= args.points <= MAX_POINTS:
+        raise InputError(f"--points {args.points}: must be in [10, {MAX_POINTS}] (5000 points "
+                         "take about 3 s)")
     model = model_of(args)
     prepare_out(args.out)
     return polar_files(model, args.out, n=args.points)

@@ -40,6 +40,9 @@ from ..plots import plot_tornado, tornado_axes
 from .common import finite, model_of
 from .optimize import add_cycle_arguments
 
+#: Most Monte-Carlo samples: a glide re-solve takes milliseconds, a cycle's about 0.2 s
+#: (10000 cycles: about half an hour, with a progress bar).
+MAX_MONTE_CARLO = {"glide": 1_000_000, "cycle": 10_000}
 NAME = "sensitivity"
 HELP = "exact sensitivities of optima"
 
@@ -94,8 +97,11 @@ def run(args: argparse.Namespace, policy: RefinementPolicy | None = None) -> dic
     """``glider-ocp sensitivity``: sensitivities, elasticities, propagation, checks, files.
     A cycle is verified and refined as ``optimize`` does it (``policy``, default
     :class:`RefinementPolicy`; the grid only when ``--intervals`` is not given)."""
-    if args.monte_carlo < 0:
-        raise InputError(f"--monte-carlo {args.monte_carlo}: must be >= 0")
+    cap = MAX_MONTE_CARLO[args.problem]
+    if not 0 <= args.monte_carlo <= cap:
+        raise InputError(f"--monte-carlo {args.monte_carlo}: must be in [0, {cap}] for a "
+                         f"{args.problem} (each sample is a warm re-solve: about "
+                         f"{'0.2 s' if args.problem == 'cycle' else '5 ms'})")
     if args.monte_carlo and not args.std:
         raise InputError("--monte-carlo N needs --std NAME=VALUE,...")
     names = ([s.strip() for s in args.params.split(",") if s.strip()] if args.params

@@ -7,6 +7,7 @@ import math
 from dataclasses import replace
 from pathlib import Path
 
+from ...errors import InfeasibleError
 from ...simulation import ControllerConfig, SimulationResult, simulate
 from ...vehicle import load_vehicle
 from ..files import prepare_out, save_figure, write_csv
@@ -48,6 +49,8 @@ def run(args: argparse.Namespace) -> dict:
     res = simulate(veh, depth=args.depth, pitch_deg=args.pitch_deg, model=args.model,
                    cycles=args.cycles, dt=getattr(args, "dt", 0.1), controller=ctrl)
     summary = res.summary()
+    if not res.ok:  # e.g. "incomplete": the time limit came before the cycles ended
+        raise InfeasibleError(res.message or f"simulation {res.status}", summary)
     out = getattr(args, "out", None)
     if out is not None:
         summary["files"] = [str(f) for f in write_outputs(res, Path(out))]
