@@ -43,6 +43,7 @@ from __future__ import annotations
 import csv
 import io
 import math
+import stat
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from importlib import resources
@@ -66,6 +67,10 @@ CANONICAL = {
 }
 #: Fewest good rows a record must have.
 MIN_ROWS = 10
+#: Largest CSV record read [bytes] (a month of 1 Hz samples is about 200 MiB).
+MAX_RECORD_BYTES = 1 << 30
+#: Longest first line read before a record is refused as not a CSV [bytes].
+MAX_LINE_BYTES = 1 << 20
 #: Masking reasons in the order they are tested.
 MASK_REASONS = ("non_finite", "time_not_increasing", "pitch_out_of_range",
                 "density_out_of_range")
@@ -179,17 +184,42 @@ def parse_columns(text: str | None) -> dict[str, str]:
 
 def _read_table(path: str | Path) -> tuple[list[str], list[list[str]], str]:
     src = str(path)
+    p = Path(path)
     try:
-        text = Path(path).read_text(encoding="utf-8-sig")
+        info = p.stat()
     except FileNotFoundError:
         raise InputError(f"data {src}: no such file", field="data") from None
+    except OSError as exc:
+        raise InputError(f"data {src}: cannot read: {exc.strerror}", field="data") from None
+    if stat.S_ISDIR(info.st_mode):
+        raise InputError(f"data {src}: is a folder; give a flight-record file", field="data")
+    # read in chunks (a pipe or device has no size): at most MAX_RECORD_BYTES, and a line
+    # break within the first MAX_LINE_BYTES, so that /dev/zero or a binary file is refused
+    # at once instead of filling the memory
+    chunks, size = [], 0
+    try:
+        with p.open("rb") as fh:
+            while chunk := fh.read(MAX_LINE_BYTES):
+                if size == 0 and b"\n" not in chunk and len(chunk) == MAX_LINE_BYTES:
+                    raise InputError(f"data {src}: no line break in its first "
+                                     f"{MAX_LINE_BYTES // 2**20} MiB: not a CSV record",
+                                     field="data")
+                size += len(chunk)
+                if size > MAX_RECORD_BYTES:
+                    raise InputError(f"data {src}: more than {MAX_RECORD_BYTES // 2**20} MiB; "
+                                     "split the record", field="data")
+                chunks.append(chunk)
+        text = b"".join(chunks).decode("utf-8-sig")
     except (OSError, UnicodeDecodeError) as exc:
         raise InputError(f"data {src}: cannot read: {exc}", field="data") from None
     return (*_parse_text(text, src), src)
 
 
 def _parse_text(text: str, src: str) -> tuple[list[str], list[list[str]]]:
-    rows = [r for r in csv.reader(io.StringIO(text)) if r and any(c.strip() for c in r)]
+    try:
+        rows = [r for r in csv.reader(io.StringIO(text)) if r and any(c.strip() for c in r)]
+    except csv.Error as exc:  # a cell over csv's field limit (131072 characters), a NUL, ...
+        raise InputError(f"data {src}: not a readable CSV ({exc})", field="data") from None
     if not rows:
         raise InputError(f"data {src}: empty file; need a header line and data rows", field="data")
     header = [h.strip() for h in rows[0]]
