@@ -100,8 +100,25 @@ def main(argv: Sequence[str] | None = None) -> int:
         INTERRUPT.clear()  # the request was this run's
 
 
+#: Options whose value may start with a dash (``--cflags -O3``): argparse would read it as
+#: an option, so ``--cflags VALUE`` is passed on as ``--cflags=VALUE``.
+DASH_VALUE_OPTIONS = ("--cflags",)
+
+
+def _dash_values(argv: list[str]) -> list[str]:
+    out, i = [], 0
+    while i < len(argv):
+        if argv[i] in DASH_VALUE_OPTIONS and i + 1 < len(argv):
+            out.append(f"{argv[i]}={argv[i + 1]}")
+            i += 2
+        else:
+            out.append(argv[i])
+            i += 1
+    return out
+
+
 def _main(argv: Sequence[str] | None) -> int:
-    argv = list(sys.argv[1:] if argv is None else argv)
+    argv = _dash_values(list(sys.argv[1:] if argv is None else argv))
     want_json = "--json" in argv
     try:
         args = build_parser().parse_args(argv)

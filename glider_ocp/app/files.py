@@ -29,7 +29,8 @@ from ..errors import InputError
 from ..results import jsonable
 
 __all__ = ["atomic_write", "dumps", "format_float", "jsonable", "output_transaction",
-           "prepare_out", "save_figure", "write_csv", "write_json", "write_text"]
+           "prepare_out", "save_figure", "scratch_folder", "stage_tree", "write_csv",
+           "write_json", "write_text"]
 
 
 @dataclass
@@ -144,6 +145,40 @@ def atomic_write(path: Path, writer: Callable[[Path], None]) -> None:
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
+
+
+@contextlib.contextmanager
+def scratch_folder(out: Path) -> Iterator[Path]:
+    """An empty temporary folder for a tree a tool builds (generated code and its build),
+    beside the run's other staged files, removed afterwards; :func:`stage_tree` moves what
+    the run keeps into ``out``."""
+    stage = _STAGE.get()
+    parent = stage.tmp if stage is not None else Path(os.path.abspath(out)).parent
+    parent.mkdir(parents=True, exist_ok=True)
+    work = Path(tempfile.mkdtemp(dir=parent, prefix=".scratch-"))
+    try:
+        yield work
+    finally:
+        shutil.rmtree(work, ignore_errors=True)
+
+
+def stage_tree(src: Path, out: Path) -> list[Path]:
+    """Move every file below ``src`` to the same place below ``out``: into the run's staging
+    folder inside an :func:`output_transaction` (so it lands with the run's other files),
+    else at once. Returns the destination paths."""
+    src, out = Path(src), Path(out)
+    moved = []
+    for f in sorted(p for p in src.rglob("*") if p.is_file()):
+        dest = out / f.relative_to(src)
+        stage = _STAGE.get()
+        staged = stage.staged(dest) if stage is not None else None
+        if staged is None:
+            dest.parent.mkdir(parents=True, exist_ok=True)
+            staged = dest
+        os.chmod(f, f.stat().st_mode & ~_umask())
+        os.replace(f, staged)
+        moved.append(dest)
+    return moved
 
 
 def write_text(path: Path, text: str) -> None:

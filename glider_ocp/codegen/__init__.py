@@ -203,7 +203,8 @@ def _mkdir(out: Path) -> Path:
 def export_c(model: GliderModel, out: Path, targets=DEFAULT_TARGETS, *,
              ocp_intervals: int = DEFAULT_OCP_INTERVALS, ocp_solver: str = DEFAULT_OCP_SOLVER,
              force: bool = False, vehicle_text: str | None = None,
-             prepare: Callable[[Path], Path | None] | None = None) -> ExportResult:
+             prepare: Callable[[Path], Path | None] | None = None,
+             work: Path | None = None) -> ExportResult:
     """Generate the C code of ``targets`` for ``model`` into folder ``out``.
 
     The pipeline: the entry points (:class:`VehicleExport`), unless ``out`` already holds
@@ -228,6 +229,16 @@ def export_c(model: GliderModel, out: Path, targets=DEFAULT_TARGETS, *,
     prepare : callable, optional
         Creates ``out`` once the entry points are built, before anything is written (the
         command passes :func:`glider_ocp.app.files.prepare_out`); default ``mkdir -p``.
+    work : pathlib.Path, optional
+        Write the tree there instead of into ``out`` (an empty folder; the command moves
+        it into ``out`` once the run has succeeded). ``out`` is still the folder whose
+        manifest says whether the code is unchanged and whose files are checked.
+
+    Raises
+    ------
+    InputError
+        ``out`` holds files export-c did not write (no manifest of ours, or a file the export
+        would replace that its manifest does not list): they are never overwritten.
 
     Returns
     -------
@@ -246,15 +257,37 @@ def export_c(model: GliderModel, out: Path, targets=DEFAULT_TARGETS, *,
         old = _unchanged(out, mhash, eps)
         if old is not None:
             return ExportResult(out, False, old, eps)
+    owned = owned_files(out)
     (prepare or _mkdir)(out)
-    tmp = Path(tempfile.mkdtemp(dir=out, prefix=".glider-codegen-"))
+    dest = out if work is None else Path(work)
+    dest.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(dir=dest, prefix=".glider-codegen-"))
     try:
         manifest = emit(exp, eps, targets, tmp, mhash, solver_flags(targets, ocp_solver),
                         solver_flags(["ocp"], ocp_solver),
                         model.vehicle.text if vehicle_text is None else vehicle_text)
-        (out / "manifest.json").unlink(missing_ok=True)  # an interrupted move regenerates
+        foreign = sorted(f for f in [*manifest["files"], LIBNAME, EXAMPLE]
+                         if (out / f).exists() and f not in owned)
+        if foreign:
+            raise InputError(f"out {out}: holds {', '.join(foreign)}, which export-c did not "
+                             "write; give a new or empty folder, or one an earlier export-c "
+                             "wrote", field="out")
+        (dest / "manifest.json").unlink(missing_ok=True)  # an interrupted move regenerates
         for f in manifest["files"]:  # manifest.json is the last
-            os.replace(tmp / f, out / f)
+            os.replace(tmp / f, dest / f)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
-    return ExportResult(out, True, manifest, eps)
+    return ExportResult(dest, True, manifest, eps)
+
+
+def owned_files(out: Path) -> set[str]:
+    """The files in ``out`` an earlier export wrote: those its ``manifest.json`` lists, the
+    manifest and the build products (empty without a readable manifest of ours)."""
+    try:
+        old = json.loads((Path(out) / "manifest.json").read_text())
+    except (OSError, ValueError):
+        return set()
+    if not isinstance(old, dict) or "model_hash" not in old:
+        return set()
+    files = old.get("files", [])
+    return {*(f for f in files if isinstance(f, str)), "manifest.json", LIBNAME, EXAMPLE}

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import shlex
+import shutil
 from pathlib import Path
 
 from ...codegen import (
@@ -24,7 +25,7 @@ from ...codegen import (
     verify_export,
 )
 from ...errors import InfeasibleError, InputError
-from ..files import prepare_out
+from ..files import prepare_out, scratch_folder, stage_tree
 from .common import model_of
 
 NAME = "export-c"
@@ -58,17 +59,33 @@ def run(args: argparse.Namespace) -> dict:
     if out is None:
         raise InputError("export-c: --out DIR is required (the folder of the generated code)")
     targets = check_targets(getattr(args, "targets", ",".join(DEFAULT_TARGETS)))
-    if getattr(args, "verify", False):
-        find_compiler()  # fail before writing anything
-    res = export_c(model_of(args), Path(out), targets,
-                   ocp_intervals=getattr(args, "ocp_intervals", DEFAULT_OCP_INTERVALS),
-                   ocp_solver=getattr(args, "ocp_solver", DEFAULT_OCP_SOLVER),
-                   force=getattr(args, "force", False), prepare=prepare_out)
-    if getattr(args, "verify", False):
-        res.verification = verify_export(res, cflags=shlex.split(getattr(args, "cflags", "")
-                                                                 or ""))
-        res.verification.pop("example_output", None)
-    d = res.to_dict()
-    if d["status"] != "ok":
-        raise InfeasibleError(d.get("message", "verification failed"), d)
+    try:  # every input is checked before anything is written
+        cflags = shlex.split(getattr(args, "cflags", "") or "")
+    except ValueError as exc:
+        raise InputError(f"--cflags {args.cflags!r}: {exc}") from None
+    verify = getattr(args, "verify", False)
+    if verify:
+        find_compiler()
+    out = Path(out)
+    # the tree is generated and built in a scratch folder and lands in --out with the run's
+    # other files only when the run succeeds (a failed --verify leaves --out as it was)
+    with scratch_folder(out) as work:
+        res = export_c(model_of(args), out, targets,
+                       ocp_intervals=getattr(args, "ocp_intervals", DEFAULT_OCP_INTERVALS),
+                       ocp_solver=getattr(args, "ocp_solver", DEFAULT_OCP_SOLVER),
+                       force=getattr(args, "force", False), prepare=prepare_out, work=work)
+        if verify and not res.regenerated:  # build the unchanged tree in the scratch folder
+            for f in res.manifest["files"]:
+                (work / f).parent.mkdir(parents=True, exist_ok=True)
+                shutil.copy2(out / f, work / f)
+            res.out = work
+        if verify:
+            res.verification = verify_export(res, cflags=cflags)
+            res.verification.pop("example_output", None)
+        d = res.to_dict()
+        d["out"] = str(out)
+        if d["status"] != "ok":
+            raise InfeasibleError(d.get("message", "verification failed"), d)
+        if res.out == work:
+            stage_tree(work, out)
     return d
