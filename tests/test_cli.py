@@ -187,3 +187,14 @@ def test_ctrl_c_stops_the_run_writes_nothing_and_exits_130(tmp_path, capsys):
     assert rc == 130
     assert not out.exists()
     assert "interrupted" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("argv, name", [(["glide", "--ballast-kg", "1"], "glide.json"),
+                                        (["vehicle"], "vehicle.json")])
+def test_out_writes_the_result_as_json(argv, name, tmp_path, capsys):
+    assert main([*argv, "--json", "--out", str(tmp_path)]) == 0
+    printed = json.loads(capsys.readouterr().out)
+    written = json.loads((tmp_path / name).read_text())
+    assert printed["files"] == [str(tmp_path / name)]
+    del printed["files"]
+    assert written == printed

@@ -7,6 +7,7 @@ import argparse
 from ...errors import InfeasibleError, InputError
 from ...steady import SteadyGlide
 from ...units import deg_to_rad, kn_to_mps
+from ..files import prepare_out, write_json
 from .common import finite, model_of
 
 NAME = "glide"
@@ -56,4 +57,7 @@ def run(args: argparse.Namespace) -> dict:
     out = res.to_dict()
     if not res.ok:
         raise InfeasibleError(res.message, out)
+    if prepare_out(args.out):  # the steady state as JSON
+        write_json(args.out / "glide.json", out)
+        out["files"] = [str(args.out / "glide.json")]
     return out

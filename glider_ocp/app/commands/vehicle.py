@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 
 from ...model import vehicle_summary
+from ..files import prepare_out, write_json
 from .common import model_of
 
 NAME = "vehicle"
@@ -16,4 +17,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> dict:
-    return vehicle_summary(model_of(args))
+    """The summary; with ``--out``, also as ``vehicle.json``."""
+    out = vehicle_summary(model_of(args))
+    if prepare_out(args.out):
+        write_json(args.out / "vehicle.json", out)
+        out["files"] = [str(args.out / "vehicle.json")]
+    return out
