@@ -14,10 +14,12 @@ import math
 #: converge (nothing is proved); ``verification_failed``: a solution failed its independent
 #: check (re-simulation); ``refused``: the request's assumptions do not hold (e.g. a
 #: sensitivity at a degenerate optimum); ``incomplete``: a run stopped before its end;
-#: ``bad_input``: the request itself is wrong; ``unavailable`` / ``unsupported``: a part of
-#: the request this machine or method cannot do; ``failed``: any other failure.
+#: ``undetermined``: a fit converged but the data do not determine it (a direction left out,
+#: a parameter at a bound or as uncertain as its value); ``bad_input``: the request itself is
+#: wrong; ``unavailable`` / ``unsupported``: a part of the request this machine or method
+#: cannot do; ``failed``: any other failure.
 STATUSES = ("ok", "infeasible", "solver_failed", "verification_failed", "refused",
-            "incomplete", "bad_input", "unavailable", "unsupported", "failed")
+            "incomplete", "undetermined", "bad_input", "unavailable", "unsupported", "failed")
 
 
 def jsonable(obj):

@@ -170,3 +170,86 @@ def test_a_failed_run_keeps_the_earlier_outputs_byte_identical(tmp_path, capfd):
         assert main(argv) == 2
         assert len([ln for ln in capfd.readouterr().err.splitlines() if ln.strip()]) == 1
         assert _snapshot(out) == first
+
+
+# flight records with the wrong units or order, made from the vendored comet record
+def _comet(tmp: Path, name: str, change) -> str:
+    import csv
+
+    from glider_ocp.calibration.records import comet_dvl_path
+
+    rows = list(csv.reader(comet_dvl_path().read_text().splitlines()))
+    head, body = rows[0], [list(r) for r in rows[1:]]
+    change(head, body)
+    path = tmp / f"{name}.csv"
+    with path.open("w", newline="") as fh:
+        csv.writer(fh).writerows([head, *body])
+    return str(path)
+
+
+def _scale(column: str, factor: float):
+    def change(head, body):
+        j = head.index(column)
+        for r in body:
+            if r[j]:
+                r[j] = repr(float(r[j]) * factor)
+    return change
+
+
+def _shuffle(head, body):
+    import random
+
+    random.Random(1).shuffle(body)
+
+
+COMET_COLUMNS = ("time_s=time_unix_s,pressure_bar=pressure_bar,pitch_deg=pitch_deg,"
+                 "buoyancy_change_cc=ballast_pumped_cc,density_kgm3=insitu_density,"
+                 "speed_mps=U_dvl_mps")
+RECORD_UNITS = [
+    ("ms", _scale("time_unix_s", 1000.0), 2, "time_s looks like milliseconds"),
+    ("radians", _scale("pitch_deg", 3.141592653589793 / 180), 2, "pitch looks like radians"),
+    ("litres", _scale("ballast_pumped_cc", 1e-3), 2, "it looks like litres"),
+    ("shuffled", _shuffle, 2, "rows are not in time order"),
+]
+
+
+@pytest.mark.parametrize("name, change, code, words", RECORD_UNITS,
+                         ids=[r[0] for r in RECORD_UNITS])
+@pytest.mark.parametrize("command", ["fit", "speed"])
+def test_records_in_the_wrong_units_are_refused_with_the_cause(name, change, code, words,
+                                                               command, tmp_path, capfd):
+    if command == "speed" and name == "litres":
+        pytest.skip("speed by eq. (15) does not read the buoyancy")
+    path = _comet(tmp_path, name, change)
+    argv = [command, "--vehicle", "slocum_g2", "--data", path, "--columns", COMET_COLUMNS,
+            "--out", str(tmp_path / "o")]
+    if command == "speed":
+        argv += ["--method", "eq15"]
+    got, err, before, after = _run(argv, tmp_path, capfd)
+    assert got == code and len(err) == 1, err
+    assert words in err[0], err[0]
+    assert after == before and not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize("argv, words", [
+    # the default KIOST vehicle on the Slocum record: every climb sample is left out
+    ([], "no climb sample fits the model"),
+    # the induced drag goes to its bound of zero with an error far larger than the value
+    (["--vehicle", "slocum_g2", "--fit", "Cd0,Cd1_hull,ah,volume_offset"],
+     "Cd1_hull at its bound 0"),
+])
+def test_a_fit_the_record_does_not_determine_is_not_ok(argv, words, tmp_path, capfd):
+    from glider_ocp.calibration.records import comet_dvl_path
+
+    out = tmp_path / "o"
+    code = main(["fit", "--data", str(comet_dvl_path()), "--columns", COMET_COLUMNS,
+                 "--json", "--out", str(out), *argv])
+    cap = capfd.readouterr()
+    import json
+
+    res = json.loads(cap.out)
+    assert code == 3 and res["status"] == "undetermined" and words in res["message"]
+    assert res["parameters"]  # the numbers are there, with the reason they cannot be trusted
+    assert not out.exists()
+    assert main(["fit", "--vehicle", "slocum_g2", "--data", str(comet_dvl_path()),
+                 "--columns", COMET_COLUMNS]) == 0  # the record's own vehicle: ok

@@ -66,10 +66,10 @@ from ..errors import InfeasibleError, InputError
 from ..hydro import HydroModel, family_from_quadratic
 from ..model import FAMILY_CARRIERS, TRIM_UNITS, GliderModel, si_unit
 from ..statics import force_balance
-from ..units import cc_to_m3, deg_to_rad
+from ..units import cc_to_m3, deg_to_rad, m3_to_cc
 from ..variables import Var, VarSet
 from ..vehicle import FAMILIES
-from .records import FlightRecord
+from .records import MIN_ROWS, FlightRecord
 
 #: Per-sample unknowns of the steady balance.
 SAMPLE_VARS = VarSet([
@@ -646,6 +646,7 @@ def calibrate(rec: FlightRecord, model: GliderModel, fit: Sequence[str] | str | 
     """
     fmod = FlightModel(model, family)
     names = parse_fit_names(fit, fmod.family)
+    _check_engine_units(rec, model)
     used, excluded = usage_mask(rec, rules)
     w_all = rec.depth_rate
     idx = np.flatnonzero(used)
@@ -818,8 +819,49 @@ def calibrate(rec: FlightRecord, model: GliderModel, fit: Sequence[str] | str | 
 
     per = {"dive": figures(used & (rec.pitch < 0)), "climb": figures(used & (rec.pitch > 0))}
     tot = figures(used)
-    return FitResult("ok", fmod.family, names, pv, se, corr, tot["rms_w_mps"],
-                     tot.get("rms_speed_mps"), per, rec.time, w_all, Wall, Vall, Aall, used,
-                     speed_meas, excluded, it, elapsed,
-                     f"{status} (Levenberg-Marquardt, {it} iterations)")
+    issues = _fit_issues(rec, names, pv, se, per, rules or UsageRules())
+    message = f"{status} (Levenberg-Marquardt, {it} iterations)"
+    if issues:
+        message = ("the record does not determine this fit: " + "; ".join(issues)
+                   + " (is the vehicle the record's, and its trim near the file's?)")
+    return FitResult("undetermined" if issues else "ok", fmod.family, names, pv, se, corr,
+                     tot["rms_w_mps"], tot.get("rms_speed_mps"), per, rec.time, w_all, Wall,
+                     Vall, Aall, used, speed_meas, excluded, it, elapsed, message)
+
+
+def _fit_issues(rec: FlightRecord, names, values, std_errors, per: dict,
+                rules: UsageRules) -> list[str]:
+    """Why a converged fit cannot be relied on: a whole direction the record flew left out,
+    a parameter at its bound, a standard error as large as its value."""
+    issues = []
+    flown = rec.valid & (np.abs(rec.pitch) >= rules.min_pitch)
+    for d, sel in (("dive", rec.pitch < 0), ("climb", rec.pitch > 0)):
+        have = int((flown & sel).sum())
+        if per[d]["n_samples_used"] == 0 and have >= MIN_ROWS:
+            issues.append(f"no {d} sample fits the model ({have} {d} samples in the record)")
+    for n, v, s in zip(names, values, std_errors, strict=True):
+        var = FIT_VARS[n]
+        for b in (var.lower, var.upper):
+            if math.isfinite(b) and abs(v - b) <= 1e-9 * max(abs(b), FIT_VARS[n].scale):
+                issues.append(f"{n} at its bound {b:g} {var.unit}")
+        if not (math.isfinite(s) and s < abs(v)):
+            issues.append(f"{n} = {v:.3g} +- {s:.3g} {var.unit}: not determined")
+    return issues
+
+
+#: A record's buoyancy change spanning less than this fraction of the vehicle's engine swing
+#: is in other units (litres) or of another vehicle.
+MIN_ENGINE_FRACTION = 0.02
+
+
+def _check_engine_units(rec: FlightRecord, model: GliderModel) -> None:
+    """Refuse a record whose buoyancy change is far below what the vehicle's engine moves."""
+    dv = np.abs(rec.buoyancy_change[rec.valid])
+    swing = float(model.values["ballast_capacity"])
+    if dv.size and swing > 0 and 0 < float(dv.max()) < MIN_ENGINE_FRACTION * swing:
+        raise InputError(f"data {rec.source}: buoyancy_change_cc spans at most "
+                         f"{m3_to_cc(float(dv.max())):.3g} cc against the "
+                         f"{m3_to_cc(swing):.0f} cc engine of {model.vehicle.name}: it looks "
+                         "like litres (give cc), or the record is of another vehicle",
+                         field="data")
 

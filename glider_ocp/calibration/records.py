@@ -355,7 +355,50 @@ def _build_record(header, body, src, columns, density) -> FlightRecord:
     dv = np.array([cc_to_m3(v) for v in dv_cc])
     if speed is not None:
         speed = np.where(valid & (speed >= 0), speed, np.nan)
-    return FlightRecord(t, depth, pressure, pitch, dv, rho, speed, valid, counts, src)
+    rec = FlightRecord(t, depth, pressure, pitch, dv, rho, speed, valid, counts, src)
+    check_plausible(rec)
+    return rec
+
+
+#: A record whose valid rows' vertical speed has a median outside this range [m/s] (over
+#: samples pitched more than 10 deg) cannot be a glider's: gliders fly 0.05-0.5 m/s.
+PLAUSIBLE_DEPTH_RATE = (0.002, 3.0)
+
+
+def check_plausible(rec: FlightRecord) -> None:
+    """Refuse a record whose numbers no glider can have, naming the likely cause: rows out of
+    time order, pitch in radians, time in milliseconds (or depth in other units).
+
+    Raises
+    ------
+    InputError
+        One line with the figure that gave it away and what to do.
+    """
+    n, v = len(rec), rec.valid
+    back = rec.mask_counts.get("time_not_increasing", 0)
+    if back > 0.1 * n:
+        raise InputError(f"data {rec.source}: rows are not in time order ({back} of {n} go "
+                         "back in time); sort the record by time", field="data")
+    span = float(np.ptp(rec.depth[v])) if v.any() else 0.0
+    pitch_deg = np.degrees(np.abs(rec.pitch[v]))
+    if span > 5.0 and pitch_deg.size and float(pitch_deg.max()) < 2.0:
+        raise InputError(f"data {rec.source}: pitch looks like radians: max |pitch| "
+                         f"{float(pitch_deg.max()):.2g} over a {span:.0f} m depth span; give "
+                         "pitch_deg in degrees", field="data")
+    w = np.abs(rec.depth_rate)
+    flying = v & np.isfinite(w) & (np.degrees(np.abs(rec.pitch)) > 10.0)
+    if span > 20.0 and flying.sum() >= MIN_ROWS:
+        med = float(np.median(w[flying]))
+        step = float(np.median(np.diff(rec.time[v])))
+        lo, hi = PLAUSIBLE_DEPTH_RATE
+        if med < lo:
+            raise InputError(f"data {rec.source}: the depth changes at a median {med:.2g} m/s, "
+                             "slower than any glider flies: time_s looks like milliseconds "
+                             f"(median step {step:.3g}); give seconds", field="data")
+        if med > hi:
+            raise InputError(f"data {rec.source}: the depth changes at a median {med:.2g} m/s, "
+                             "faster than any glider flies: check that time_s is in seconds "
+                             f"(median step {step:.3g}) and the depth in metres", field="data")
 
 
 def comet_dvl_path():
