@@ -253,3 +253,14 @@ def test_a_fit_the_record_does_not_determine_is_not_ok(argv, words, tmp_path, ca
     assert not out.exists()
     assert main(["fit", "--vehicle", "slocum_g2", "--data", str(comet_dvl_path()),
                  "--columns", COMET_COLUMNS]) == 0  # the record's own vehicle: ok
+
+
+@pytest.mark.parametrize("method", ["eq15", "steady"])
+def test_speed_with_no_estimate_is_not_ok(method, tmp_path, capfd):
+    """A record pitched within +-7 deg has no eq. (15) nor steady speed: exit 3, not ok with
+    every estimate null."""
+    path = _comet(tmp_path, "flat", _scale("pitch_deg", 0.2))
+    got, err, before, after = _run(["speed", "--vehicle", "slocum_g2", "--data", path,
+                                    "--columns", COMET_COLUMNS, "--method", method],
+                                   tmp_path, capfd)
+    assert got == 3 and len(err) == 1 and f"no sample has a {method} speed" in err[0], err

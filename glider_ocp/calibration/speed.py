@@ -68,6 +68,30 @@ class SpeedResult:
     measured: np.ndarray | None
     method: str = "steady"
 
+    @property
+    def message(self) -> str:
+        """Why the chosen estimate cannot be relied on ("" when it can)."""
+        est = {"eq15": self.eq15, "steady": self.steady, "dynamic": self.dynamic}[self.method]
+        good = np.isfinite(est) & (est > 0)
+        if not good.any():
+            return (f"no sample has a {self.method} speed estimate (is the glider pitched "
+                    "beyond 10 deg anywhere, and the record the vehicle's?)")
+        top = float(np.nanmax(est))
+        if top > MAX_PLAUSIBLE_SPEED:
+            return (f"the {self.method} estimate reaches {top:.3g} m/s, beyond any glider's "
+                    f"{MAX_PLAUSIBLE_SPEED:g} m/s: it diverged (check the vehicle and the "
+                    "record's units)")
+        return ""
+
+    @property
+    def status(self) -> str:
+        """``"ok"``, or ``"undetermined"`` (see :attr:`message`)."""
+        return "undetermined" if self.message else "ok"
+
+    @property
+    def ok(self) -> bool:
+        return self.status == "ok"
+
     def to_dict(self) -> dict[str, object]:
         """Summary: RMS differences between the estimates and against the measured speed."""
         est = {"eq15": self.eq15, "steady": self.steady, "dynamic": self.dynamic}
@@ -76,7 +100,7 @@ class SpeedResult:
             ok = np.isfinite(a) & np.isfinite(b)
             return float(np.sqrt(np.mean((a[ok] - b[ok]) ** 2))) if ok.any() else None
 
-        out: dict[str, object] = {"status": "ok", "method": self.method,
+        out: dict[str, object] = {"status": self.status, "method": self.method,
                                   "n_samples": int(self.time.size),
                                   "mean_speed_mps": _nanmean(est[self.method])}
         out["rms_difference_mps"] = {f"{a}-{b}": rms(est[a], est[b])
@@ -97,6 +121,10 @@ class SpeedResult:
         if self.measured is not None:
             cols["speed_measured_mps"] = self.measured
         return cols
+
+
+#: A speed estimate beyond this [m/s] is not a glider's (they fly below 1.5 m/s).
+MAX_PLAUSIBLE_SPEED = 5.0
 
 
 def dynamic_speed(fm: FlightModel, time_s, theta, F, rho, v0=(0.0, 0.0), substeps: int = 2
