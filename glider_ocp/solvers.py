@@ -100,7 +100,8 @@ QUIET = IpoptSettings()
 #: Least-squares fits: as QUIET, tighter.
 FIT = IpoptSettings(tol=1e-12)
 #: The steady-glide NLP (4 unknowns): tight, adaptive barrier, 200 iterations.
-STEADY = IpoptSettings(tol=1e-10, acceptable_tol=1e-8, max_iter=200, mu_strategy="adaptive")
+STEADY = IpoptSettings(tol=1e-10, acceptable_tol=1e-8, max_iter=200, mu_strategy="adaptive",
+                       show_eval_warnings=False)
 
 #: The cycle OCP's common settings. MUMPS unscaled (``mumps_scaling`` 0): with its default
 #: scaling the 6-DOF cycle at 200 intervals does not converge in minutes.

@@ -211,7 +211,8 @@ class SteadyGlide:
                             **{fixed: ang, free: z[2]})
         g = ca.Function("g", [z, ca.vertcat(m0, ang, ps)], [steady_residual(self.model, x, p)])
         rf = ca.rootfinder(f"steady_newton_{fixed}", "newton", g,
-                           {"abstol": 1e-12, "max_iter": 60, "error_on_fail": False})
+                           {"abstol": 1e-12, "max_iter": 60, "error_on_fail": False,
+                            "show_eval_warnings": False})
         zz, pp = ca.SX.sym("z0", 4), ca.SX.sym("pp", 2 + len(self.model.params))
         sol = rf(zz, pp)
         out = ca.vertcat(sol[0], sol[1] * 0.05, sol[2], sol[3] * 0.05)

@@ -15,6 +15,7 @@ import re
 import signal
 import sys
 import threading
+import warnings
 from collections.abc import Sequence
 
 from ..errors import INTERRUPT, GliderError, InfeasibleError, InputError, check_interrupt
@@ -93,7 +94,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     main_thread = threading.current_thread() is threading.main_thread()
     old = signal.signal(signal.SIGINT, _on_interrupt) if main_thread else None
     try:
-        return _main(argv)
+        with warnings.catch_warnings():
+            # numpy's floating-point warnings (a mean of no samples, an overflow in a
+            # diverging estimate) are not for the user: results say what went wrong
+            warnings.simplefilter("ignore", RuntimeWarning)
+            return _main(argv)
     finally:
         if main_thread:
             signal.signal(signal.SIGINT, old)
