@@ -264,3 +264,4 @@ def test_speed_with_no_estimate_is_not_ok(method, tmp_path, capfd):
                                     "--columns", COMET_COLUMNS, "--method", method],
                                    tmp_path, capfd)
     assert got == 3 and len(err) == 1 and f"no sample has a {method} speed" in err[0], err
+    assert after == before
