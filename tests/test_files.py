@@ -25,6 +25,14 @@ def test_csv_round_trips_float64(tmp_path):
     assert (tmp_path / "a.csv").read_text().splitlines()[1].startswith("1466700000,")
 
 
+def test_label_columns_are_text_and_quoted(tmp_path):
+    import csv
+
+    write_csv(tmp_path / "l.csv", {"output": ["a", 'b,"c"'], "x": [1.5, 2.0]})
+    rows = list(csv.reader((tmp_path / "l.csv").open()))
+    assert rows == [["output", "x"], ["a", "1.5"], ['b,"c"', "2"]]
+
+
 def test_unequal_columns_are_refused(tmp_path):
     with pytest.raises(ValueError, match="unequal"):
         write_csv(tmp_path / "a.csv", {"a": [1, 2], "b": [1]})

@@ -228,7 +228,14 @@ def test_run_sensitivity_json_and_files(tmp_path):
     for key in ("ballast_kg", "glide_angle_deg", "pitch_deg", "horizontal_speed_mps"):
         assert key in out["outputs"] and "K_D0" in out["jacobian"][key]
     assert out["fd_check"] <= 1e-4
-    assert (tmp_path / "sensitivity_elasticity.csv").exists()
+    import csv
+
+    rows = list(csv.DictReader((tmp_path / "sensitivity_elasticity.csv").open()))
+    for row in rows:  # the CSV holds the JSON's elasticities, at full precision
+        for name, value in row.items():
+            if name != "output":
+                assert float(value) == out["elasticity"][row["output"]][name]
+    assert [r["output"] for r in rows] == list(out["elasticity"])
     assert (tmp_path / "sensitivity_tornado.png").exists()
     with pytest.raises(InputError, match="allowed"):
         run_sensitivity(_args(["--params", "K_D0,nonsense"]))

@@ -28,7 +28,7 @@ import numpy as np
 from ..errors import InputError
 from ..results import jsonable
 
-__all__ = ["atomic_write", "dumps", "format_float", "jsonable", "output_transaction",
+__all__ = ["atomic_write", "copy_files", "dumps", "format_float", "jsonable", "output_transaction",
            "prepare_out", "save_figure", "scratch_folder", "stage_tree", "write_csv",
            "write_json", "write_text"]
 
@@ -162,6 +162,14 @@ def scratch_folder(out: Path) -> Iterator[Path]:
         shutil.rmtree(work, ignore_errors=True)
 
 
+def copy_files(src: Path, dest: Path, names) -> None:
+    """Copy the files ``names`` (relative paths) from folder ``src`` into ``dest`` (a scratch
+    folder: a tree to rebuild without touching the original)."""
+    for name in names:
+        (Path(dest) / name).parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy2(Path(src) / name, Path(dest) / name)
+
+
 def stage_tree(src: Path, out: Path) -> list[Path]:
     """Move every file below ``src`` to the same place below ``out``: into the run's staging
     folder inside an :func:`output_transaction` (so it lands with the run's other files),
@@ -196,17 +204,27 @@ def format_float(x: float) -> str:
     return repr(x)
 
 
-def write_csv(path: Path, columns: Mapping[str, Sequence[float]]) -> None:
-    """CSV with one header row of named columns (units in the names), every value at full
-    float64 precision (it reads back bit for bit: a unix time keeps its microseconds)."""
+def _cell(x) -> str:
+    if isinstance(x, str):  # a label column: quoted when it needs it
+        return f'"{x.replace(chr(34), 2 * chr(34))}"' if any(c in x for c in ',"\n\r') else x
+    return format_float(float(x))
+
+
+def write_csv(path: Path, columns: Mapping[str, Sequence]) -> None:
+    """CSV with one header row of named columns (units in the names), every number at full
+    float64 precision (it reads back bit for bit: a unix time keeps its microseconds); a
+    column of strings (labels) is written as text."""
     names = list(columns)
-    cols = [np.asarray(columns[n], dtype=float).ravel() for n in names]
+    cols = []
+    for n in names:
+        c = np.asarray(columns[n]).ravel()
+        cols.append(c.tolist() if c.dtype.kind in "USO" else c.astype(float).tolist())
     n = {len(c) for c in cols}
     if len(n) > 1:
         raise ValueError(f"write_csv {path}: columns of unequal length {sorted(n)}")
-    rows = zip(*(c.tolist() for c in cols), strict=True)
-    text = "\n".join([",".join(names), *(",".join(map(format_float, r)) for r in rows)]) + "\n"
-    write_text(path, text)
+    rows = zip(*cols, strict=True)
+    text = "\n".join([",".join(map(_cell, names)), *(",".join(map(_cell, r)) for r in rows)])
+    write_text(path, text + "\n")
 
 
 def save_figure(fig, path: Path, dpi: int = 110) -> None:

@@ -166,8 +166,7 @@ def diagnose_cycle(problem: CycleProblem, res: CycleResult, p: np.ndarray, q: np
                  "or lift the pitch or ballast limits")
     if problem.objective == "sizing":
         # the steady dive with the capacity free (it is what sizing chooses)
-        free = np.array(p, float)
-        free[model.params.index("ballast_capacity")] *= 100.0
+        free = model.lifted(p, ballast_factor=100.0, pitch=False, moving_mass=False)
         dive = sg.min_ballast(tgt, 1.0, free)
         if dive.ok:
             rho = model.numeric(p).rho

@@ -256,6 +256,14 @@ class SensitivityResult:
             terms = np.where(s[None, :] != 0, (self.jacobian * s[None, :]) ** 2, 0.0)
         return {o: float(np.sqrt(np.sum(terms[i]))) for i, o in enumerate(self.outputs)}
 
+    def columns(self) -> dict[str, object]:
+        """The elasticity table for CSV: ``output`` (the output names), then a column per
+        parameter, d ln(output) / d ln(parameter)."""
+        cols: dict[str, object] = {"output": list(self.outputs)}
+        for j, q in enumerate(self.parameters):
+            cols[q.name] = self.elasticity[:, j]
+        return cols
+
     def to_dict(self) -> dict[str, object]:
         """The JSON object of ``glider-ocp sensitivity`` (its checks added by the command):
         status, problem, nominal parameters and their rules, outputs, jacobian, elasticity,

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import argparse
 import shlex
-import shutil
 from pathlib import Path
 
 from ...codegen import (
@@ -25,7 +24,7 @@ from ...codegen import (
     verify_export,
 )
 from ...errors import InfeasibleError, InputError
-from ..files import prepare_out, scratch_folder, stage_tree
+from ..files import copy_files, prepare_out, scratch_folder, stage_tree
 from .common import model_of
 
 NAME = "export-c"
@@ -75,9 +74,7 @@ def run(args: argparse.Namespace) -> dict:
                        ocp_solver=getattr(args, "ocp_solver", DEFAULT_OCP_SOLVER),
                        force=getattr(args, "force", False), prepare=prepare_out, work=work)
         if verify and not res.regenerated:  # build the unchanged tree in the scratch folder
-            for f in res.manifest["files"]:
-                (work / f).parent.mkdir(parents=True, exist_ok=True)
-                shutil.copy2(out / f, work / f)
+            copy_files(out, work, res.manifest["files"])
             res.out = work
         if verify:
             res.verification = verify_export(res, cflags=cflags)

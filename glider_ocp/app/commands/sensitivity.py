@@ -35,7 +35,7 @@ from ...sensitivity import (
     vehicle_parameter_names,
 )
 from ...units import KNOT
-from ..files import format_float, prepare_out, save_figure, write_text
+from ..files import prepare_out, save_figure, write_csv
 from ..plots import plot_tornado, tornado_axes
 from .common import finite, model_of
 from .optimize import add_cycle_arguments
@@ -195,11 +195,7 @@ def write_files(res: SensitivityResult, out: Path) -> list[str]:
     at full float64 precision) and ``sensitivity_tornado.png``."""
     out = Path(out)
     path = out / "sensitivity_elasticity.csv"
-    # the first column holds the output names: app.files.write_csv takes numeric columns only
-    rows = [",".join(["output", *(q.name for q in res.parameters)])]
-    rows += [",".join([o, *map(format_float, res.elasticity[i].tolist())])
-             for i, o in enumerate(res.outputs)]
-    write_text(path, "\n".join(rows) + "\n")
+    write_csv(path, res.columns())
     fig, ax = tornado_axes(res)
     plot_tornado(ax, res)
     save_figure(fig, out / "sensitivity_tornado.png")

@@ -7,7 +7,7 @@ from pathlib import Path
 
 from ...codegen import CFLAGS, DEFAULT_TARGETS, export_c, verify_export
 from ...errors import InfeasibleError, InputError
-from ..files import prepare_out
+from ..files import copy_files, prepare_out, scratch_folder, stage_tree
 from .context import ReportContext
 
 
@@ -19,13 +19,19 @@ def section(ctx: ReportContext) -> str:
     ``out/codegen``; without a C compiler the section says so.
     """
     out = Path(ctx.out) / "codegen"
-    try:
-        res = export_c(ctx.model, out, DEFAULT_TARGETS, prepare=prepare_out)
-        ver = verify_export(res, n_samples=2, bench_reps=20)
-    except (InputError, InfeasibleError) as exc:
-        ctx.results["codegen"] = {"status": "failed", "message": str(exc)}
-        return f"## Generated C code\n\nNot built: {exc}\n"
-    files = res.to_dict()["files"]
+    # generated and built in a scratch folder; it lands with the report's other files
+    with scratch_folder(out) as work:
+        try:
+            res = export_c(ctx.model, out, DEFAULT_TARGETS, prepare=prepare_out, work=work)
+            if not res.regenerated:  # unchanged: verify a copy, keep the folder as it is
+                copy_files(out, work, res.manifest["files"])
+                res.out = work
+            ver = verify_export(res, n_samples=2, bench_reps=20)
+        except (InputError, InfeasibleError) as exc:
+            ctx.results["codegen"] = {"status": "unavailable", "message": str(exc)}
+            return f"## Generated C code\n\nNot built: {exc}\n"
+        files = res.to_dict()["files"]
+        stage_tree(work, out)
     ctx.results["codegen"] = {"status": ver["status"], "files": files,
                               "compile_time_s": ver["compile_time_s"],
                               "max_rel_error": ver["max_rel_error"],
