@@ -119,7 +119,7 @@ def test_no_import_cycle():
     assert not cycles, "import cycles:\n" + "\n".join(cycles)
 
 
-def test_argparse_and_file_output_only_in_app():
+def test_argparse_and_matplotlib_only_in_app():
     wrong = []
     for p in PKG.rglob("*.py"):
         mod = _module_name(p)
@@ -152,3 +152,44 @@ def test_the_checker_sees_late_and_relative_imports(tmp_path):
     assert {"glider_ocp.app.cli", "glider_ocp.units"} <= deps
     assert "math" not in deps and "glider_ocp" not in deps  # "from . import units": a module
     assert _top("glider_ocp.app.cli") == "app" and RANK["app"] > RANK["model"]
+
+
+#: Calls that write files. Only app/ writes user files; codegen/ writes the C tree it is
+#: asked for (into the folder the command gives it).
+WRITERS = {"write_text", "write_bytes", "savefig", "savetxt", "writer", "dump"}
+MAY_WRITE = {"app", "codegen"}
+
+
+def _writes(tree: ast.AST) -> list[str]:
+    found = []
+    for node in ast.walk(tree):
+        if not isinstance(node, ast.Call):
+            continue
+        f = node.func
+        name = f.attr if isinstance(f, ast.Attribute) else getattr(f, "id", "")
+        if name in WRITERS:
+            found.append(f"{name}() at line {node.lineno}")
+        elif name == "open":
+            mode = (node.args[1] if len(node.args) > 1 else
+                    next((k.value for k in node.keywords if k.arg == "mode"), None))
+            if isinstance(mode, ast.Constant) and any(c in str(mode.value) for c in "wax+"):
+                found.append(f"open(..., {mode.value!r}) at line {node.lineno}")
+    return found
+
+
+def test_only_app_and_codegen_write_files():
+    wrong = []
+    for p in PKG.rglob("*.py"):
+        mod = _module_name(p)
+        if _top(mod) in MAY_WRITE:
+            continue
+        wrong += [f"{mod}: {w}" for w in _writes(ast.parse(p.read_text(encoding="utf-8")))]
+    assert not wrong, "file writes outside app/ and codegen/:\n" + "\n".join(sorted(wrong))
+
+
+def test_the_write_check_sees_writes():
+    src = ("import numpy as np\nfrom pathlib import Path\n\ndef f(p):\n"
+           "    Path(p).write_text('x')\n    open(p, 'w')\n    np.savetxt(p, [1])\n"
+           "    open(p)\n")
+    got = _writes(ast.parse(src))
+    assert len(got) == 3 and not any("open(..., 'r')" in g for g in got)

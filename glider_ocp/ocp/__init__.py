@@ -43,6 +43,7 @@ from .problem import (
     PROBLEM_PARAMS,
     RANGE_TIME_BUDGET,
     CycleProblem,
+    default_time_budget,
 )
 from .result import CycleResult
 from .strategy import (
@@ -112,6 +113,7 @@ __all__ = [
     "RefinementPolicy",
     "best_steady_glides",
     "check_degree",
+    "default_time_budget",
     "diagnose_cycle",
     "make_optimizer",
     "phase_grid",

@@ -29,6 +29,13 @@ RANGE_TIME_BUDGET = 3600.0
 #: The time budget of the other objectives unless given [s]: practically none.
 NO_TIME_BUDGET = 1e5
 
+
+def default_time_budget(objective: str) -> float | None:
+    """The cycle-time budget [s] of ``objective`` when the caller gives none: range needs a
+    finite one (distance per cycle grows without bound in time, ever shallower glides), the
+    others practically none; sizing (None) sets its own from the fastest cycle."""
+    return {"range": RANGE_TIME_BUDGET, "sizing": None}.get(objective, NO_TIME_BUDGET)
+
 #: Actuator states of the OCP (the rudder is held at zero: the cycle is flown straight).
 OCP_ACTUATOR_STATES = VarSet([
     Var("rp1", "m", scale=0.05, description="moving-mass position, forward positive"),

@@ -13,9 +13,8 @@ from ...ocp import (
     GRID_REFINEMENT,
     GUESSES,
     MAX_DEGREE,
-    NO_TIME_BUDGET,
-    RANGE_TIME_BUDGET,
     RefinementPolicy,
+    default_time_budget,
     solve_cycle,
 )
 from ...units import kn_to_mps
@@ -79,10 +78,7 @@ def run(args: argparse.Namespace, policy: RefinementPolicy | None = None) -> dic
     the grid is refined only when ``--intervals`` is not given)."""
     objective = "sizing" if args.problem == "sizing" else args.objective
     if args.time_budget_s is None:
-        # distance per cycle grows without bound in time (ever shallower glides): range needs
-        # a finite cycle time; the others do not
-        args.time_budget_s = {"range": RANGE_TIME_BUDGET,
-                              "sizing": None}.get(objective, NO_TIME_BUDGET)
+        args.time_budget_s = default_time_budget(objective)
     if args.target_speed_kn is not None and not args.target_speed_kn > 0:
         raise InputError(f"--target-speed-kn {args.target_speed_kn:g}: must be > 0")
     if args.time_budget_s is not None and args.time_budget_s <= 0:

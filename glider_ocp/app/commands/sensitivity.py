@@ -20,7 +20,7 @@ import numpy as np
 
 from ...errors import InfeasibleError, InputError
 from ...model import GliderModel
-from ...ocp import NO_TIME_BUDGET, RANGE_TIME_BUDGET, RefinementPolicy, make_optimizer
+from ...ocp import RefinementPolicy, default_time_budget, make_optimizer
 from ...sensitivity import (
     DEFAULT_PARAMS,
     CycleProblem,
@@ -86,9 +86,9 @@ def build_problem(model: GliderModel, args: argparse.Namespace,
     opt = make_optimizer(model, args.objective, args.model, args.method, intervals,
                          degree=policy.default_degree if degree is None else degree)
     tgt = None if args.target_speed_kn is None else args.target_speed_kn * KNOT
-    budget = args.time_budget_s  # as optimize: 1 h for range, else practically none
+    budget = args.time_budget_s  # as optimize's
     if budget is None:
-        budget = RANGE_TIME_BUDGET if args.objective == "range" else NO_TIME_BUDGET
+        budget = default_time_budget(args.objective)
     q = opt.problem_values(args.depth, args.top_depth, tgt, args.energy_budget_j, budget)
     return CycleProblem(model, opt, q)
 
@@ -124,8 +124,8 @@ def run(args: argparse.Namespace, policy: RefinementPolicy | None = None) -> dic
     # them free; the sensitivities are taken of the first optimum that passes
 
     def attempt(n: int, d: int | None, state):
-        args.intervals, args.degree = n, d
-        again = build_problem(model, args, policy)
+        finer = argparse.Namespace(**{**vars(args), "intervals": n, "degree": d})
+        again = build_problem(model, finer, policy)
         s = again.solve(again.p_nominal)
         return again, s, verify_cycle(again, s)
 
