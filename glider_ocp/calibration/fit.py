@@ -776,7 +776,8 @@ def calibrate(rec: FlightRecord, model: GliderModel, fit: Sequence[str] | str | 
             nu *= 2.0
     if not status.startswith("converged"):
         raise InfeasibleError(f"calibration of {', '.join(names)} failed: Levenberg-Marquardt "
-                              f"{status or 'did not converge'} after {it} iterations")
+                              f"{status or 'did not converge'} after {it} iterations",
+                              {"status": "solver_failed"})
     pv = x * scale
     Vf, af, w_fit = Zcur[:, 0], Zcur[:, 1], R[:, 3]
 

@@ -322,8 +322,8 @@ def sensitivity(problem, names: Sequence[str], sol: dict | None = None) -> Sensi
         sol = problem.solve(pfull)
     t_solve = time.perf_counter() - t0
     if not sol["ok"]:
-        raise InfeasibleError(problem.failure_message(pfull) + f" ({sol['status']})",
-                              {"status": "infeasible"})
+        raise InfeasibleError(problem.failure_message(pfull) + f" ({sol['return_status']})",
+                              {"status": sol["status"]})
     t1 = time.perf_counter()
     try:
         pt = problem.kkt.analyse(sol["x"], pfull, sol["lam_g"], sol["lam_x"], sol["lbx"],
@@ -427,7 +427,8 @@ def finite_differences(problem, res: SensitivityResult, rel_step: float | None =
                 s = problem.resolve(p, shift, warm_from)
             if not s["ok"]:
                 raise InfeasibleError(f"finite-difference re-solve for {q.name} failed "
-                                      f"({s['status']})")
+                                      f"({s.get('return_status', s['status'])})",
+                                      {"status": "solver_failed"})
             ys.append(problem.outputs(s["x"], p)[0])
         out[:, j] = (ys[0] - ys[1]) / (2 * h)
     return out

@@ -137,7 +137,10 @@ class GlideProblem:
                 "lbg": self.lbg, "ubg": self.ubg}
         sol = self.sg.nlp(**args)
         st = self.sg.nlp.stats()
-        return {"ok": bool(st["success"]), "status": st["return_status"],
+        ok = bool(st["success"])
+        proven = st["return_status"] == "Infeasible_Problem_Detected"
+        return {"ok": ok, "return_status": st["return_status"],
+                "status": "ok" if ok else ("infeasible" if proven else "solver_failed"),
                 "x": np.array(sol["x"]).ravel(), "lam_g": np.array(sol["lam_g"]).ravel(),
                 "lam_x": np.array(sol["lam_x"]).ravel(), "f": float(sol["f"]),
                 "lbx": lbx, "ubx": ubx}
@@ -257,7 +260,7 @@ class CycleProblem:
         npar = len(self.model.params)
         res = self.opt.solve(pfull[:npar], pfull[npar:], warm=warm, verify=False)
         if not res.ok:
-            return {"ok": False, "status": res.message}
+            return {"ok": False, "return_status": res.message, "status": res.status}
         lbx, ubx = self.opt.bounds(pfull[:npar], pfull[npar:])
         return {"ok": True, "status": "ok", "x": res.w_opt, "lam_g": res.dual["lam_g"],
                 "lam_x": res.dual["lam_x"], "f": res.objective_value, "lbx": lbx,
@@ -284,7 +287,8 @@ class CycleProblem:
         out = self._tight(x0=sol["x"], lam_x0=sol["lam_x"], lam_g0=sol["lam_g"], p=pfull,
                           lbx=lbx, ubx=ubx, lbg=self.lbg, ubg=self.ubg)
         ok = bool(self._tight.stats()["success"])
-        return {"ok": ok, "status": self._tight.stats()["return_status"],
+        return {"ok": ok, "return_status": self._tight.stats()["return_status"],
+                "status": "ok" if ok else "solver_failed",
                 "x": np.array(out["x"]).ravel(), "lam_g": np.array(out["lam_g"]).ravel(),
                 "lam_x": np.array(out["lam_x"]).ravel(), "lbx": lbx, "ubx": ubx}
 
