@@ -1,4 +1,4 @@
-"""Closed-loop simulation: on-board controller, the sea-trial scenario, results and plots.
+"""Closed-loop simulation: the on-board controller, the sea-trial scenario and its result.
 
 The controller runs at every integration step (sample and hold), in CasADi, inside the
 step Function, so that the whole closed loop is one ``mapaccum`` (code-generatable):
@@ -13,7 +13,8 @@ step Function, so that the whole closed loop is one ``mapaccum`` (code-generatab
 * heading hold with the rudder (6-DOF): rudder_cmd = k_psi wrap(psi_ref - psi) - k_r r.
 
 The controller's gains and targets live in :class:`ControllerConfig` (the vehicle files
-carry no controller keys); the CLI sets them (:func:`add_simulate_arguments`).
+carry no controller keys); the ``simulate`` command sets them
+(:mod:`glider_ocp.app.commands.simulate`), which also writes the CSV and the plots.
 """
 
 from __future__ import annotations

@@ -214,11 +214,6 @@ class Vehicle:
         return _build(self.name, self.family, vals, self.description, self.source, self.text)
 
 
-def _where(key: str) -> str:
-    f = FIELDS.get(key)
-    return f"[{f.section}] {key}" if f else key
-
-
 def _build(name, family, values, description, source, text) -> Vehicle:
     si = {FIELDS[k].si_name: to_si(k, v) for k, v in values.items()}
     veh = Vehicle(name, family, values, si, description, source, text)

@@ -3,7 +3,7 @@
 Every file reaches its place through a temporary name in the same folder and one
 ``os.replace``, so a failed write leaves the earlier file as it was. Inside
 :func:`output_transaction` (the CLI runs every command in one) the files of a run are
-staged in a temporary folder beside ``--out`` and moved into place together when the run
+staged in a hidden temporary folder inside ``--out`` and moved into place together when the run
 succeeds; a run that fails or is interrupted leaves every earlier output as it was. The
 transaction holds a lock on the output folder, so a second run on it is refused. Files get
 the user's umask.
