@@ -61,22 +61,16 @@ def plot_drag_speed(ax, speeds: np.ndarray, drags: dict[str, np.ndarray], points
     if points:
         for name, (v, d) in points.items():
             ax.plot(v, d, "o", label=name)
-    ax.set_xlabel("speed [m/s]")
-    ax.set_ylabel("drag [N]")
-    ax.grid(alpha=0.3)
-    ax.legend()
-    return ax
+    return _dress(ax, "speed [m/s]", "drag [N]", "Drag against speed (paper Fig. 2)",
+                  legend=True)
 
 
 def plot_path_angle_aoa(ax, alpha: np.ndarray, xi: dict[str, np.ndarray]):
     """Glide-path angle against angle of attack, |xi| = atan(D/L) (paper Fig. 5)."""
     for name, x in xi.items():
         ax.plot(np.rad2deg(alpha), np.rad2deg(np.abs(x)), label=name)
-    ax.set_xlabel("angle of attack [deg]")
-    ax.set_ylabel("glide-path angle |xi| [deg]")
-    ax.grid(alpha=0.3)
-    ax.legend()
-    return ax
+    return _dress(ax, "angle of attack [deg]", "glide-path angle |xi| [deg]",
+                  "Glide-path angle against angle of attack (paper Fig. 5)", legend=True)
 
 
 def plot_speed_path_angle(ax, polar: dict[str, np.ndarray], label: str = ""):
@@ -88,11 +82,9 @@ def plot_speed_path_angle(ax, polar: dict[str, np.ndarray], label: str = ""):
         y = np.abs(polar[key]) / KNOT
         ax.plot(xi, y, style, color="0.6")
         ax.plot(xi, np.where(ok, y, np.nan), style, label=f"{name} {label}".strip())
-    ax.set_xlabel("glide-path angle |xi| [deg]")
-    ax.set_ylabel("speed [kn]")
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
-    return ax
+    return _dress(ax, "glide-path angle |xi| [deg]", "speed [kn]",
+                  "Speeds against glide angle (paper Fig. 6; grey: beyond a vehicle limit)",
+                  legend=True, fontsize="small")
 
 
 def plot_cos_sqrt_sin(ax):
@@ -104,11 +96,8 @@ def plot_cos_sqrt_sin(ax):
     ax.plot(np.rad2deg(zs), np.cos(zs) * np.sqrt(np.sin(zs)), "o",
             label=f"peak {np.rad2deg(zs):.2f} deg, {np.cos(zs) * np.sqrt(np.sin(zs)):.4f}")
     ax.plot(34.0, 0.657, "x", label="paper: 34 deg, 0.657")
-    ax.set_xlabel("glide-path angle z [deg]")
-    ax.set_ylabel("cos z sqrt(sin z)")
-    ax.grid(alpha=0.3)
-    ax.legend()
-    return ax
+    return _dress(ax, "glide-path angle z [deg]", "cos z sqrt(sin z)",
+                  "Horizontal-speed factor against glide angle (paper Fig. 7)", legend=True)
 
 
 def plot_speed_ballast(ax, ballast: np.ndarray, speed: dict[str, np.ndarray], rho: float,
@@ -118,11 +107,8 @@ def plot_speed_ballast(ax, ballast: np.ndarray, speed: dict[str, np.ndarray], rh
         ax.plot(ballast / rho / LITRE, u / KNOT, label=name)
     if target is not None:
         ax.axhline(target / KNOT, color="k", ls=":", label=f"target {target / KNOT:.2f} kn")
-    ax.set_xlabel("ballast [L]")
-    ax.set_ylabel("best horizontal speed [kn]")
-    ax.grid(alpha=0.3)
-    ax.legend()
-    return ax
+    return _dress(ax, "ballast [L]", "best horizontal speed [kn]",
+                  "Horizontal speed against ballast (paper Fig. 8)", legend=True)
 
 
 # -- simulation -------------------------------------------------------------------------------
@@ -169,9 +155,13 @@ def plot_schedule(axes, res: CycleResult):
         if invert:
             ax.invert_yaxis()
     axes[-1].set_xlabel("time [s]")
+    axes[0].set_title(f"Optimal cycle ({res.objective}): {res.cycle_time:.0f} s, "
+                      f"{res.mean_horizontal_speed / KNOT:.2f} kn mean")
+    axes[2].lines[0].set_label("ballast volume (left)")
     ax2 = axes[2].twinx()
-    ax2.plot(t, c["moving_mass_m"], color="C1")
+    ax2.plot(t, c["moving_mass_m"], color="C1", label="moving mass (right)")
     ax2.set_ylabel("moving mass [m]", color="C1")
+    axes[2].legend(handles=[axes[2].lines[0], ax2.lines[0]], loc="best", fontsize="small")
     return axes
 
 
@@ -246,17 +236,15 @@ def plot_speed_scatter(ax, res: FitResult):
     returns ``ax``."""
     if res.speed_measured is not None:
         u = res.used & np.isfinite(res.speed_measured)
-        ax.plot(res.speed_measured[u], res.speed_model[u], ".", ms=2)
+        ax.plot(res.speed_measured[u], res.speed_model[u], ".", ms=2, label="used samples")
         lim = [0, max(0.1, float(np.nanmax(res.speed_measured[u]) if u.any() else 1.0))]
-        ax.plot(lim, lim, "k-", lw=0.5)
-        ax.set_xlabel("measured speed [m/s]")
-        ax.set_ylabel("model speed [m/s]")
-    else:
-        u = res.used
-        ax.plot(res.w_measured[u], res.w_model[u], ".", ms=2)
-        ax.set_xlabel("measured w [m/s]")
-        ax.set_ylabel("model w [m/s]")
-    return ax
+        ax.plot(lim, lim, "k-", lw=0.5, label="model = measured")
+        return _dress(ax, "measured speed [m/s]", "model speed [m/s]",
+                      "Flight model against the measured speed", legend=True, fontsize="small")
+    u = res.used
+    ax.plot(res.w_measured[u], res.w_model[u], ".", ms=2, label="used samples")
+    return _dress(ax, "measured w [m/s], down +", "model w [m/s], down +",
+                  "Flight model against the measured depth rate", legend=True, fontsize="small")
 
 
 def plot_speed_estimates(ax, sp: SpeedResult):
@@ -266,11 +254,10 @@ def plot_speed_estimates(ax, sp: SpeedResult):
         ax.plot(t, getattr(sp, k), "-", lw=0.6, color=c, label=k)
     if sp.measured is not None:
         ax.plot(t, sp.measured, ".", ms=1, color="k", label="measured")
-    ax.set_xlabel("time [s]")
-    ax.set_ylabel("speed [m/s]")
-    ax.set_ylim(0, 1.0)
-    ax.legend(loc="best", fontsize="small")
-    return ax
+    top = float(np.nanmax(np.r_[sp.eq15, sp.steady, sp.dynamic, 0.0]))
+    ax.set_ylim(0, max(1.0, 1.05 * top))
+    return _dress(ax, "time [s]", "speed [m/s]", "Speed through the water: three estimates",
+                  legend=True, fontsize="small")
 
 
 def plot_validation_speed(axes, time_s: np.ndarray, dvl: np.ndarray, eq15: np.ndarray,
