@@ -39,6 +39,7 @@ import casadi as ca
 
 from .errors import InputError
 from .variables import Var, VarSet
+from .vehicle import engine_swing
 
 ACTUATOR_STATES = VarSet([
     Var("rp1", "m", scale=0.05, description="moving-mass position, forward positive"),
@@ -90,9 +91,9 @@ class ActuatorConfig:
 
 
 def ballast_range(p: SimpleNamespace):
-    """(lowest, highest) bladder volume dV [m^3] relative to neutral (heavy, light)."""
-    half = 0.5 * p.ballast_capacity
-    return -(half - p.neutral_offset), half + p.neutral_offset
+    """(lowest, highest) bladder volume dV [m^3] relative to neutral (heavy, light):
+    :func:`glider_ocp.vehicle.engine_swing` of the parameters."""
+    return engine_swing(p.ballast_capacity, p.neutral_offset)
 
 
 def pump_flow_limit(p: SimpleNamespace, depth):

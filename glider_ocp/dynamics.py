@@ -56,7 +56,7 @@ from .errors import InputError
 from .hydro import wing_lift_slope
 from .model import GliderModel
 from .statics import hull_volume as hull_volume_law
-from .statics import hydrostatic_pressure
+from .statics import hydrostatic_pressure, net_buoyancy
 from .steady import GlideResult
 from .variables import Var, VarSet
 
@@ -223,7 +223,7 @@ class GliderDynamics:
         j2 = mp.iyy + p.added_inertia_yy
         ct, st = ca.cos(s.theta), ca.sin(s.theta)
         sig = submerged_fraction(p, s.z)
-        wnet = (m - sig * p.rho * mp.volume) * g          # net weight [N], = m0 g below 5 d
+        wnet = -net_buoyancy(sig * p.rho, mp.volume, m, g)  # net weight [N], = m0 g below 5 d
         f1 = -h.D * s.u / h.V + h.L * h.sa - wnet * st
         f3 = -h.D * s.w / h.V - h.L * h.ca + wnet * ct
         t2 = (h.M + lat.M_qq * ca.fabs(s.q) * s.q
@@ -253,7 +253,7 @@ class GliderDynamics:
         kb = ca.vertcat(-sth, cth * sph, cth * cph)
         sig = submerged_fraction(p, s.z)
         # gravity and buoyancy
-        f_gb = (m - sig * p.rho * mp.volume) * g * kb
+        f_gb = -net_buoyancy(sig * p.rho, mp.volume, m, g) * kb
         rb = ca.vertcat(p.bladder_x, 0, 0)
         t_gb = ca.cross(mp.rg, m * g * kb) + ca.cross(rb, -sig * p.rho * g * a.dV * kb)
         # wind-frame forces of the shared model, plus the derived lateral terms

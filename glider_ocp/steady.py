@@ -30,6 +30,7 @@ from types import SimpleNamespace
 import casadi as ca
 import numpy as np
 
+from .actuators import ballast_range
 from .errors import InputError
 from .hydro import QUADRATIC_NAMES
 from .model import GliderModel
@@ -158,8 +159,8 @@ class SteadyGlide:
 
     def _limits_expr(self, x, p, prob):
         """Inequalities g >= 0 (each normalised) for the limits listed in :data:`LIMITS`."""
-        cap_heavy = p.rho * (0.5 * p.ballast_capacity - p.neutral_offset)
-        cap_light = p.rho * (0.5 * p.ballast_capacity + p.neutral_offset)
+        lo, hi = ballast_range(p)  # m0 = -rho dV: heavy is the low volume
+        cap_heavy, cap_light = -p.rho * lo, p.rho * hi
         travel = p.moving_mass_travel_max - p.moving_mass_travel_min
         return [
             ("target_speed", x.V * ca.cos(x.xi) - prob.u_target),

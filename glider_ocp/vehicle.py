@@ -75,6 +75,15 @@ class Field:
         return "a number " + " and ".join(parts) if parts else "a number"
 
 
+def engine_swing(capacity, neutral_offset):
+    """(lowest, highest) bladder volume [m^3] relative to neutral: (heavy side <= 0, light
+    side >= 0) of an engine of total swing ``capacity`` whose neutral point sits
+    ``neutral_offset`` above its middle. The one statement of the engine's range: numbers or
+    CasADi expressions."""
+    half = 0.5 * capacity
+    return -(half - neutral_offset), half + neutral_offset
+
+
 def _f(key, section, lo=-INF, hi=INF, lo_open=False, default=None, families=FAMILIES, doc=""):
     return Field(key, section, lo, hi, lo_open, default, families, doc)
 
@@ -195,9 +204,8 @@ class Vehicle:
     @property
     def ballast_limits(self) -> tuple[float, float]:
         """Net-buoyancy mass range m0 [kg] (+ heavy): (climb side <= 0, dive side >= 0)."""
-        half = 0.5 * self.si["ballast_capacity"]
-        off = self.si["neutral_offset"]
-        return (-self.rho * (half + off), self.rho * (half - off))
+        lo, hi = engine_swing(self.si["ballast_capacity"], self.si["neutral_offset"])
+        return (-self.rho * hi, -self.rho * lo)
 
     @property
     def ballast_capacity_kg(self) -> float:
