@@ -378,7 +378,7 @@ def load_vehicle(name_or_path: str | Path = DEFAULT_VEHICLE) -> Vehicle:
         if not path.is_file():
             raise InputError.of("vehicle", s, "no such file")
         try:
-            text = path.read_text(encoding="utf-8")
+            text = path.read_text(encoding="utf-8-sig")  # a BOM from Windows editors is fine
         except (OSError, UnicodeDecodeError) as exc:
             raise InputError.of("vehicle", s, f"cannot read: {exc}") from None
         return parse_vehicle(text, source=str(path))

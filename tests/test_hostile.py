@@ -265,3 +265,9 @@ def test_speed_with_no_estimate_is_not_ok(method, tmp_path, capfd):
                                    tmp_path, capfd)
     assert got == 3 and len(err) == 1 and f"no sample has a {method} speed" in err[0], err
     assert after == before
+
+
+def test_a_vehicle_file_with_a_byte_order_mark_reads(tmp_path, capfd):
+    path = tmp_path / "bom.toml"
+    path.write_bytes(b"\xef\xbb\xbf" + load_vehicle("kiost_ug400").text.encode())
+    assert main(["vehicle", "--vehicle", str(path)]) == 0
