@@ -82,9 +82,21 @@ def option_error(exc: InputError, options: dict[str, str]) -> InputError:
     return exc.for_option(options.get(exc.field, "--" + exc.field.replace("_", "-")))
 
 
+#: Set while a command runs: Ctrl-C then stops it; before and after (parsing, the final
+#: print) a Ctrl-C is only recorded, so that it never raises inside clean-up code.
+_RUNNING = threading.Event()
+
+
 def _on_interrupt(signum, frame) -> None:
+    first = not INTERRUPT.is_set()
     INTERRUPT.set()
-    raise KeyboardInterrupt
+    if first and _RUNNING.is_set():  # a second Ctrl-C during the unwinding is ignored
+        raise KeyboardInterrupt
+
+
+def _interrupted() -> int:
+    print("glider-ocp: interrupted; nothing written", file=sys.stderr)
+    return 130
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -100,6 +112,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             warnings.simplefilter("ignore", RuntimeWarning)
             return _main(argv)
     finally:
+        _RUNNING.clear()
         if main_thread:
             signal.signal(signal.SIGINT, old)
         INTERRUPT.clear()  # the request was this run's
@@ -108,12 +121,18 @@ def main(argv: Sequence[str] | None = None) -> int:
 #: Options whose value may start with a dash (``--cflags -O3``): argparse would read it as
 #: an option, so ``--cflags VALUE`` is passed on as ``--cflags=VALUE``.
 DASH_VALUE_OPTIONS = ("--cflags",)
+#: A negative number argparse does not recognise as one (``-3e1``, ``-inf``, ``-1e-320``).
+_NEGATIVE = re.compile(r"-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?|-(inf|infinity|nan)", re.I)
 
 
 def _dash_values(argv: list[str]) -> list[str]:
     out, i = [], 0
     while i < len(argv):
-        if argv[i] in DASH_VALUE_OPTIONS and i + 1 < len(argv):
+        dash_value = i + 1 < len(argv) and (
+            argv[i] in DASH_VALUE_OPTIONS
+            or (argv[i].startswith("--") and "=" not in argv[i]
+                and _NEGATIVE.fullmatch(argv[i + 1]) is not None))
+        if dash_value:
             out.append(f"{argv[i]}={argv[i + 1]}")
             i += 2
         else:
@@ -128,14 +147,18 @@ def _main(argv: Sequence[str] | None) -> int:
     try:
         args = build_parser().parse_args(argv)
         try:
+            _RUNNING.set()
+            check_interrupt()  # Ctrl-C while the arguments were read
             with output_transaction(getattr(args, "out", None)):
                 out = args.func(args)
                 check_interrupt()  # a solver that swallowed Ctrl-C: commit nothing
+            _RUNNING.clear()
         except InputError as exc:
             raise option_error(exc, getattr(args, "options", {})) from None
     except InfeasibleError as exc:
+        _RUNNING.clear()
         if INTERRUPT.is_set():
-            return 130
+            return _interrupted()
         payload = exc.result if isinstance(exc.result, dict) else {}
         payload = {**payload, "status": payload.get("status", "infeasible"),
                    "message": str(exc)}
@@ -146,19 +169,20 @@ def _main(argv: Sequence[str] | None) -> int:
             print(dumps(payload))
         return exc.exit_code
     except GliderError as exc:
+        _RUNNING.clear()
         if INTERRUPT.is_set():
-            return 130
+            return _interrupted()
         print(f"glider-ocp: {exc}", file=sys.stderr)
         if want_json:
             print(dumps({"status": "bad_input", "message": str(exc)}))
         return exc.exit_code
     except KeyboardInterrupt:
-        print("glider-ocp: interrupted; nothing written", file=sys.stderr)
-        return 130
+        _RUNNING.clear()
+        return _interrupted()
     except Exception as exc:
+        _RUNNING.clear()
         if INTERRUPT.is_set():  # e.g. CVODES fails when Ctrl-C reaches its right-hand side
-            print("glider-ocp: interrupted; nothing written", file=sys.stderr)
-            return 130
+            return _interrupted()
         if os.environ.get("GLIDER_OCP_DEBUG"):
             raise
         msg = " ".join(str(exc).split())[:300]

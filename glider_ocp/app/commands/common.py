@@ -14,6 +14,8 @@ from ...vehicle import DEFAULT_VEHICLE, load_vehicle
 def finite(name: str, positive: bool = False) -> Callable[[str], float]:
     """An argparse type: a finite float (``> 0`` with ``positive``), errors naming ``name``."""
     def conv(text: str) -> float:
+        if not text.isascii() or "_" in text:  # float() takes "1_0" and other scripts' digits
+            raise argparse.ArgumentTypeError(f"{name} {text!r}: must be a number")
         try:
             x = float(text)
         except ValueError:
