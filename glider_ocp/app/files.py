@@ -77,7 +77,9 @@ def output_transaction(out: Path | None, option: str = "--out") -> Iterator[None
     target = Path(os.path.abspath(out))
     if target.exists() and not target.is_dir():
         raise InputError(f"{option} {out}: exists and is not a folder")
-    created = not target.exists()
+    # the folders this run creates (the target and any missing parents), removed again
+    # when the run fails and they are still empty
+    created = [d for d in (target, *target.parents) if not d.exists()]
     try:
         target.mkdir(parents=True, exist_ok=True)
         lock = os.open(target, os.O_RDONLY)
@@ -98,6 +100,15 @@ def output_transaction(out: Path | None, option: str = "--out") -> Iterator[None
         token = _STAGE.set(stage)
         try:
             yield
+            # nothing moves unless everything can: a folder where a file goes is refused
+            # before the first file lands
+            for rel in stage.files:
+                for d in (target / rel, *(target / rel).parents):
+                    if d == target:
+                        break
+                    if d.exists() and (d.is_dir() if d == target / rel else not d.is_dir()):
+                        raise InputError(f"{option} {out}: {d.relative_to(target)} is in the "
+                                         "way of an output; move it away")
             for rel in stage.files:
                 dest = target / rel
                 dest.parent.mkdir(parents=True, exist_ok=True)
@@ -106,9 +117,9 @@ def output_transaction(out: Path | None, option: str = "--out") -> Iterator[None
             _STAGE.reset(token)
             shutil.rmtree(tmp, ignore_errors=True)
     except BaseException:
-        if created:
+        for d in created:  # innermost first; rmdir only removes an empty folder
             with contextlib.suppress(OSError):
-                target.rmdir()  # only if still empty
+                d.rmdir()
         raise
     finally:
         os.close(lock)
