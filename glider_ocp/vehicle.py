@@ -124,15 +124,17 @@ SCHEMA: tuple[Field, ...] = (
     _f("moving_mass_z_m", "moving_mass", default=0.0, doc="its height below the CB"),
     _f("moving_mass_travel_min_m", "moving_mass", doc="aft end of its travel (x, forward +)"),
     _f("moving_mass_travel_max_m", "moving_mass", doc="forward end of its travel"),
-    _f("moving_mass_speed_m_per_s", "moving_mass", **POS, doc="its top speed"),
+    _f("moving_mass_speed_m_per_s", "moving_mass", hi=1.0, **POS, doc="its top speed"),
     _f("ballast_capacity_l", "buoyancy_engine", **POS, doc="total volume swing of the engine"),
     _f("neutral_offset_l", "buoyancy_engine", default=0.0,
        doc="neutral point's offset from mid-swing (+: more volume to give on the climb side)"),
-    _f("pump_flow_cc_per_s", "buoyancy_engine", **POS, doc="pump flow at the surface"),
-    _f("pump_max_power_w", "buoyancy_engine", **POS, doc="maximum hydraulic power of the pump"),
+    _f("pump_flow_cc_per_s", "buoyancy_engine", hi=1000.0, **POS, doc="pump flow at the surface"),
+    _f("pump_max_power_w", "buoyancy_engine", hi=10000.0, **POS,
+       doc="maximum hydraulic power of the pump"),
     _f("pump_efficiency", "buoyancy_engine", 0.0, 1.0, lo_open=True, default=0.5,
        doc="electrical-to-hydraulic efficiency"),
-    _f("valve_flow_cc_per_s", "buoyancy_engine", **POS, doc="return flow through the valve"),
+    _f("valve_flow_cc_per_s", "buoyancy_engine", hi=1000.0, **POS,
+       doc="return flow through the valve"),
     _f("bladder_x_m", "buoyancy_engine", default=0.0,
        doc="x of the bladder's volume centre, forward of the CB"),
     _f("hull_compressibility_per_pa", "buoyancy_engine", 0.0, 1e-8, default=0.0,
@@ -140,24 +142,27 @@ SCHEMA: tuple[Field, ...] = (
     _f("pitch_limit_deg", "limits", 0.0, 90.0, lo_open=True, doc="largest |pitch|"),
     _f("aoa_limit_deg", "limits", 0.0, 30.0, lo_open=True, doc="largest |angle of attack|"),
     _f("depth_rating_m", "limits", hi=11000.0, **POS, doc="rated depth"),
-    _f("K_D0_kg_per_m", "hydrodynamics", families=_Q, **POS, doc="D = (K_D0 + K_D a^2) V^2"),
-    _f("K_D_kg_per_m_rad2", "hydrodynamics", families=_Q, **NONNEG, doc="induced drag"),
+    _f("K_D0_kg_per_m", "hydrodynamics", hi=1000.0, families=_Q, **POS,
+       doc="D = (K_D0 + K_D a^2) V^2"),
+    _f("K_D_kg_per_m_rad2", "hydrodynamics", hi=1e5, families=_Q, **NONNEG, doc="induced drag"),
     _f("K_L0_kg_per_m", "hydrodynamics", families=_Q, default=0.0, doc="L = (K_L0 + K_L a) V^2"),
-    _f("K_L_kg_per_m_rad", "hydrodynamics", families=_Q, **NONNEG, doc="lift slope"),
+    _f("K_L_kg_per_m_rad", "hydrodynamics", hi=1e5, families=_Q, **NONNEG, doc="lift slope"),
     _f("reference_area_m2", "hydrodynamics", families=_M, **POS, doc="reference area S"),
-    _f("Cd0", "hydrodynamics", families=_M, **POS, doc="parasitic drag coefficient"),
-    _f("Cd1_hull_per_rad2", "hydrodynamics", families=_M, **NONNEG, doc="hull induced drag"),
-    _f("ah_per_rad", "hydrodynamics", families=_M, **NONNEG, doc="hull lift slope"),
+    _f("Cd0", "hydrodynamics", hi=10.0, families=_M, **POS, doc="parasitic drag coefficient"),
+    _f("Cd1_hull_per_rad2", "hydrodynamics", hi=1000.0, families=_M, **NONNEG,
+       doc="hull induced drag"),
+    _f("ah_per_rad", "hydrodynamics", hi=100.0, families=_M, **NONNEG, doc="hull lift slope"),
     _f("aspect_ratio", "hydrodynamics", families=_M, hi=50.0, **POS, doc="wing aspect ratio"),
     _f("oswald_e", "hydrodynamics", 0.0, 1.0, lo_open=True, families=_M, doc="span efficiency"),
-    _f("a_per_deg", "hydrodynamics", families=_S, **NONNEG, doc="Seaglider lift coefficient"),
-    _f("b_pa_quarter", "hydrodynamics", families=_S, **POS, doc="Seaglider drag q^(-1/4)"),
-    _f("c_per_deg2", "hydrodynamics", families=_S, **NONNEG, doc="Seaglider induced drag"),
+    _f("a_per_deg", "hydrodynamics", hi=10.0, families=_S, **NONNEG,
+       doc="Seaglider lift coefficient"),
+    _f("b_pa_quarter", "hydrodynamics", hi=10.0, families=_S, **POS, doc="Seaglider drag q^(-1/4)"),
+    _f("c_per_deg2", "hydrodynamics", hi=10.0, families=_S, **NONNEG, doc="Seaglider induced drag"),
     _f("length_ref_m", "hydrodynamics", families=_S, **POS, doc="Seaglider reference length"),
     _f("K_M0_kg", "hydrodynamics", default=0.0, doc="M = (K_M0 + K_M a) V^2 + K_q q"),
     _f("K_M_kg_per_rad", "hydrodynamics", doc="pitch stiffness (negative: stable)"),
     _f("K_q_kg_m2_per_s", "hydrodynamics", hi=0.0, doc="pitch damping (<= 0)"),
-    _f("design_speed_kn", "design", **POS, default=2.0, doc="design horizontal speed"),
+    _f("design_speed_kn", "design", hi=10.0, **POS, default=2.0, doc="design horizontal speed"),
 )
 FIELDS: dict[str, Field] = {f.key: f for f in SCHEMA}
 SECTIONS: tuple[str, ...] = tuple(dict.fromkeys(f.section for f in SCHEMA))
@@ -286,8 +291,9 @@ def _check_consistency(v: Vehicle) -> None:
               "added_inertia_yy_kg_m2", "added_inertia_zz_kg_m2"):
         if val[k] < 0 and val[k] != -1.0:
             raise InputError(f"[mass] {k} = {val[k]:g}: must be >= 0, or -1 to estimate it")
-    for k in ("fixed_cg_x_m", "fixed_cg_z_m", "moving_mass_z_m"):
-        lim = 0.5 * (val["length_m"] if k == "fixed_cg_x_m" else val["diameter_m"])
+    for k in ("fixed_cg_x_m", "fixed_cg_z_m", "moving_mass_z_m", "bladder_x_m"):
+        lim = 0.5 * (val["length_m"] if k in ("fixed_cg_x_m", "bladder_x_m")
+                     else val["diameter_m"])
         if abs(val[k]) > lim:
             raise InputError(f"[{FIELDS[k].section}] {k} = {val[k]:g}: must lie inside the "
                              f"hull (|value| <= {lim:g} m)")
@@ -303,6 +309,8 @@ def parse_vehicle(text: str, source: str = "<string>") -> Vehicle:
     """
     try:
         doc = tomllib.loads(text)
+    except RecursionError:
+        raise InputError(f"{source}: not valid TOML: nested too deeply") from None
     except tomllib.TOMLDecodeError as exc:
         raise InputError(f"{source}: not valid TOML: {exc}") from None
     name = doc.pop("name", Path(source).stem)
