@@ -216,6 +216,10 @@ RECORD_UNITS = [
     ("radians", _scale("pitch_deg", 3.141592653589793 / 180), 2, "pitch looks like radians"),
     ("litres", _scale("ballast_pumped_cc", 1e-3), 2, "it looks like litres"),
     ("shuffled", _shuffle, 2, "rows are not in time order"),
+    ("mm3", _scale("ballast_pumped_cc", 1e3), 2, "it looks like not cc"),
+    ("level", _scale("pressure_bar", 0.0), 2, "the depth spans only 0 m"),
+    ("twice", lambda head, body: head.__setitem__(head.index("depth_m_approx"), "pitch_deg"),
+     2, "column pitch_deg appears 2 times"),
 ]
 
 
@@ -224,7 +228,7 @@ RECORD_UNITS = [
 @pytest.mark.parametrize("command", ["fit", "speed"])
 def test_records_in_the_wrong_units_are_refused_with_the_cause(name, change, code, words,
                                                                command, tmp_path, capfd):
-    if command == "speed" and name == "litres":
+    if command == "speed" and name in ("litres", "mm3"):
         pytest.skip("speed by eq. (15) does not read the buoyancy")
     path = _comet(tmp_path, name, change)
     argv = [command, "--vehicle", "slocum_g2", "--data", path, "--columns", COMET_COLUMNS,

@@ -646,7 +646,7 @@ def calibrate(rec: FlightRecord, model: GliderModel, fit: Sequence[str] | str | 
     """
     fmod = FlightModel(model, family)
     names = parse_fit_names(fit, fmod.family)
-    _check_engine_units(rec, model)
+    check_engine_units(rec, model)
     used, excluded = usage_mask(rec, rules)
     w_all = rec.depth_rate
     idx = np.flatnonzero(used)
@@ -850,19 +850,24 @@ def _fit_issues(rec: FlightRecord, names, values, std_errors, per: dict,
     return issues
 
 
-#: A record's buoyancy change spanning less than this fraction of the vehicle's engine swing
-#: is in other units (litres) or of another vehicle.
+#: A record's buoyancy change spanning less than this fraction of the vehicle's engine swing,
+#: or more than this factor, is in other units (litres, mm^3) or of another vehicle.
 MIN_ENGINE_FRACTION = 0.02
+MAX_ENGINE_FACTOR = 2.0
 
 
-def _check_engine_units(rec: FlightRecord, model: GliderModel) -> None:
-    """Refuse a record whose buoyancy change is far below what the vehicle's engine moves."""
+def check_engine_units(rec: FlightRecord, model: GliderModel) -> None:
+    """Refuse a record whose buoyancy change is far below, or far beyond, what the vehicle's
+    engine moves (litres or mm^3 for cc, or another vehicle's record)."""
     dv = np.abs(rec.buoyancy_change[rec.valid])
     swing = float(model.values["ballast_capacity"])
-    if dv.size and swing > 0 and 0 < float(dv.max()) < MIN_ENGINE_FRACTION * swing:
-        raise InputError(f"data {rec.source}: buoyancy_change_cc spans at most "
-                         f"{m3_to_cc(float(dv.max())):.3g} cc against the "
-                         f"{m3_to_cc(swing):.0f} cc engine of {model.vehicle.name}: it looks "
-                         "like litres (give cc), or the record is of another vehicle",
-                         field="data")
+    top = float(dv.max()) if dv.size else 0.0
+    if swing <= 0 or top == 0:
+        return
+    if top < MIN_ENGINE_FRACTION * swing or top > MAX_ENGINE_FACTOR * swing:
+        likely = "litres (give cc)" if top < MIN_ENGINE_FRACTION * swing else "not cc"
+        raise InputError(f"data {rec.source}: buoyancy_change_cc reaches {m3_to_cc(top):.3g} cc "
+                         f"against the {m3_to_cc(swing):.0f} cc engine of "
+                         f"{model.vehicle.name}: it looks like {likely}, or the record is of "
+                         "another vehicle", field="data")
 

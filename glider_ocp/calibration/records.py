@@ -278,6 +278,11 @@ def _build_record(header, body, src, columns, density) -> FlightRecord:
                              field="columns")
     names = {n: cmap.get(n, n) for n in CANONICAL}
     have = set(header)
+    used = {names[n] for n in CANONICAL}
+    twice = sorted({h for h in header if header.count(h) > 1 and h in used})
+    if twice:
+        raise InputError(f"data {src}: column {twice[0]} appears {header.count(twice[0])} times; "
+                         "a record names each column once", field="data")
     for n, col in cmap.items():
         if col not in have:
             raise InputError(f"data {src}: column {col} (for {n}) missing; have "
@@ -354,12 +359,14 @@ def _build_record(header, body, src, columns, density) -> FlightRecord:
     pitch = np.array([deg_to_rad(v) for v in pitch_deg])
     dv = np.array([cc_to_m3(v) for v in dv_cc])
     if speed is not None:
-        speed = np.where(valid & (speed >= 0), speed, np.nan)
+        speed = np.where(valid & np.isfinite(speed) & (speed >= 0), speed, np.nan)
     rec = FlightRecord(t, depth, pressure, pitch, dv, rho, speed, valid, counts, src)
     check_plausible(rec)
     return rec
 
 
+#: Least depth span [m] of a record worth calibrating on or reconstructing speed from.
+MIN_DEPTH_SPAN = 0.5
 #: A record whose valid rows' vertical speed has a median outside this range [m/s] (over
 #: samples pitched more than 10 deg) cannot be a glider's: gliders fly 0.05-0.5 m/s.
 PLAUSIBLE_DEPTH_RATE = (0.002, 3.0)
@@ -380,6 +387,9 @@ def check_plausible(rec: FlightRecord) -> None:
         raise InputError(f"data {rec.source}: rows are not in time order ({back} of {n} go "
                          "back in time); sort the record by time", field="data")
     span = float(np.ptp(rec.depth[v])) if v.any() else 0.0
+    if span < MIN_DEPTH_SPAN:
+        raise InputError(f"data {rec.source}: the depth spans only {span:.3g} m: no glide to "
+                         "learn from (a glider record dives and climbs)", field="data")
     pitch_deg = np.degrees(np.abs(rec.pitch[v]))
     if span > 5.0 and pitch_deg.size and float(pitch_deg.max()) < 2.0:
         raise InputError(f"data {rec.source}: pitch looks like radians: max |pitch| "

@@ -31,7 +31,7 @@ from ..errors import InputError
 from ..integrators import rk4_step, run, simulator
 from ..model import GliderModel
 from ..units import deg_to_rad, rad_to_deg
-from .fit import FlightModel
+from .fit import FlightModel, check_engine_units
 from .records import FlightRecord
 
 #: The speed estimates, in the order of the module notes.
@@ -181,6 +181,8 @@ def reconstruct_speed(rec: FlightRecord, model: GliderModel, family: str | None 
     """
     if method not in METHODS:
         raise InputError(f"method {method}: must be one of {', '.join(METHODS)}", field="method")
+    if method != "eq15":  # the steady and dynamic estimates read the buoyancy change
+        check_engine_units(rec, model)
     fm = FlightModel(model, family, values)
     n = len(rec)
     v = rec.valid
