@@ -266,12 +266,12 @@ def export_c(model: GliderModel, out: Path, targets=DEFAULT_TARGETS, *,
         manifest = emit(exp, eps, targets, tmp, mhash, solver_flags(targets, ocp_solver),
                         solver_flags(["ocp"], ocp_solver),
                         model.vehicle.text if vehicle_text is None else vehicle_text)
-        foreign = sorted(f for f in [*manifest["files"], LIBNAME, EXAMPLE]
-                         if (out / f).exists() and f not in owned)
+        foreign = ([] if owned else
+                   sorted(f for f in [*manifest["files"], LIBNAME, EXAMPLE] if (out / f).exists()))
         if foreign:
             raise InputError(f"out {out}: holds {', '.join(foreign)}, which export-c did not "
-                             "write; give a new or empty folder, or one an earlier export-c "
-                             "wrote", field="out")
+                             "write (no manifest.json of its own there); give a new folder, or "
+                             "one an earlier export-c wrote", field="out")
         (dest / "manifest.json").unlink(missing_ok=True)  # an interrupted move regenerates
         for f in manifest["files"]:  # manifest.json is the last
             os.replace(tmp / f, dest / f)
@@ -282,7 +282,10 @@ def export_c(model: GliderModel, out: Path, targets=DEFAULT_TARGETS, *,
 
 def owned_files(out: Path) -> set[str]:
     """The files in ``out`` an earlier export wrote: those its ``manifest.json`` lists, the
-    manifest and the build products (empty without a readable manifest of ours)."""
+    manifest and the build products (empty without a readable manifest of ours). A folder
+    with a manifest of ours is export-c's: what it writes there replaces its own files (an
+    earlier export of other targets included); without one, an existing file of a name it
+    writes is the user's and is never replaced."""
     try:
         old = json.loads((Path(out) / "manifest.json").read_text())
     except (OSError, ValueError):
