@@ -9,12 +9,13 @@ from __future__ import annotations
 
 import os
 import shutil
+import subprocess
 import tempfile
 
 import casadi as ca
 import numpy as np
 
-from .errors import InputError
+from .errors import InputError, check_interrupt
 
 
 def _check_dt(dt: float) -> None:
@@ -119,24 +120,38 @@ def simulator(step: ca.Function, n: int, jit: bool = False) -> ca.Function:
                        ["x0", "U", "p"], ["X"])
 
 
-def jit_options() -> dict | None:
-    """CasADi just-in-time options when a C compiler is available, else None."""
-    if shutil.which("gcc") is None and shutil.which("cc") is None:
-        return None
-    # the generated source and object files go to the temporary directory, never the cwd
-    tmp = os.path.join(tempfile.gettempdir(), "")
-    return {"jit": True, "compiler": "shell", "jit_name": "glider_ocp_jit",
-            "jit_options": {"flags": ["-O2"], "verbose": False, "directory": tmp}}
+def c_compiler() -> str | None:
+    """The C compiler just-in-time compilation uses (``gcc`` or ``cc``), or None."""
+    return shutil.which("gcc") or shutil.which("cc")
 
 
 def compiled(fun: ca.Function) -> ca.Function:
-    """``fun`` expanded to SX and compiled just in time (``fun`` itself without a compiler)."""
-    opts = jit_options()
-    if opts is None:
+    """``fun`` expanded to SX, generated as C, compiled and loaded (``fun`` itself without a
+    compiler or when compiling fails).
+
+    The compiler runs as a child process in a private temporary folder (nothing lands in
+    the working directory or is left behind); unlike CasADi's ``system()``-based shell
+    compiler, which ignores SIGINT while the compiler runs, a Ctrl-C reaches the caller.
+    """
+    cc = c_compiler()
+    if cc is None:
         return fun
+    name = f"{fun.name()}_jit"
     xs = [ca.SX.sym(fun.name_in(i), fun.sparsity_in(i)) for i in range(fun.n_in())]
-    return ca.Function(fun.name() + "_jit", xs, fun.call(xs), fun.name_in(), fun.name_out(),
-                       opts)
+    expanded = ca.Function(name, xs, fun.call(xs), fun.name_in(), fun.name_out())
+    with tempfile.TemporaryDirectory(prefix="glider_ocp_jit_") as tmp:
+        cg = ca.CodeGenerator(f"{name}.c", {"with_header": False})
+        cg.add(expanded)
+        cg.generate(os.path.join(tmp, ""))
+        lib = os.path.join(tmp, f"{name}.so")
+        try:
+            subprocess.run([cc, "-O2", "-fPIC", "-shared", os.path.join(tmp, f"{name}.c"),
+                            "-o", lib, "-lm"], check=True, capture_output=True, timeout=300)
+        except (OSError, subprocess.SubprocessError):
+            check_interrupt()  # a Ctrl-C that killed the compiler stops the run
+            return fun
+        check_interrupt()
+        return ca.external(name, lib)  # loaded now: the file may go with the folder
 
 
 def cvodes_integrator(f: ca.Function, dt: float, rtol: float = 1e-10, atol: float = 1e-10,
