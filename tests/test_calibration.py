@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -174,7 +175,9 @@ def test_cli_hooks_write_outputs(tmp_path, slocum):
     path = _write_record(rec, tmp_path / "rec.csv")
     data = ["--data", str(path), "--columns", RECORD_COLUMNS, "--density", "1006"]
     out = _run(fit_command, [*data, "--fit", "Cd0,volume_offset"], tmp_path / "fit")
-    assert set(out) == JSON_KEYS
+    assert set(out) == JSON_KEYS | {"files"}  # files: what --out received
+    assert sorted(Path(f).name for f in out["files"]) == [
+        "fit.csv", "fit_depth_rate.png", "fit_scatter.png", "fit_speed.png"]
     json.dumps(out)
     assert abs(out["parameters"]["Cd0"]["value"] - 0.2) < 0.01
     header = (tmp_path / "fit" / "fit.csv").read_text().splitlines()[0].split(",")

@@ -7,6 +7,7 @@ import math
 from collections.abc import Callable
 from pathlib import Path
 
+from ...errors import InfeasibleError
 from ...model import GliderModel
 from ...vehicle import DEFAULT_VEHICLE, load_vehicle
 
@@ -42,6 +43,19 @@ def add_common(p: argparse.ArgumentParser, out_default: str | None = None) -> No
     p.add_argument("--out", type=out_folder,
                    default=None if out_default is None else Path(out_default),
                    help="output folder" + (f" (default {out_default})" if out_default else ""))
+
+
+def deliver(result, args: argparse.Namespace,
+            write: Callable[[object, Path], list[Path]] | None = None) -> dict:
+    """A command's JSON object from its result: ``result.to_dict()``. A result that is not
+    ok raises :class:`InfeasibleError` with it (exit 3, nothing written); with ``--out``,
+    ``write(result, out)`` writes the files, listed under ``files``."""
+    out = result.to_dict()
+    if not result.ok:
+        raise InfeasibleError(result.message or f"status {result.status}", out)
+    if write is not None and getattr(args, "out", None) is not None:
+        out["files"] = [str(f) for f in write(result, Path(args.out))]
+    return out
 
 
 def model_of(args: argparse.Namespace) -> GliderModel:

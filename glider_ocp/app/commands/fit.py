@@ -12,12 +12,11 @@ import argparse
 from pathlib import Path
 
 from ...calibration import FitResult, FlightRecord, calibrate, load_flight_record
-from ...errors import InfeasibleError
 from ...model import GliderModel
 from ...vehicle import FAMILIES, load_vehicle
 from ..files import prepare_out, save_figure, write_csv
 from ..plots import new_axes, plot_depth_rate, plot_fit_speed, plot_speed_scatter
-from .common import finite
+from .common import deliver, finite
 
 NAME = "fit"
 HELP = "calibrate the flight model on data"
@@ -59,12 +58,7 @@ def run(args: argparse.Namespace) -> dict:
     model, rec = load_inputs(args)
     res = calibrate(rec, model, args.fit, getattr(args, "family", None),
                     use_speed=not getattr(args, "depth_rate_only", False))
-    out = res.to_dict()
-    if not res.ok:  # converged, but not to numbers one can rely on: say so, exit 3
-        raise InfeasibleError(res.message, out)
-    if getattr(args, "out", None) is not None:
-        write_outputs(res, Path(args.out))
-    return out
+    return deliver(res, args, write_outputs)  # an undetermined fit: exit 3, its reasons
 
 
 def write_outputs(res: FitResult, out: Path) -> list[Path]:

@@ -7,12 +7,11 @@ import math
 from dataclasses import replace
 from pathlib import Path
 
-from ...errors import InfeasibleError
 from ...simulation import ControllerConfig, SimulationResult, simulate
 from ...vehicle import load_vehicle
 from ..files import prepare_out, save_figure, write_csv
 from ..plots import new_axes, plot_depth, plot_pitch, plot_speed
-from .common import finite
+from .common import deliver, finite
 
 NAME = "simulate"
 HELP = "simulate dive-climb cycles"
@@ -48,13 +47,7 @@ def run(args: argparse.Namespace) -> dict:
     veh = load_vehicle(args.vehicle)
     res = simulate(veh, depth=args.depth, pitch_deg=args.pitch_deg, model=args.model,
                    cycles=args.cycles, dt=getattr(args, "dt", 0.1), controller=ctrl)
-    summary = res.summary()
-    if not res.ok:  # e.g. "incomplete": the time limit came before the cycles ended
-        raise InfeasibleError(res.message or f"simulation {res.status}", summary)
-    out = getattr(args, "out", None)
-    if out is not None:
-        summary["files"] = [str(f) for f in write_outputs(res, Path(out))]
-    return summary
+    return deliver(res, args, write_outputs)  # "incomplete" (diverged, out of time): exit 3
 
 
 def write_outputs(result: SimulationResult, out: Path) -> list[Path]:

@@ -10,9 +10,9 @@ import argparse
 from pathlib import Path
 
 from ...calibration import METHODS, SpeedResult, reconstruct_speed
-from ...errors import InfeasibleError
 from ..files import prepare_out, save_figure, write_csv
 from ..plots import new_axes, plot_speed_estimates
+from .common import deliver
 from .fit import add_data_arguments, load_inputs
 
 NAME = "speed"
@@ -30,12 +30,7 @@ def run(args: argparse.Namespace) -> dict:
     """``glider-ocp speed``: summary dict; CSV and a PNG into ``args.out`` if given."""
     model, rec = load_inputs(args)
     sp = reconstruct_speed(rec, model, getattr(args, "family", None), args.method)
-    out = sp.to_dict()
-    if not sp.ok:
-        raise InfeasibleError(sp.message, out)
-    if getattr(args, "out", None) is not None:
-        write_outputs(sp, Path(args.out))
-    return out
+    return deliver(sp, args, write_outputs)
 
 
 def write_outputs(sp: SpeedResult, out: Path) -> list[Path]:
