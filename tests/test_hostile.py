@@ -95,6 +95,8 @@ RECORDS = [
     (["fit", "--data", "{tmp}"], 2, "is a folder"),
     (["fit", "--data", "{tmp}/long_cell.csv"], 2, "not a readable CSV (field larger"),
     (["fit", "--data", "{tmp}/a_file"], 2, "no data rows"),
+    # a density beyond sea water is refused even when the file has its own column
+    (["fit", "--data", "{tmp}/a_file", "--density", "5000"], 2, "--density 5000.0"),
 ]
 
 FAILED_RUNS = [

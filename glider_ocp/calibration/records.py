@@ -307,14 +307,15 @@ def _build_record(header, body, src, columns, density) -> FlightRecord:
     if depth is None and p_dbar is None and p_bar is None:
         raise InputError(f"data {src}: no depth_m, pressure_dbar or pressure_bar column; "
                          f"have {', '.join(header)}; map one with --columns", field="data")
+    if density is not None and not (isinstance(density, int | float)
+                                    and 900.0 <= density <= 1100.0):
+        raise InputError(f"density {density!r}: must be a number in [900, 1100] kg/m^3",
+                         field="density")
     rho = get("density_kgm3", optional=True)
     if rho is None:
         if density is None:
             raise InputError(f"data {src}: no density_kgm3 column; give --density RHO "
                              "(kg/m^3, 900..1100) or map one with --columns", field="data")
-        if not (isinstance(density, int | float) and 900.0 <= density <= 1100.0):
-            raise InputError(f"density {density!r}: must be a number in [900, 1100] kg/m^3",
-                             field="density")
         rho = np.full(t.size, float(density))
     speed = get("speed_mps", optional=True)
 
