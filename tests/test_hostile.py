@@ -18,6 +18,7 @@ from pathlib import Path
 import pytest
 
 from glider_ocp.app.cli import main
+from glider_ocp.calibration.records import comet_dvl_path
 from glider_ocp.vehicle import load_vehicle
 
 
@@ -96,7 +97,10 @@ RECORDS = [
     (["fit", "--data", "{tmp}/long_cell.csv"], 2, "not a readable CSV (field larger"),
     (["fit", "--data", "{tmp}/a_file"], 2, "no data rows"),
     # a density beyond sea water is refused even when the file has its own column
-    (["fit", "--data", "{tmp}/a_file", "--density", "5000"], 2, "--density 5000.0"),
+    (["fit", "--vehicle", "slocum_g2", "--data", str(comet_dvl_path()), "--columns",
+      "time_s=time_unix_s,pressure_bar=pressure_bar,pitch_deg=pitch_deg,"
+      "buoyancy_change_cc=ballast_pumped_cc,density_kgm3=insitu_density", "--density", "5000"],
+     2, "--density 5000.0"),
 ]
 
 FAILED_RUNS = [
