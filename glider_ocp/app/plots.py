@@ -73,6 +73,22 @@ def plot_path_angle_aoa(ax, alpha: np.ndarray, xi: dict[str, np.ndarray]):
                   "Glide-path angle against angle of attack (paper Fig. 5)", legend=True)
 
 
+def plot_polar_levels(ax, polars: dict[str, dict[str, np.ndarray]]):
+    """Horizontal speed [kn] against the glide angle, one curve per ballast level: solid
+    where the glide is within every vehicle limit, dashed where it is not; returns ``ax``."""
+    for k, (label, pol) in enumerate(polars.items()):
+        xi = np.rad2deg(np.abs(pol["glide_angle"]))
+        u = np.abs(pol["horizontal_speed"]) / KNOT
+        ok = pol["admissible"].astype(bool)
+        color = f"C{k}"
+        ax.plot(xi, np.where(ok, u, np.nan), "-", color=color, label=label)
+        ax.plot(xi, np.where(ok, np.nan, u), "--", lw=0.8, color=color, alpha=0.6)
+    ax.plot([], [], "--", color="0.4", lw=0.8, label="dashed: beyond a vehicle limit")
+    return _dress(ax, "glide-path angle |xi| [deg]", "horizontal speed [kn]",
+                  "Horizontal speed against glide angle, per ballast", legend=True,
+                  fontsize="small")
+
+
 def plot_speed_path_angle(ax, polar: dict[str, np.ndarray], label: str = ""):
     """Speed, horizontal and vertical speed against the glide angle (paper Fig. 6)."""
     xi = np.rad2deg(np.abs(polar["glide_angle"]))
@@ -80,8 +96,9 @@ def plot_speed_path_angle(ax, polar: dict[str, np.ndarray], label: str = ""):
     for key, name, style in (("V", "speed", "-"), ("horizontal_speed", "horizontal", "--"),
                              ("vertical_speed", "vertical", ":")):
         y = np.abs(polar[key]) / KNOT
-        ax.plot(xi, y, style, color="0.6")
+        ax.plot(xi, np.where(ok, np.nan, y), style, color="0.6")
         ax.plot(xi, np.where(ok, y, np.nan), style, label=f"{name} {label}".strip())
+    ax.plot([], [], "-", color="0.6", label="grey: beyond a vehicle limit")
     return _dress(ax, "glide-path angle |xi| [deg]", "speed [kn]",
                   "Speeds against glide angle (paper Fig. 6; grey: beyond a vehicle limit)",
                   legend=True, fontsize="small")

@@ -13,7 +13,7 @@ from ...model import GliderModel
 from ...steady import SteadyGlide
 from ...units import KNOT, deg_to_rad, m3_to_l, rad_to_deg
 from ..files import prepare_out, save_figure, write_csv
-from ..plots import new_axes, plot_speed_ballast, plot_speed_path_angle
+from ..plots import new_axes, plot_polar_levels, plot_speed_ballast
 from .common import model_of
 
 #: Most points per polar curve: 5000 take about 3 s.
@@ -53,11 +53,10 @@ def polar_files(model: GliderModel, out: Path, n: int = 200) -> dict:
         "ballast_kg", "ballast_volume_l", "glide_angle_deg", "pitch_deg", "aoa_deg",
         "speed_mps", "horizontal_speed_mps", "horizontal_speed_kn", "vertical_speed_mps",
         "moving_mass_offset_m", "admissible")}
-    fig, ax = new_axes()
+    levels = {}
     for b in ballasts:
         pol = sg.polar(float(b), xi)
-        if b == hi:
-            plot_speed_path_angle(ax, pol, f"({b:.2f} kg)")
+        levels[f"{b:.2f} kg ({m3_to_l(b / rho):.2f} L)"] = pol
         cols["ballast_kg"] += list(pol["ballast_kg"])
         cols["ballast_volume_l"] += list(m3_to_l(pol["ballast_kg"] / rho))
         cols["glide_angle_deg"] += list(np.rad2deg(pol["glide_angle"]))
@@ -70,14 +69,19 @@ def polar_files(model: GliderModel, out: Path, n: int = 200) -> dict:
         cols["moving_mass_offset_m"] += list(pol["rp1"])
         cols["admissible"] += list(pol["admissible"].astype(float))
     write_csv(out / "polar_glide_angle.csv", cols)
+    fig, ax = new_axes()
+    plot_polar_levels(ax, levels)  # every ballast level of the CSV
     save_figure(fig, out / "polar_glide_angle.png")
     # against ballast at a fixed glide angle of 35 deg, and the best angle per ballast
     bal = np.linspace(0.02 * hi, hi, n)
     pol = sg.polar(bal, -deg_to_rad(35.26))
     best = [sg.best_angle(float(b)) for b in bal[:: max(1, n // 40)]]
     fig, ax = new_axes()
-    plot_speed_ballast(ax, bal, {"at 35.26 deg": pol["horizontal_speed"]}, rho,
-                       model.design_speed)
+    ok = pol["admissible"].astype(bool)  # drawn only where the CSV says admissible
+    plot_speed_ballast(ax, bal, {"at 35.26 deg": np.where(ok, pol["horizontal_speed"], np.nan)},
+                       rho, model.design_speed)
+    ax.plot(m3_to_l(bal / rho), np.where(ok, np.nan, pol["horizontal_speed"]) / KNOT, "--",
+            color="0.6", lw=0.8, label="at 35.26 deg, beyond a vehicle limit")
     ax.plot(m3_to_l(np.array([r.x.get("m0", np.nan) for r in best]) / rho),
             [r.horizontal_speed / KNOT if r.ok else np.nan for r in best], "o", ms=3,
             label="best angle")
@@ -96,4 +100,5 @@ def polar_files(model: GliderModel, out: Path, n: int = 200) -> dict:
     if not np.any(pol["admissible"]):
         raise InfeasibleError("no admissible steady glide on the polar grid")
     return {"status": "ok", "files": files, "points": int(len(cols["ballast_kg"]) + n),
+            "points_per_curve": n, "curves": len(ballasts) + 1,
             "best_glide_angle_deg": rad_to_deg(sg.max_speed(1.0).x.get("xi", math.nan))}
