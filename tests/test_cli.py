@@ -198,3 +198,36 @@ def test_out_writes_the_result_as_json(argv, name, tmp_path, capsys):
     assert printed["files"] == [str(tmp_path / name)]
     del printed["files"]
     assert written == printed
+
+
+def test_common_options_may_come_before_or_after_the_command(tmp_path, capsys):
+    assert main(["--vehicle", "slocum_g2", "--json", "vehicle"]) == 0
+    before = json.loads(capsys.readouterr().out)
+    assert main(["vehicle", "--vehicle", "slocum_g2", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out) == before and before["name"] == "slocum_g2"
+    assert main(["--out", str(tmp_path / "h"), "hull"]) == 0
+    assert (tmp_path / "h" / "hull.png").exists()
+    capsys.readouterr()
+
+
+def test_top_level_help_names_commands_vehicles_exit_codes_and_examples(capsys):
+    with pytest.raises(SystemExit) as e:
+        main(["--help"])
+    assert e.value.code == 0
+    text = capsys.readouterr().out
+    for word in ("optimize", "export-c", "kiost_ug400", "slocum_g2", "exit status", "130",
+                 "examples:", "glider-ocp glide --target-speed-kn 2"):
+        assert word in text
+    assert "``" not in text and ":class:" not in text  # no reST markup
+
+
+def test_every_option_has_a_help_line():
+    import argparse
+
+    from glider_ocp.app.cli import build_parser
+
+    sub = next(a for a in build_parser()._actions if isinstance(a, argparse._SubParsersAction))
+    missing = [f"{name} {' '.join(act.option_strings)}" for name, sp in sub.choices.items()
+               for act in sp._actions if not isinstance(act, argparse._HelpAction)
+               and not act.help]
+    assert not missing, missing

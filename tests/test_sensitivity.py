@@ -193,7 +193,7 @@ def _args(argv):
     from glider_ocp.app.commands.common import add_common as _common
 
     parser = argparse.ArgumentParser()
-    _common(parser)
+    _common(parser, top=True)  # a parser of its own holds the defaults
     add_arguments(parser)
     return parser.parse_args(argv)
 

@@ -14,9 +14,11 @@ import os
 import re
 import signal
 import sys
+import textwrap
 import threading
 import warnings
 from collections.abc import Sequence
+from pathlib import Path
 
 from ..errors import INTERRUPT, GliderError, InfeasibleError, InputError, check_interrupt
 from .commands import command_modules
@@ -37,17 +39,41 @@ class _Parser(argparse.ArgumentParser):
 
 
 def build_parser() -> argparse.ArgumentParser:
-    """The argument parser of every command (:data:`~.commands.COMMANDS`)."""
-    parser = _Parser(prog="glider-ocp", description=__doc__.split("\n")[0])
+    """The argument parser of every command (:data:`~.commands.COMMANDS`); the common
+    options (``--vehicle``, ``--json``, ``--out``) may come before or after the command."""
+    parser = _Parser(prog="glider-ocp", description=textwrap.fill(DESCRIPTION, 79),
+                     epilog=_epilog(),
+                     formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--version", action="version", version=_version())
+    add_common(parser, top=True)
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     sub.required = True
     for mod in command_modules():
-        p = sub.add_parser(mod.NAME, help=mod.HELP)
+        p = sub.add_parser(mod.NAME, help=mod.HELP, description=mod.HELP)
         add_common(p, out_default=getattr(mod, "OUT_DEFAULT", None))
         mod.add_arguments(p)
-        p.set_defaults(func=mod.run, options=getattr(mod, "OPTIONS", {}))
+        p.set_defaults(func=mod.run, options=getattr(mod, "OPTIONS", {}),
+                       out_default=getattr(mod, "OUT_DEFAULT", None))
     return parser
+
+
+#: What the tool does, for ``glider-ocp --help``.
+DESCRIPTION = ("Underwater-glider physics, written once in CasADi, turned into decisions: "
+               "the steady glide, 3-DOF and 6-DOF simulation, optimal dive-climb cycles, "
+               "exact sensitivities, calibration on flight data and C code for the vehicle.")
+
+
+def _epilog() -> str:
+    from ..vehicle import builtin_vehicles
+
+    return ("built-in vehicles: " + ", ".join(builtin_vehicles()) + " (or a .toml path)\n\n"
+            "exit status: 0 ok; 2 bad input (one line naming the option and what is allowed, "
+            "nothing written);\n  3 a result that is not ok (the diagnosis on stderr and in "
+            "the JSON); 130 interrupted; 1 internal error\n\n"
+            "examples:\n"
+            "  glider-ocp glide --target-speed-kn 2 --json\n"
+            "  glider-ocp --vehicle slocum_g2 optimize --objective speed --out cycle\n\n"
+            "glider-ocp COMMAND --help lists a command's options.")
 
 
 def _version() -> str:
@@ -146,6 +172,8 @@ def _main(argv: Sequence[str] | None) -> int:
     want_json = "--json" in argv
     try:
         args = build_parser().parse_args(argv)
+        if args.out is None and getattr(args, "out_default", None):
+            args.out = Path(args.out_default)  # report's glider-report/
         try:
             _RUNNING.set()
             check_interrupt()  # Ctrl-C while the arguments were read

@@ -35,13 +35,17 @@ def out_folder(text: str) -> Path:
     return Path(text)
 
 
-def add_common(p: argparse.ArgumentParser, out_default: str | None = None) -> None:
-    """``--vehicle``, ``--json`` and ``--out`` (every command has them)."""
-    p.add_argument("--vehicle", default=DEFAULT_VEHICLE,
+def add_common(p: argparse.ArgumentParser, out_default: str | None = None,
+               top: bool = False) -> None:
+    """``--vehicle``, ``--json`` and ``--out`` (every command has them, and they may also
+    come before the command: ``top`` for the main parser, which holds the defaults; a
+    command's own copy leaves them alone unless given after the command)."""
+    keep = {} if top else {"default": argparse.SUPPRESS}
+    p.add_argument("--vehicle", **({"default": DEFAULT_VEHICLE} if top else keep),
                    help=f"built-in vehicle name or .toml path (default {DEFAULT_VEHICLE})")
-    p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
-    p.add_argument("--out", type=out_folder,
-                   default=None if out_default is None else Path(out_default),
+    p.add_argument("--json", action="store_true", **keep,
+                   help="print one JSON object on stdout")
+    p.add_argument("--out", type=out_folder, **({"default": None} if top else keep),
                    help="output folder" + (f" (default {out_default})" if out_default else ""))
 
 

@@ -56,8 +56,11 @@ def add_optimize_arguments(parser: argparse.ArgumentParser,
                         help="pump energy per cycle for --objective range [J]")
     parser.add_argument("--time-budget-s", type=finite("--time-budget-s"), default=None,
                         help="longest cycle time [s] (default 3600 for range, else none)")
-    parser.add_argument("--model", choices=("3dof", "6dof"), default="3dof")
-    parser.add_argument("--method", choices=("shooting", "collocation"), default="collocation")
+    parser.add_argument("--model", choices=("3dof", "6dof"), default="3dof",
+                        help="dynamics of the cycle: 3dof (vertical plane, default) or 6dof")
+    parser.add_argument("--method", choices=("shooting", "collocation"), default="collocation",
+                        help="transcription: collocation (Gauss-Legendre, default) or multiple "
+                             "shooting with RK4")
     parser.add_argument("--intervals", type=int, default=None,
                         help=f"intervals, even, >= 10 (default {DEFAULT_INTERVALS}; "
                              f"solved again on {GRID_REFINEMENT} x as many when the cycle "
