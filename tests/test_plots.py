@@ -36,3 +36,30 @@ def test_polar_plot_draws_every_level_of_its_csv_and_only_admissible_points_soli
                 assert np.isnan(yy)  # beyond a limit: not on the solid curve
     assert any("beyond a vehicle limit" in t.get_text() for t in ax.get_legend().get_texts())
     plt.close(fig)
+
+
+def test_tornado_bars_follow_the_elasticities_and_their_direction(kiost):
+    """Each parameter's red bar is the output's change for the parameter 10 % up: e x 10 %,
+    whatever its sign (it was coloured by sign); the blue bar the move down."""
+    from glider_ocp.app.plots import plot_tornado, tornado_axes
+    from glider_ocp.sensitivity import GlideProblem, ranking, sensitivity
+
+    res = sensitivity(GlideProblem(kiost, "best_angle", ballast_kg=1.0),
+                      ["K_D0", "K_L", "mass_kg", "rho_kgm3"])
+    fig, ax = tornado_axes(res)
+    plot_tornado(ax, res)
+    rows = list(reversed(ranking(res)))
+    bars = ax.patches
+    assert len(bars) == 2 * len(rows)
+    signs = set()
+    for k, r in enumerate(rows):
+        up, down = bars[2 * k], bars[2 * k + 1]
+        assert up.get_width() == pytest.approx(10.0 * r["elasticity"])
+        assert down.get_width() == pytest.approx(-10.0 * r["elasticity"])
+        assert up.get_facecolor() == bars[0].get_facecolor() != down.get_facecolor()
+        signs.add(np.sign(r["elasticity"]))
+    assert {-1.0, 1.0} <= signs  # both signs are present: the test can tell
+    labels = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert labels == ["parameter 10 % up", "parameter 10 % down"]
+    assert [t.get_text() for t in ax.get_yticklabels()] == [r["parameter"] for r in rows]
+    plt.close(fig)

@@ -205,17 +205,20 @@ def plot_tornado(ax, res: SensitivityResult, output: str | None = None, swing: f
     out_name = rows[0]["output"] if rows else (output or "")
     y0 = res.outputs[out_name]
     labels = []
+    up_label = f"parameter {100 * swing:.0f} % up"
+    down_label = f"parameter {100 * swing:.0f} % down"
     for k, r in enumerate(reversed(rows)):
         e = 0.0 if not np.isfinite(r["elasticity"]) else r["elasticity"]
-        lo, hi = -e * swing * 100, e * swing * 100
-        ax.barh(k, hi, color="C3" if hi > 0 else "C0")
-        ax.barh(k, lo, color="C0" if hi > 0 else "C3")
+        # the bar of the move up is always red, the move down blue, whatever the sign
+        ax.barh(k, e * swing * 100, color="C3", label=up_label if k == 0 else None)
+        ax.barh(k, -e * swing * 100, color="C0", label=down_label if k == 0 else None)
         labels.append(r["parameter"])
     ax.set_yticks(range(len(labels)))
     ax.set_yticklabels(labels)
     ax.axvline(0, color="k", lw=0.8)
-    ax.set_xlabel(f"change of {out_name} [%] for a parameter {100 * swing:.0f} % up (red) / "
-                  "down (blue)")
+    ax.set_xlabel(f"change of {out_name} [%] (first order)")
+    if labels:
+        ax.legend(loc="best", fontsize="small")
     ax.set_title(title or f"{res.problem}: {out_name} = {y0:.4g} (first order)")
     return ax
 

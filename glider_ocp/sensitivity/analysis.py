@@ -217,6 +217,8 @@ class SensitivityResult:
     timings: dict = field(default_factory=dict)
     units: dict = field(default_factory=dict)
     one_sided: dict = field(default_factory=dict)
+    #: The output a ranking or tornado shows by default (the problem's answer).
+    headline: str = ""
 
     @property
     def output_names(self) -> list[str]:
@@ -292,7 +294,8 @@ class SensitivityResult:
 def ranking(res: SensitivityResult, output: str | None = None) -> list[dict]:
     """Parameters ranked by |elasticity| of one output (default: the headline output)."""
     if output is None:
-        output = "ballast_kg" if res.problem == "glide" else "mean_horizontal_speed_kn"
+        output = res.headline or ("ballast_kg" if res.problem == "glide"
+                                  else "mean_horizontal_speed_kn")
     i = res.output_names.index(output)
     E = res.elasticity[i]
     order = np.argsort(-np.nan_to_num(np.abs(E)))
@@ -385,7 +388,7 @@ def sensitivity(problem, names: Sequence[str], sol: dict | None = None) -> Sensi
                                                     strict=True)),
                              params, Jy, s["dx"] * problem.x_si_scale()[:, None], assumptions,
                              env, {"solve_s": t_solve, "sensitivity_s": t2 - t1}, units,
-                             one_sided)
+                             one_sided, getattr(problem, "headline", ""))
 
 
 # ---------------------------------------------------------------------------------------------

@@ -51,6 +51,9 @@ class GlideProblem:
         from ..steady import PROBLEM_PARAMS, STEADY_VARS, SteadyGlide
 
         self.model, self.mode, self.direction = model, mode, float(direction)
+        #: The answer of the problem: the least ballast for a speed, or the best speed for
+        #: a ballast (whose ballast is given and so has no sensitivity).
+        self.headline = "ballast_kg" if mode == "min_ballast" else "horizontal_speed_mps"
         self.sg = SteadyGlide(model)
         self.vars, self.qvars = STEADY_VARS, PROBLEM_PARAMS
         self.scale = STEADY_VARS.scale
@@ -184,6 +187,7 @@ class CycleProblem:
     """
 
     name = "cycle"
+    headline = "mean_horizontal_speed_kn"
     output_names = ("cycle_time_s", "dive_time_s", "climb_time_s", "horizontal_distance_m",
                     "mean_horizontal_speed_kn", "energy_j", "objective")
     output_units = ("s", "s", "s", "m", "kn", "J", "-")
