@@ -422,3 +422,18 @@ def test_solve_with_fallback_counts_both_attempts():
     assert alone.success and not alone.fell_back
     failed = solve_with_fallback(short, None, x0=[-1.2, 1.0])
     assert not failed.success and failed.iterations == 2
+
+
+def test_energy_with_its_defaults_flies_and_says_what_it_asked(kiost):
+    """--objective energy without a target speed holds 90 % of the fastest cycle's mean (the
+    design speed, 2 kn, is beyond any cycle's mean: it failed with its own defaults), and the
+    JSON's request names the target used."""
+    from glider_ocp.ocp.strategy import ENERGY_SPEED_FRACTION
+
+    fast, _ = solve_cycle(kiost, "speed", {"depth": 150.0}, intervals=40)
+    res, _ = solve_cycle(kiost, "energy", {"depth": 150.0}, intervals=40)
+    assert fast.ok and res.ok, res.message
+    want = ENERGY_SPEED_FRACTION * fast.mean_horizontal_speed
+    assert res.mean_horizontal_speed == pytest.approx(want, rel=1e-4)
+    assert res.to_dict()["request"]["target_speed_kn"] == pytest.approx(mps_to_kn(want))
+    assert res.energy < fast.energy  # slower, cheaper

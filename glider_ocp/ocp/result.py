@@ -9,7 +9,7 @@ import numpy as np
 
 from ..units import KNOT, m3_to_cc, m3_to_l, mps_to_kn
 from ..variables import VarSet
-from .problem import OCP_CONTROLS
+from .problem import NO_TIME_BUDGET, OCP_CONTROLS, PROBLEM_PARAMS
 
 
 @dataclass
@@ -77,6 +77,13 @@ class CycleResult:
         if self.objective == "sizing":
             out["bladder_capacity_l"] = m3_to_l(self.capacity)
             out["pump_flow_ccs"] = m3_to_cc(self.pump_flow)
+        if self.q is not None:  # the request the cycle answers, defaults included
+            q = PROBLEM_PARAMS.unpack(self.q)
+            out["request"] = {"depth_m": q["depth"], "top_depth_m": q["top_depth"],
+                              "target_speed_kn": mps_to_kn(q["target_speed"]),
+                              "energy_budget_j": q["energy_budget"],
+                              "time_budget_s": (q["time_budget"] if q["time_budget"]
+                                                < NO_TIME_BUDGET else None)}
         return out
 
     def columns(self) -> dict[str, np.ndarray]:

@@ -37,6 +37,9 @@ T = TypeVar("T")
 
 #: An energy cycle is attempted up to this factor of the fastest cycle's mean speed.
 FASTEST_MARGIN = 1.02
+#: An energy cycle asked without a target speed holds this fraction of the fastest cycle's
+#: mean horizontal speed.
+ENERGY_SPEED_FRACTION = 0.9
 #: Sizing keeps the cycle within this factor of the fastest cycle's time.
 SIZING_TIME_FACTOR = 1.5
 #: When the default degree's cycle fails the re-simulation check, :func:`solve_cycle` solves
@@ -283,9 +286,13 @@ def solve_cycle(model: GliderModel, objective: str, q_values: dict, dof: str = "
     speed = make_optimizer(model, "speed", dof, method, intervals, degree=first_degree)
     q = speed.problem_values(**{k: v for k, v in q_values.items() if v is not None})
     tgt = PROBLEM_PARAMS.unpack(q)["target_speed"]
+    # an energy cycle without a target speed holds ENERGY_SPEED_FRACTION of the fastest
+    # cycle's mean (the design speed is often beyond any cycle's mean: the turns cost time)
+    energy_default = objective == "energy" and q_values.get("target_speed") is None
     glides = best_steady_glides(SteadyGlide(model), p)
     steady = max(glides, key=lambda g: g.horizontal_speed) if glides else None
-    if objective == "energy" and len(glides) == 2 and tgt > steady.horizontal_speed:
+    if (objective == "energy" and not energy_default and len(glides) == 2
+            and tgt > steady.horizontal_speed):
         # faster on average than both best steady glides: say so without a solve
         res = CycleResult("infeasible", objective)
         leg = "dive" if steady is glides[0] else "climb"
@@ -333,6 +340,9 @@ def solve_cycle(model: GliderModel, objective: str, q_values: dict, dof: str = "
         return res, speed
     if objective == "speed":
         return refine(first, speed, q)
+    if energy_default and first.ok:
+        tgt = ENERGY_SPEED_FRACTION * first.mean_horizontal_speed
+        q[PROBLEM_PARAMS.index("target_speed")] = tgt
     if objective == "energy" and first.ok and tgt > FASTEST_MARGIN * first.mean_horizontal_speed:
         # beyond the fastest cycle's mean (a local optimum, hence the margin) the energy
         # problem is infeasible: IPOPT would take hundreds of iterations to say so

@@ -51,9 +51,10 @@ def add_optimize_arguments(parser: argparse.ArgumentParser,
                         help="top of the cycle [m] (default 3, below the surface layer)")
     parser.add_argument("--target-speed-kn", type=finite("--target-speed-kn"), default=None,
                         help="mean (energy) or straight-leg (sizing) horizontal speed [kn] "
-                             "(default: the vehicle's design speed)")
+                             "(default: for energy 90 %% of the fastest cycle's mean, for "
+                             "sizing the vehicle's design speed)")
     parser.add_argument("--energy-budget-j", type=finite("--energy-budget-j"), default=2e4,
-                        help="pump energy per cycle for --objective range [J]")
+                        help="pump energy per cycle for --objective range [J] (default 20000)")
     parser.add_argument("--time-budget-s", type=finite("--time-budget-s"), default=None,
                         help="longest cycle time [s] (default 3600 for range, else none)")
     parser.add_argument("--model", choices=("3dof", "6dof"), default="3dof",
