@@ -46,3 +46,28 @@ def test_report_sizes_the_bladder_for_2_kn(report):
     steady_l = res["differences"]["ballast_for_target_kg"][0] / 1.025  # kg -> L at ~1025
     assert siz["bladder_capacity_l"] == pytest.approx(2 * steady_l, rel=0.1)
     assert "### Sizing for 2.0 kn" in (report / "report.md").read_text()
+
+
+def test_results_keys_are_identifiers(report):
+    """results.json keys are identifiers (display strings were keys before); only the
+    generated file names under codegen.files are file names."""
+    import re
+
+    res = json.loads((report / "results.json").read_text())
+    bad = []
+
+    def walk(obj, path):
+        if isinstance(obj, dict):
+            for k, v in obj.items():
+                if not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", k) and path != "/codegen/files":
+                    bad.append(f"{path}/{k}")
+                walk(v, f"{path}/{k}")
+        elif isinstance(obj, list):
+            for v in obj:
+                walk(v, path)
+
+    walk(res, "")
+    assert not bad, bad
+    glide = res["glide"]
+    assert set(glide["drag_readings"]) == {"file", "cd029_frontal"}
+    assert glide["ballast_for_target_file"]["status"] == "ok"

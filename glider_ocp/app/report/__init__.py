@@ -35,8 +35,14 @@ def write_report(model: GliderModel, out: Path) -> dict:
     write_json(ctx.out / "results.json", ctx.results)
     return {"status": "ok", "report": str(ctx.out / "report.md"),
             "results": str(ctx.out / "results.json"), "figures": ctx.files,
-            "ballast_for_target_kg": {
-                name: (r["ballast_kg"] if r.get("status") == "ok" else r.get("message"))
-                for name, r in ((k.split(": ", 1)[1], v)
-                                for k, v in ctx.results["glide"].items()
-                                if k.startswith("ballast_for_target:"))}}
+            # per drag reading (results.json glide.drag_readings names them): the ballast
+            # [kg] where the target speed is reachable, else null and the reason apart
+            "ballast_for_target_kg": {rid: (r["ballast_kg"] if r.get("status") == "ok" else None)
+                                      for rid, r in _targets(ctx)},
+            "ballast_for_target_message": {rid: r.get("message") for rid, r in _targets(ctx)
+                                           if r.get("status") != "ok"}}
+
+
+def _targets(ctx: ReportContext):
+    glide = ctx.results["glide"]
+    return [(rid, glide[f"ballast_for_target_{rid}"]) for rid in ctx.reading_ids.values()]

@@ -18,6 +18,8 @@ from ..files import save_figure
 PAPER_CD = 0.29
 #: The paper's drag point: 5.4 N at 1.0 m/s (Fig. 2).
 PAPER_DRAG_POINT = (1.0, 5.4)
+#: Identifiers of the two drag readings in results.json: the file's, and Cd 0.29 frontal.
+READING_IDS = ("file", "cd029_frontal")
 
 
 def drag_reading(model: GliderModel, K_D0: float) -> np.ndarray:
@@ -55,6 +57,11 @@ class ReportContext:
         own = self.model.quadratic_coefficients()["K_D0"]
         return {f"K_D0 = {own:.3g} kg/m (file)": self.model.p0,
                 f"K_D0 = {k_cd:.3g} kg/m (Cd 0.29 frontal)": drag_reading(self.model, k_cd)}
+
+    @property
+    def reading_ids(self) -> dict[str, str]:
+        """Identifier of each of :attr:`readings` (the results' keys): label -> id."""
+        return dict(zip(self.readings, READING_IDS, strict=True))
 
     def figure(self, name: str, fig) -> str:
         """Save ``fig`` as ``name`` in the report folder; returns the name for the markdown."""

@@ -83,10 +83,12 @@ def section_glide(ctx: ReportContext) -> str:
     res: dict[str, object] = {"target_speed_kn": mps_to_kn(target)}
     lines = []
     two_kn = {}
+    ids = ctx.reading_ids
+    res["drag_readings"] = {rid: name for name, rid in ids.items()}
     for name, p in ctx.readings.items():
         r = sg.min_ballast(target, 1.0, p)
         two_kn[name] = r
-        res[f"ballast_for_target: {name}"] = r.to_dict()
+        res[f"ballast_for_target_{ids[name]}"] = r.to_dict()
         lines.append(f"| {name} | {_fmt_glide(r)} |")
     first = next(iter(two_kn.values()))
     best_full = sg.max_speed(1.0)
@@ -121,7 +123,8 @@ def section_glide(ctx: ReportContext) -> str:
     plot_speed_ballast(ax, ballast, speeds, m.values["rho"], target)
     img8 = ctx.figure("fig8_speed_ballast.png", fig)
     res["fig8"] = {"ballast_kg": ballast.tolist(),
-                   **{k: v.tolist() for k, v in speeds.items()}}
+                   **{f"horizontal_speed_mps_{ctx.reading_ids[k]}": v.tolist()
+                      for k, v in speeds.items()}}
     return (f"## Steady glide\n\nLeast ballast that holds {mps_to_kn(target):.2f} kn "
             "horizontal on the dive, within the pitch, angle-of-attack, moving-mass and "
             f"ballast limits:\n\n| drag reading | result |\n|---|---|\n" + "\n".join(lines)
@@ -154,7 +157,7 @@ def section_differences(ctx: ReportContext) -> str:
     cd_frontal = 5.4 / (0.5 * rho * af * 1.0)
     d_cd = 0.5 * rho * PAPER_CD * af
     glide = ctx.results.get("glide", {})
-    readings = [v for k, v in glide.items() if k.startswith("ballast_for_target:")]
+    readings = [glide[f"ballast_for_target_{rid}"] for rid in ctx.reading_ids.values()]
     b = [r.get("ballast_kg", math.nan) if r.get("status") == "ok" else math.nan for r in readings]
     need_cd = ctx.steady.min_ballast(m.design_speed, 1.0, _lifted(ctx, ctx.readings),
                                      diagnose=False)
