@@ -63,3 +63,21 @@ def test_tornado_bars_follow_the_elasticities_and_their_direction(kiost):
     assert labels == ["parameter 10 % up", "parameter 10 % down"]
     assert [t.get_text() for t in ax.get_yticklabels()] == [r["parameter"] for r in rows]
     plt.close(fig)
+
+
+def test_eq15_is_drawn_with_gaps_where_it_is_undefined(kiost):
+    """Where |pitch| < 10 deg eq. (15) reads 0 (the paper's rule, kept in the CSV): the plot
+    leaves a gap there instead of drawing 0 kn."""
+    from glider_ocp.app.plots import plot_speed
+    from glider_ocp.simulation import simulate
+
+    res = simulate(kiost, depth=60.0, pitch_deg=30.0)
+    c = res.columns()
+    zero = c["eq15_speed_mps"] == 0.0
+    assert zero.any() and (~zero).any()
+    fig, ax = new_axes()
+    plot_speed(ax, res)
+    line = next(ln for ln in ax.get_lines() if "eq. (15)" in ln.get_label())
+    y = np.asarray(line.get_ydata(), float)
+    assert np.all(np.isnan(y[zero])) and np.all(np.isfinite(y[~zero]))
+    plt.close(fig)

@@ -42,6 +42,13 @@ def _dress(ax, xlabel: str, ylabel: str, title: str, legend: bool = False,
     return ax
 
 
+def _eq15_gaps(u) -> np.ndarray:
+    """Eq. (15)'s speed for drawing: its 0 where it is undefined (|pitch| < 10 deg, the
+    paper's rule, kept in the data) drawn as a gap, not as a speed of 0."""
+    u = np.asarray(u, dtype=float)
+    return np.where(u == 0.0, np.nan, u)
+
+
 def plot_hull(ax, hull: MyringHull, label: str = ""):
     """Myring profile r(x), mirrored."""
     x, r = hull.profile(400)
@@ -152,8 +159,8 @@ def plot_speed(ax, result: SimulationResult):
     """Speed [kn]: true through-water and the eq. (15) estimate (paper Fig. 16); returns ax."""
     c = result.series
     ax.plot(c["time_s"], c["speed_mps"] / KNOT, lw=1.2, label="true speed")
-    ax.plot(c["time_s"], c["eq15_speed_mps"] / KNOT, lw=0.8, alpha=0.8,
-            label="eq. (15) from depth and pitch")
+    ax.plot(c["time_s"], _eq15_gaps(c["eq15_speed_mps"]) / KNOT, lw=0.8, alpha=0.8,
+            label="eq. (15) from depth and pitch (gaps: |pitch| < 10 deg)")
     return _dress(ax, "time [s]", "speed [kn]", "Speed", legend=True)
 
 
@@ -271,7 +278,8 @@ def plot_speed_estimates(ax, sp: SpeedResult):
     """The three speed estimates (and the measured one) [m/s] against time; returns ``ax``."""
     t = sp.time - sp.time[0]
     for k, c in (("eq15", "C0"), ("steady", "C1"), ("dynamic", "C2")):
-        ax.plot(t, getattr(sp, k), "-", lw=0.6, color=c, label=k)
+        y = _eq15_gaps(sp.eq15) if k == "eq15" else getattr(sp, k)
+        ax.plot(t, y, "-", lw=0.6, color=c, label=k)
     if sp.measured is not None:
         ax.plot(t, sp.measured, ".", ms=1, color="k", label="measured")
     top = float(np.nanmax(np.r_[sp.eq15, sp.steady, sp.dynamic, 0.0]))
