@@ -304,3 +304,29 @@ def test_library_errors_name_the_option(capsys, argv, msg):
     assert main(["sensitivity", *argv]) == 2
     err = capsys.readouterr().err
     assert msg in err and err.count("\n") == 1, err
+
+
+def test_human_output_is_a_readable_table(capsys):
+    """No 1e-18 noise, no "-0", no Python reprs: a table of elasticities and the assumptions
+    in words."""
+    import re
+
+    from glider_ocp.app.cli import main
+
+    assert main(["sensitivity", "--params", "K_D0,mass_kg,K_L"]) == 0
+    text = capsys.readouterr().out
+    assert "elasticities, d ln(output) / d ln(parameter):" in text
+    assert re.search(r"^\s+horizontal_speed_kn\s+0\s+0\s+0$", text, re.M)  # 2 kn is held
+    assert not re.search(r"e-1\d|\s-0(\s|$)|\{|\[|np\.", text)
+    assert "independent active constraints (LICQ): yes" in text
+
+
+def test_a_dependent_active_set_is_explained_not_contradicted():
+    """The cycle's active set holds bounds the other constraints imply: licq is false for
+    the whole set, the reduced set has full rank, and the result says so (the README's
+    'refused when the assumptions fail' refers to the reduced set)."""
+    out = run_sensitivity(_args(["--problem", "cycle", "--params", "K_D0"]))
+    a = out["assumptions"]
+    implied = a["licq_check"]["implied_by_dependent"]
+    assert out["status"] == "ok" and not a["licq"] and (implied["x"] or implied["g"])
+    assert a["licq_without_implied"] and "implied by the others" in a["licq_note"]

@@ -53,6 +53,7 @@ def build_parser() -> argparse.ArgumentParser:
         add_common(p, out_default=getattr(mod, "OUT_DEFAULT", None))
         mod.add_arguments(p)
         p.set_defaults(func=mod.run, options=getattr(mod, "OPTIONS", {}),
+                       human=getattr(mod, "human", None),
                        out_default=getattr(mod, "OUT_DEFAULT", None))
     return parser
 
@@ -220,7 +221,8 @@ def _main(argv: Sequence[str] | None) -> int:
             print(dumps({"status": "failed", "message": f"{type(exc).__name__}: {msg}"}))
         return 1
     try:
-        print(dumps(out) if want_json else _human(out))
+        human = getattr(args, "human", None) or _human
+        print(dumps(out) if want_json else human(out))
         sys.stdout.flush()
     except BrokenPipeError:  # e.g. piped into head: not an error of ours
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())

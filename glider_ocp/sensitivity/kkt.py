@@ -730,6 +730,7 @@ class KKTSensitivity:
                                              f"residual {exc.args[0]:.3g})") from None
                 state["fac"] = None
         n_implied = len(imp_g) + len(imp_x)
+        licq_reduced = bool(licq)  # without the constraints the others imply
         licq = bool(licq and not n_implied)
         sosc = fac.second_order()
         ineq_g = eff_g[ineq_g_all[eff_g]]
@@ -742,6 +743,13 @@ class KKTSensitivity:
             "active_bounds": len(act_x),
             "duplicate_bounds_merged": len(dup_all),
             "licq": licq,
+            "licq_without_implied": licq_reduced,
+            "licq_note": ("" if licq else
+                          f"{n_implied} active constraints are implied by the others (listed "
+                          "under licq_check.implied_by_dependent); without them the active "
+                          "set has full rank, so the sensitivities of the solution are unique "
+                          "while those constraints' multipliers are not"
+                          if licq_reduced else "the active constraints are dependent"),
             "licq_check": {**licq_info, "implied_by_dependent": {
                 "g": sorted(int(i) for i in imp_g), "x": sorted(int(j) for j in imp_x)}},
             "strict_complementarity": not (weak["g"] or weak["x"]),

@@ -200,3 +200,51 @@ def write_files(res: SensitivityResult, out: Path) -> list[str]:
     plot_tornado(ax, res)
     save_figure(fig, out / "sensitivity_tornado.png")
     return [str(path), str(out / "sensitivity_tornado.png")]
+
+
+def _num(x, scale: float = 1.0) -> str:
+    """A readable number: 4 significant digits, rounding noise (below 1e-9 of ``scale``)
+    as 0, never "-0" (an elasticity, dimensionless, takes ``scale`` 1: below 1e-9 is 0)."""
+    if x is None:
+        return "n/a"
+    x = float(x)
+    if not np.isfinite(x):
+        return "one-sided" if np.isnan(x) else str(x)
+    if abs(x) <= 1e-9 * max(scale, 1e-300):
+        return "0"
+    text = f"{x:.4g}"
+    return "0" if text in ("-0", "0") else text
+
+
+def human(out: dict) -> str:
+    """The human-readable form of the command's result: the outputs at the optimum, a table
+    of elasticities (output by parameter), the ranking and the assumptions in words."""
+    el = out.get("elasticity", {})
+    params = list(out.get("parameters", {}))
+    lines = [f"sensitivities of the {out.get('problem', '?')} optimum: {out.get('status')}", "",
+             "at the optimum:"]
+    lines += [f"  {k:<28} {_num(v)}" for k, v in out.get("outputs", {}).items()]
+    lines += ["", "elasticities, d ln(output) / d ln(parameter):",
+              "  " + f"{'output':<28}" + "".join(f"{q:>14}" for q in params)]
+    for o, row in el.items():
+        lines.append("  " + f"{o:<28}" + "".join(f"{_num(row.get(q)):>14}" for q in params))
+    rank = out.get("ranking", [])
+    if rank:
+        lines += ["", f"ranked by |elasticity| of {rank[0]['output']}: " + ", ".join(
+            f"{r['parameter']} {_num(r['elasticity'])}"
+            for r in rank)]
+    a = out.get("assumptions", {})
+    if a:
+        licq = "yes" if a.get("licq") else ("yes once the implied constraints are set aside"
+                                            if a.get("licq_without_implied") else "no")
+        yes = {True: "yes", False: "no"}
+        lines += ["", "assumptions of the implicit function theorem:",
+                  f"  independent active constraints (LICQ): {licq}",
+                  f"  strict complementarity: {yes[bool(a.get('strict_complementarity'))]}",
+                  f"  second-order sufficient: {yes[bool(a.get('second_order_sufficient'))]}"]
+        if a.get("licq_note"):
+            lines.append(f"  ({a['licq_note']})")
+    for key in ("fd_check", "propagated_std", "monte_carlo_std", "verification", "files"):
+        if key in out:
+            lines.append(f"{key}: {out[key]}")
+    return "\n".join(lines)
