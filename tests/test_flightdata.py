@@ -113,3 +113,20 @@ def test_unusable_files(tmp_path):
 
 def test_comet_columns_map_the_shared_file():
     assert set(COMET_COLUMNS) >= {"time_s", "pressure_bar", "speed_mps"}
+
+
+def test_the_bundled_record_needs_no_column_mapping(capsys):
+    """The vendored comet record is found by name and its layout recognised: the same fit as
+    with the six-entry --columns."""
+    import json
+
+    from glider_ocp.app.cli import main
+    from glider_ocp.calibration.records import COMET_COLUMNS, comet_dvl_path
+
+    cols = ",".join(f"{k}={v}" for k, v in COMET_COLUMNS.items())
+    assert main(["fit", "--vehicle", "slocum_g2", "--json", "--data", str(comet_dvl_path()),
+                 "--columns", cols]) == 0
+    mapped = json.loads(capsys.readouterr().out)
+    for data in ("slocum_comet_baltic2016_dvl", str(comet_dvl_path())):
+        assert main(["fit", "--vehicle", "slocum_g2", "--json", "--data", data]) == 0
+        assert json.loads(capsys.readouterr().out) == mapped

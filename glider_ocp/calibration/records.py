@@ -266,8 +266,29 @@ def load_flight_record(path: str | Path, columns: Mapping[str, str] | str | None
     InputError
         Unreadable file, missing column, unparsable value or too few good rows.
     """
+    if not Path(path).exists() and str(path) in BUILTIN_RECORDS:
+        path = Path(str(resources.files("glider_ocp") / "data" / BUILTIN_RECORDS[str(path)]))
     header, body, src = _read_table(path)
+    if not columns:
+        columns = known_layout(header)
     return _build_record(header, body, src, columns, density)
+
+
+#: Column layouts the reader recognises by their headers (no ``--columns`` needed).
+LAYOUTS = {"slocum_comet_dvl": COMET_COLUMNS}
+#: Records shipped with the package, by name (``--data NAME``).
+BUILTIN_RECORDS = {"slocum_comet_baltic2016_dvl": COMET_DVL}
+
+
+def known_layout(header: list[str]) -> dict[str, str] | None:
+    """The mapping of a recognised layout whose every column the header has, when the header
+    lacks the documented names (None otherwise)."""
+    if {"time_s", "pitch_deg", "buoyancy_change_cc"} <= set(header):
+        return None
+    for cmap in LAYOUTS.values():
+        if set(cmap.values()) <= set(header):
+            return dict(cmap)
+    return None
 
 
 def _build_record(header, body, src, columns, density) -> FlightRecord:

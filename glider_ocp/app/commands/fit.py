@@ -24,7 +24,9 @@ HELP = "calibrate the flight model on data"
 
 def add_data_arguments(parser: argparse.ArgumentParser) -> None:
     """The flight-record options of ``fit`` and ``speed``."""
-    parser.add_argument("--data", required=True, help="flight-record CSV")
+    parser.add_argument("--data", required=True,
+                        help="flight-record CSV, or slocum_comet_baltic2016_dvl (the bundled "
+                             "Slocum DVL record, whose columns are recognised)")
     parser.add_argument("--columns", default=None,
                         help="NAME=COLUMN,... mapping headers onto time_s, depth_m, "
                              "pressure_dbar, pressure_bar, pitch_deg, buoyancy_change_cc, "
