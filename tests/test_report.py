@@ -71,3 +71,19 @@ def test_results_keys_are_identifiers(report):
     glide = res["glide"]
     assert set(glide["drag_readings"]) == {"file", "cd029_frontal"}
     assert glide["ballast_for_target_file"]["status"] == "ok"
+
+
+def test_the_report_of_another_vehicle_speaks_of_that_vehicle(tmp_path):
+    """The comparison with the paper belongs to the KIOST glider: a Slocum's report has no
+    paper drag point, Cd 0.29 reading, paper sea trial or 'where we differ' section."""
+    out = tmp_path / "slocum"
+    assert main(["report", "--vehicle", "slocum_g2", "--out", str(out)]) == 0
+    text = (out / "report.md").read_text()
+    import re
+
+    for word in ("paper", "Cd 0.29", "5.4 N", "KIOST", "Where we differ"):
+        assert word not in text, word
+    assert not re.search(r"(?<![\d.])2(\.0+)? kn", text)  # the KIOST's design speed
+    assert "0.60 kn" in text  # its own design speed
+    res = json.loads((out / "results.json").read_text())
+    assert list(res["glide"]["drag_readings"]) == ["file"] and "differences" not in res

@@ -18,6 +18,8 @@ from ..files import save_figure
 PAPER_CD = 0.29
 #: The paper's drag point: 5.4 N at 1.0 m/s (Fig. 2).
 PAPER_DRAG_POINT = (1.0, 5.4)
+#: The paper's vehicle (Ji et al. 2023): the built-in kiost_ug400 files.
+PAPER_VEHICLE = "kiost_ug400"
 #: Identifiers of the two drag readings in results.json: the file's, and Cd 0.29 frontal.
 READING_IDS = ("file", "cd029_frontal")
 
@@ -49,19 +51,28 @@ class ReportContext:
     def hull(self) -> MyringHull:
         return MyringHull.from_vehicle(self.model.vehicle)
 
+    @property
+    def paper(self) -> bool:
+        """Is the vehicle the paper's (the KIOST glider)? Only then does the report compare
+        with the paper (its drag readings, its sea trial, its errors)."""
+        return self.model.vehicle.name.startswith(PAPER_VEHICLE)
+
     @cached_property
     def readings(self) -> dict[str, np.ndarray]:
-        """The vehicle's own drag, and the paper's Cd 0.29 on the frontal area."""
-        rho = self.model.values["rho"]
-        k_cd = 0.5 * rho * PAPER_CD * float(self.hull.frontal_area())
+        """The vehicle's own drag and, for the paper's vehicle, the paper's Cd 0.29 on the
+        frontal area."""
         own = self.model.quadratic_coefficients()["K_D0"]
-        return {f"K_D0 = {own:.3g} kg/m (file)": self.model.p0,
-                f"K_D0 = {k_cd:.3g} kg/m (Cd 0.29 frontal)": drag_reading(self.model, k_cd)}
+        out = {f"K_D0 = {own:.3g} kg/m (file)": self.model.p0}
+        if self.paper:
+            rho = self.model.values["rho"]
+            k_cd = 0.5 * rho * PAPER_CD * float(self.hull.frontal_area())
+            out[f"K_D0 = {k_cd:.3g} kg/m (Cd 0.29 frontal)"] = drag_reading(self.model, k_cd)
+        return out
 
     @property
     def reading_ids(self) -> dict[str, str]:
         """Identifier of each of :attr:`readings` (the results' keys): label -> id."""
-        return dict(zip(self.readings, READING_IDS, strict=True))
+        return dict(zip(self.readings, READING_IDS[:len(self.readings)], strict=True))
 
     def figure(self, name: str, fig) -> str:
         """Save ``fig`` as ``name`` in the report folder; returns the name for the markdown."""

@@ -32,6 +32,13 @@ def section_dynamics(ctx: ReportContext) -> str:
         ("pump energy [J]", "not given", f"{s['energy_j']:.0f}"),
         ("eq. (15) bias [%]", "not given", f"{s['eq15_bias_pct']:+.1f}"),
     ]
+    if not ctx.paper:  # the paper's sea trial is the KIOST glider's, not this vehicle's
+        table = "\n".join(f"| {a} | {o} |" for a, _, o in rows)
+        return ("## Dynamics: a dive-climb cycle simulated\n\n"
+                f"The on-board controller (pump to dive, inflect at {depth:.0f} m, pump back, "
+                f"hold the pitch with the moving mass) flies the 3-DOF model of "
+                f"{m.vehicle.name} with its actuator limits.\n\n![cycle]({img})\n\n"
+                f"| quantity | simulated |\n|---|---|\n{table}\n")
     table = "\n".join(f"| {a} | {p} | {o} |" for a, p, o in rows)
     return ("## Dynamics: the sea trial simulated\n\n"
             f"The on-board controller (pump to dive, inflect at {depth:.0f} m, pump back, hold "

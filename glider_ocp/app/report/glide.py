@@ -7,7 +7,7 @@ import math
 import numpy as np
 
 from ...geometry import hull_summary
-from ...model import vehicle_summary
+from ...model import QUADRATIC_UNITS, vehicle_summary
 from ...units import mps_to_kn
 from ..plots import (
     new_axes,
@@ -39,7 +39,7 @@ def section_coefficients(ctx: ReportContext) -> str:
     summ = vehicle_summary(m)
     keys = ("K_D0", "K_D", "K_L0", "K_L", "K_M0", "K_M", "K_q")
     ctx.results["vehicle"] = {k: v for k, v in summ.items() if k != "values"}
-    rows = "\n".join(f"| {k} | {summ[k]:.4g} |" for k in keys)
+    rows = "\n".join(f"| {k} | {summ[k]:.4g} | {QUADRATIC_UNITS[k]} |" for k in keys)
     am = ", ".join(f"{x:.3g}" for x in summ["added_mass_kg"])
     # Fig. 2: drag against speed under both readings
     v = np.linspace(0.2, 1.1, 50)
@@ -47,7 +47,8 @@ def section_coefficients(ctx: ReportContext) -> str:
     for name, p in ctx.readings.items():
         drags[name] = np.array([float(m.force_function(vi, 0.0, 0.0, p)[1]) for vi in v])
     fig, ax = new_axes()
-    plot_drag_speed(ax, v, drags, {"paper Fig. 2: 5.4 N at 1 m/s": PAPER_DRAG_POINT})
+    plot_drag_speed(ax, v, drags, {"paper Fig. 2: 5.4 N at 1 m/s": PAPER_DRAG_POINT}
+                    if ctx.paper else None)
     img2 = ctx.figure("fig2_drag_speed.png", fig)
     # Fig. 5: glide-path angle against angle of attack
     a = np.deg2rad(np.linspace(0.3, 10, 80))
@@ -60,11 +61,14 @@ def section_coefficients(ctx: ReportContext) -> str:
     img5 = ctx.figure("fig5_path_angle_aoa.png", fig)
     return (f"## Hydrodynamic coefficients\n\nFamily `{m.vehicle.family}`; equivalent "
             f"quadratic coefficients at the design speed {m.design_speed:.4g} m/s:\n\n"
-            f"| coefficient | SI value |\n|---|---|\n{rows}\n\nAdded mass (x, y, z): {am} kg "
+            f"| coefficient | value | unit |\n|---|---|---|\n{rows}\n\n"
+            f"Added mass (x, y, z): {am} kg "
             f"({m.sources['added_mass_z']}).\n\n![drag]({img2})\n\n"
-            "Fig. 2 redone: drag against speed. The paper's drag point and its stated "
-            "Cd = 0.29 are two different vehicles unless the reference area is 0.036 m2.\n\n"
-            f"![path angle]({img5})\n\nFig. 5 redone: |xi| = atan(D/L) against alpha.\n")
+            + ("Fig. 2 redone: drag against speed. The paper's drag point and its stated "
+               "Cd = 0.29 are two different vehicles unless the reference area is 0.036 m2."
+               if ctx.paper else "Drag against speed at zero angle of attack.") + "\n\n"
+            f"![path angle]({img5})\n\n"
+            + ("Fig. 5 redone: " if ctx.paper else "") + "|xi| = atan(D/L) against alpha.\n")
 
 
 def _fmt_glide(r) -> str:
@@ -125,6 +129,7 @@ def section_glide(ctx: ReportContext) -> str:
     res["fig8"] = {"ballast_kg": ballast.tolist(),
                    **{f"horizontal_speed_mps_{ctx.reading_ids[k]}": v.tolist()
                       for k, v in speeds.items()}}
+    redone = "Fig. 6 redone: " if ctx.paper else ""
     return (f"## Steady glide\n\nLeast ballast that holds {mps_to_kn(target):.2f} kn "
             "horizontal on the dive, within the pitch, angle-of-attack, moving-mass and "
             f"ballast limits:\n\n| drag reading | result |\n|---|---|\n" + "\n".join(lines)
@@ -134,12 +139,17 @@ def section_glide(ctx: ReportContext) -> str:
             f"horizontal (active limits: {', '.join(best_full.active_limits) or 'none'}).\n\n"
             + (f"Best glide angle at the {mps_to_kn(target):.2f} kn ballast: "
                f"{_fmt_glide(best_at)}.\n\n" if best_at is not None and best_at.ok else "")
-            + f"![speeds]({img6})\n\nFig. 6 redone (grey: beyond a vehicle limit).\n\n"
-            f"![cos sqrt sin]({img7})\n\nFig. 7 redone.\n\n![speed ballast]({img8})\n\n"
-            "Fig. 8 redone: best horizontal speed against ballast.\n")
+            + f"![speeds]({img6})\n\n{redone}Speeds against the glide angle (grey: beyond "
+            f"a vehicle limit).\n\n![cos sqrt sin]({img7})\n\n{redone.replace('6', '7')}"
+            "The horizontal-speed factor cos z sqrt(sin z).\n\n"
+            f"![speed ballast]({img8})\n\n{redone.replace('6', '8')}Best horizontal speed "
+            "against ballast.\n")
 
 
 def section_differences(ctx: ReportContext) -> str:
+    """Where this package and the paper differ: for the paper's vehicle only."""
+    if not ctx.paper:
+        return ""
     m = ctx.model
     z = math.atan(1 / math.sqrt(2))
     peak = math.cos(z) * math.sqrt(math.sin(z))
