@@ -268,3 +268,63 @@ def test_report_section_validation(tmp_path):
     assert png.stat().st_size > 10_000
     assert ctx.files == [str(png)]
     json.dumps(v)
+
+
+def _gliderflight_steady(theta, F, rho, Cd0, Cd1, ah, aw, S):
+    """gliderflight's steady model, written from its source (SteadyStateGliderModel):
+    (Cd0 + Cd1 a^2) / ((ah + aw) tan(a + theta)) = a, q = F sin(theta + a) / (Cd0 + Cd1 a^2),
+    U = sqrt(2 q / (rho S)); here solved to machine precision (brentq)."""
+    from scipy.optimize import brentq
+
+    s = math.copysign(1.0, theta)
+    th = abs(theta)
+
+    def g(a):
+        return (Cd0 + Cd1 * a**2) / ((ah + aw) * math.tan(a + th)) - a
+
+    a = brentq(g, 1e-9, 0.5, xtol=1e-15)
+    q = abs(F) * math.sin(th + a) / (Cd0 + Cd1 * a**2)
+    return s * a, math.sqrt(2 * q / (rho * S))
+
+
+def test_slocum_coefficients_are_gliderflights_definition():
+    """gliderflight's define(Cd1=10.5) sets the whole alpha^2 coefficient: the vehicle file's
+    hull part plus the wing's induced part must give 10.5 (it gave 11.29), and the steady
+    speed and angle of attack are gliderflight's on the same coefficients."""
+    from glider_ocp.calibration.fit import FlightModel
+    from glider_ocp.hydro import wing_lift_slope
+
+    m = GliderModel(load_vehicle("slocum_g2"))
+    v = m.values
+    aw = float(wing_lift_slope(v["aspect_ratio"], v["wing_sweep"]))
+    # gliderflight's awEstimate with its defaults AR 7, Omega 43 deg
+    assert aw == pytest.approx(2 * math.pi * 7 / (2 + math.sqrt(49 * (1 + math.tan(
+        math.radians(43)) ** 2) + 4)), rel=1e-12)
+    cd1 = aw**2 / (math.pi * v["oswald_e"] * v["aspect_ratio"]) + v["Cd1_hull"]
+    assert cd1 == pytest.approx(10.5, rel=1e-9)
+    fm = FlightModel(m)
+    theta = np.radians([18.0, 25.0, 35.0])
+    V, a, _, F = fm.solve_steady(theta, np.full(3, 1025.0), np.full(3, 2e5),
+                                 np.array([120e-6, 180e-6, 250e-6]))
+    for th, f, vv, aa in zip(theta, F, V, a, strict=True):
+        a_gf, u_gf = _gliderflight_steady(th, f, 1025.0, v["Cd0"], 10.5, v["ah"], aw,
+                                          v["reference_area"])
+        assert vv == pytest.approx(u_gf, rel=1e-6)
+        assert abs(aa) == pytest.approx(abs(a_gf), rel=1e-6)
+
+
+def test_slocum_steady_agrees_with_the_gliderflight_package():
+    """The same against gliderflight itself, where it is installed (its fsolve converges to
+    about 3e-5 rad, hence the tolerance)."""
+    gliderflight = pytest.importorskip("gliderflight")
+    from glider_ocp.calibration.fit import FlightModel
+
+    m = GliderModel(load_vehicle("slocum_g2"))
+    theta = np.radians([18.0, 25.0, 35.0])
+    V, a, _, F = FlightModel(m).solve_steady(theta, np.full(3, 1025.0), np.full(3, 2e5),
+                                             np.array([120e-6, 180e-6, 250e-6]))
+    gm = gliderflight.SteadyStateGliderModel(rho0=1025.0)
+    gm.define(Cd0=0.15, Cd1=10.5, ah=3.8, S=0.1, AR=7, Omega=math.radians(43), eOsborne=0.8)
+    alpha, U = gm.solve_model(np.full(3, 1025.0), F, theta, np.zeros(3))
+    np.testing.assert_allclose(V, U, rtol=1e-4)
+    np.testing.assert_allclose(np.abs(a), np.abs(alpha), rtol=1e-3)
