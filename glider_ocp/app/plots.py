@@ -68,7 +68,7 @@ def plot_drag_speed(ax, speeds: np.ndarray, drags: dict[str, np.ndarray], points
     if points:
         for name, (v, d) in points.items():
             ax.plot(v, d, "o", label=name)
-    return _dress(ax, "speed [m/s]", "drag [N]", "Drag against speed (paper Fig. 2)",
+    return _dress(ax, "speed [m/s]", "drag [N]", "Drag against speed",
                   legend=True)
 
 
@@ -77,7 +77,7 @@ def plot_path_angle_aoa(ax, alpha: np.ndarray, xi: dict[str, np.ndarray]):
     for name, x in xi.items():
         ax.plot(np.rad2deg(alpha), np.rad2deg(np.abs(x)), label=name)
     return _dress(ax, "angle of attack [deg]", "glide-path angle |xi| [deg]",
-                  "Glide-path angle against angle of attack (paper Fig. 5)", legend=True)
+                  "Glide-path angle against angle of attack", legend=True)
 
 
 def plot_polar_levels(ax, polars: dict[str, dict[str, np.ndarray]]):
@@ -107,11 +107,11 @@ def plot_speed_path_angle(ax, polar: dict[str, np.ndarray], label: str = ""):
         ax.plot(xi, np.where(ok, y, np.nan), style, label=f"{name} {label}".strip())
     ax.plot([], [], "-", color="0.6", label="grey: beyond a vehicle limit")
     return _dress(ax, "glide-path angle |xi| [deg]", "speed [kn]",
-                  "Speeds against glide angle (paper Fig. 6; grey: beyond a vehicle limit)",
+                  "Speeds against glide angle (grey: beyond a vehicle limit)",
                   legend=True, fontsize="small")
 
 
-def plot_cos_sqrt_sin(ax):
+def plot_cos_sqrt_sin(ax, paper: bool = True):
     """cos(z) sqrt(sin z) against z, its true peak and the paper's (paper Fig. 7)."""
     z = np.linspace(0.0, np.pi / 2, 500)
     f = np.cos(z) * np.sqrt(np.sin(z))
@@ -119,9 +119,10 @@ def plot_cos_sqrt_sin(ax):
     zs = np.arctan(1 / np.sqrt(2))
     ax.plot(np.rad2deg(zs), np.cos(zs) * np.sqrt(np.sin(zs)), "o",
             label=f"peak {np.rad2deg(zs):.2f} deg, {np.cos(zs) * np.sqrt(np.sin(zs)):.4f}")
-    ax.plot(34.0, 0.657, "x", label="paper: 34 deg, 0.657")
+    if paper:  # the paper's reading of the peak (REFERENCES: its eq. 7 error)
+        ax.plot(34.0, 0.657, "x", label="paper: 34 deg, 0.657")
     return _dress(ax, "glide-path angle z [deg]", "cos z sqrt(sin z)",
-                  "Horizontal-speed factor against glide angle (paper Fig. 7)", legend=True)
+                  "Horizontal-speed factor against glide angle", legend=True)
 
 
 def plot_speed_ballast(ax, ballast: np.ndarray, speed: dict[str, np.ndarray], rho: float,
@@ -132,7 +133,7 @@ def plot_speed_ballast(ax, ballast: np.ndarray, speed: dict[str, np.ndarray], rh
     if target is not None:
         ax.axhline(target / KNOT, color="k", ls=":", label=f"target {target / KNOT:.2f} kn")
     return _dress(ax, "ballast [L]", "best horizontal speed [kn]",
-                  "Horizontal speed against ballast (paper Fig. 8)", legend=True)
+                  "Horizontal speed against ballast", legend=True)
 
 
 # -- simulation -------------------------------------------------------------------------------

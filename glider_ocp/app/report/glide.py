@@ -42,13 +42,17 @@ def section_coefficients(ctx: ReportContext) -> str:
     rows = "\n".join(f"| {k} | {summ[k]:.4g} | {QUADRATIC_UNITS[k]} |" for k in keys)
     am = ", ".join(f"{x:.3g}" for x in summ["added_mass_kg"])
     # Fig. 2: drag against speed under both readings
-    v = np.linspace(0.2, 1.1, 50)
+    # up to beyond the fastest steady glide (the KIOST flies 1.26-1.54 m/s; 1.1 m/s cut it)
+    fast = ctx.steady.max_speed(1.0)
+    v_top = max(1.1, 1.2 * fast.x["V"]) if fast.ok else 1.6
+    v = np.linspace(0.2, v_top, 60)
     drags = {}
     for name, p in ctx.readings.items():
         drags[name] = np.array([float(m.force_function(vi, 0.0, 0.0, p)[1]) for vi in v])
     fig, ax = new_axes()
     plot_drag_speed(ax, v, drags, {"paper Fig. 2: 5.4 N at 1 m/s": PAPER_DRAG_POINT}
                     if ctx.paper else None)
+    _paper_figure(ctx, ax, 2)
     img2 = ctx.figure("fig2_drag_speed.png", fig)
     # Fig. 5: glide-path angle against angle of attack
     a = np.deg2rad(np.linspace(0.3, 10, 80))
@@ -58,6 +62,7 @@ def section_coefficients(ctx: ReportContext) -> str:
         xis[name] = np.array([-math.atan(float(d) / float(lift)) for lift, d, _ in LD])
     fig, ax = new_axes()
     plot_path_angle_aoa(ax, a, xis)
+    _paper_figure(ctx, ax, 5)
     img5 = ctx.figure("fig5_path_angle_aoa.png", fig)
     return (f"## Hydrodynamic coefficients\n\nFamily `{m.vehicle.family}`; equivalent "
             f"quadratic coefficients at the design speed {m.design_speed:.4g} m/s:\n\n"
@@ -110,9 +115,11 @@ def section_glide(ctx: ReportContext) -> str:
     pol = sg.polar(m0, xi)
     fig, ax = new_axes()
     plot_speed_path_angle(ax, pol, f"({m0:.2f} kg)")
+    _paper_figure(ctx, ax, 6)
     img6 = ctx.figure("fig6_speed_path_angle.png", fig)
     fig, ax = new_axes()
-    plot_cos_sqrt_sin(ax)
+    plot_cos_sqrt_sin(ax, paper=ctx.paper)
+    _paper_figure(ctx, ax, 7)
     img7 = ctx.figure("fig7_cos_sqrt_sin.png", fig)
     # Fig. 8: best horizontal speed against ballast, both readings
     ballast = np.linspace(0.05 * hi, hi, 20)
@@ -125,6 +132,7 @@ def section_glide(ctx: ReportContext) -> str:
         speeds[name] = np.array(u)
     fig, ax = new_axes()
     plot_speed_ballast(ax, ballast, speeds, m.values["rho"], target)
+    _paper_figure(ctx, ax, 8)
     img8 = ctx.figure("fig8_speed_ballast.png", fig)
     res["fig8"] = {"ballast_kg": ballast.tolist(),
                    **{f"horizontal_speed_mps_{ctx.reading_ids[k]}": v.tolist()
@@ -217,3 +225,9 @@ def section_differences(ctx: ReportContext) -> str:
 def _lifted(ctx: ReportContext, readings: dict[str, np.ndarray]) -> np.ndarray:
     """The Cd 0.29 reading with the ballast and moving-mass limits lifted."""
     return ctx.model.lifted(list(readings.values())[-1], pitch=False)
+
+
+def _paper_figure(ctx: ReportContext, ax, n: int) -> None:
+    """Name the paper's figure in the title, for the paper's vehicle."""
+    if ctx.paper:
+        ax.set_title(f"{ax.get_title()} (paper Fig. {n})")
