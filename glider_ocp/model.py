@@ -16,7 +16,6 @@ import casadi as ca
 import numpy as np
 
 from .errors import InputError
-from .geometry import MyringHull
 from .hydro import QUADRATIC_NAMES, HydroModel, estimate_added_mass, quadratic_equivalent
 from .variables import Var, VarSet
 from .vehicle import FIELDS, Vehicle
@@ -88,11 +87,10 @@ class GliderModel:
         self.sources = {k: "file" for k in values}
         try:
             est = estimate_added_mass(vehicle)
-            MyringHull.from_vehicle(vehicle).volume()  # the hull must have a finite shape
         except (ArithmeticError, ValueError) as exc:
             raise InputError(f"{vehicle.source or vehicle.name}: its dimensions give no finite "
-                             f"hull or added masses ({exc}); check the [hull] and [wing] "
-                             "lengths") from None
+                             f"added masses ({exc}); check the [hull] and [wing] lengths"
+                             ) from None
         for k, v in est.items():
             if values[k] < 0:
                 values[k] = v

@@ -20,6 +20,8 @@ from .errors import InputError
 from .units import to_si
 
 FAMILIES = ("quadratic", "merckelbach", "seaglider")
+#: Smallest hull section or wing dimension [m] a vehicle file may give (other than 0).
+MIN_LENGTH = 1e-3
 #: A vehicle's mass must lie within these multiples of the water its hull's bounding
 #: cylinder displaces (built-in vehicles: 0.41 to 1.22): a glider floats near neutral.
 MASS_PER_CYLINDER = (0.2, 2.0)
@@ -245,6 +247,15 @@ def _check_consistency(v: Vehicle) -> None:
     if val["tail_offset_m"] >= val["tail_length_m"]:
         raise InputError(f"[hull] tail_offset_m = {val['tail_offset_m']:g}: must be < "
                          f"tail_length_m = {val['tail_length_m']:g}")
+    # the Myring sections and a wing, if any, must be measurable (1 mm): the profile divides
+    # by the section lengths and the strip theory by the wing's
+    for what, size in (("nose_length_m - nose_offset_m", a_eff),
+                       ("tail_length_m - tail_offset_m", c_eff)):
+        if size < MIN_LENGTH:
+            raise InputError(f"[hull] {what} = {size:g}: must be >= {MIN_LENGTH:g} m")
+    for key, least in (("wing_span_m", MIN_LENGTH), ("wing_area_m2", MIN_LENGTH**2)):
+        if 0 < val[key] < least:
+            raise InputError(f"[wing] {key} = {val[key]:g}: must be 0 (no wing) or >= {least:g}")
     if a_eff + c_eff > val["length_m"]:
         raise InputError(
             f"[hull] nose_length_m + tail_length_m (less offsets) = {a_eff + c_eff:g}: the "

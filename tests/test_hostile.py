@@ -151,8 +151,10 @@ VEHICLES = [
     ("design_speed", "design_speed_kn = 2.0", "design_speed_kn = 1e300", "design_speed_kn"),
     ("pump", "pump_flow_cc_per_s = 10.0", "pump_flow_cc_per_s = 1e300", "pump_flow_cc_per_s"),
     ("bladder", "bladder_x_m = 0.8", "bladder_x_m = 1e300", "bladder_x_m = 1e+300: must lie"),
-    ("tiny_tail", "tail_length_m = 0.8", "tail_length_m = 1e-300", "no finite hull"),
-    ("tiny_span", "wing_span_m = 1.45", "wing_span_m = 1e-300", "no finite hull"),
+    ("tiny_tail", "tail_length_m = 0.8", "tail_length_m = 1e-300",
+     "tail_length_m - tail_offset_m = 1e-300: must be >= 0.001 m"),
+    ("tiny_span", "wing_span_m = 1.45", "wing_span_m = 1e-300",
+     "wing_span_m = 1e-300: must be 0 (no wing) or >= 0.001"),
     ("deep", "[mass]\n", "x = " + "[" * 5000 + "]" * 5000 + "\n[mass]\n", "nested too deeply"),
 ]
 
