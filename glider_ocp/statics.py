@@ -11,6 +11,7 @@ from __future__ import annotations
 from types import SimpleNamespace
 
 import casadi as ca
+import numpy as np
 
 from .model import GliderModel
 
@@ -69,6 +70,12 @@ def net_buoyancy(rho, volume, mass, g):
 
 
 # -- the steady initial guess -----------------------------------------------------------------
+#: The operations the guess is written in, for CasADi expressions and for numbers: one
+#: formula, evaluated symbolically (codegen, the steady glide's Function) or numerically.
+_CASADI = SimpleNamespace(tan=ca.tan, sin=ca.sin, sqrt=ca.sqrt, abs=ca.fabs, where=ca.if_else,
+                          min=ca.fmin, max=ca.fmax)
+_NUMPY = SimpleNamespace(tan=np.tan, sin=np.sin, sqrt=np.sqrt, abs=np.abs, where=np.where,
+                         min=np.minimum, max=np.maximum)
 def steady_guess(K, angle, m0, g, given: str = "xi", alpha_max: float = GUESS_ALPHA_MAX,
                  tan_min: float = GUESS_TAN_MIN):
     """Initial guess of a steady glide at a path angle or a pitch [rad] with net buoyancy
@@ -82,17 +89,20 @@ def steady_guess(K, angle, m0, g, given: str = "xi", alpha_max: float = GUESS_AL
     the drag balance |m0| g |sin xi| = (K_D0 + K_D alpha^2) V^2.
 
     Returns (V [m/s], alpha [rad], theta = xi + alpha [rad]): CasADi expressions of
-    symbols, or DM of numbers (element by element for arrays).
+    symbols, or numpy values of numbers (element by element for arrays: the calibration's
+    per-sample guess, where CasADi's element-wise DM arithmetic cost 7 ms per record).
     """
     if given not in ("xi", "theta"):
         raise ValueError(f"given {given!r}: 'xi' or 'theta'")
+    op = _CASADI if any(isinstance(v, ca.SX | ca.MX | ca.DM)
+                        for v in (angle, m0, g, *K.values())) else _NUMPY
     kd0, kl = K["K_D0"], K["K_L"]
     kl0, kdi = K.get("K_L0", 0.0), K.get("K_D", 0.0)
-    t = ca.tan(angle)
-    t = ca.if_else(ca.fabs(t) > tan_min, t, ca.if_else(angle >= 0, 1.0, -1.0) * tan_min)
-    alpha = ca.if_else(kl > 0, -(kd0 + kl0 * t) / (kl * t + (kl <= 0)), 0.0)
-    alpha = ca.fmin(ca.fmax(alpha, -alpha_max), alpha_max)
+    t = op.tan(angle)
+    t = op.where(op.abs(t) > tan_min, t, op.where(angle >= 0, 1.0, -1.0) * tan_min)
+    alpha = op.where(kl > 0, -(kd0 + kl0 * t) / (kl * t + (kl <= 0)), 0.0)
+    alpha = op.min(op.max(alpha, -alpha_max), alpha_max)
     xi = angle if given == "xi" else angle - alpha
     kd = kd0 + kdi * alpha**2
-    V = ca.sqrt(ca.fmax(ca.fabs(m0) * g * ca.fabs(ca.sin(xi)), 1e-6) / ca.fmax(kd, 1e-12))
+    V = op.sqrt(op.max(op.abs(m0) * g * op.abs(op.sin(xi)), 1e-6) / op.max(kd, 1e-12))
     return V, alpha, xi + alpha
