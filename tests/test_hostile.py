@@ -225,6 +225,7 @@ RECORD_UNITS = [
     ("litres", _scale("ballast_pumped_cc", 1e-3), 2, "it looks like litres"),
     ("shuffled", _shuffle, 2, "rows are not in time order"),
     ("mm3", _scale("ballast_pumped_cc", 1e3), 2, "it looks like not cc"),
+    ("dbar_as_bar", _scale("pressure_bar", 10.0), 2, "faster than any glider flies"),
     ("level", _scale("pressure_bar", 0.0), 2, "the depth spans only 0 m"),
     ("twice", lambda head, body: head.__setitem__(head.index("depth_m_approx"), "pitch_deg"),
      2, "column pitch_deg appears 2 times"),
@@ -289,3 +290,16 @@ def test_a_vehicle_file_with_a_byte_order_mark_reads(tmp_path, capfd):
     path = tmp_path / "bom.toml"
     path.write_bytes(b"\xef\xbb\xbf" + load_vehicle("kiost_ug400").text.encode())
     assert main(["vehicle", "--vehicle", str(path)]) == 0
+
+
+def test_a_fit_that_misses_the_depth_rate_is_undetermined(tmp_path, capfd):
+    """Pressure read 5x too large passes the plausibility check (0.66 m/s median) but no
+    parameters explain it: the model misses by half the glider's own vertical speed."""
+    import json
+
+    path = _comet(tmp_path, "x5", _scale("pressure_bar", 5.0))
+    code = main(["fit", "--vehicle", "slocum_g2", "--data", path, "--columns", COMET_COLUMNS,
+                 "--json"])
+    res = json.loads(capfd.readouterr().out)
+    assert code == 3 and res["status"] == "undetermined"
+    assert "misses the depth rate" in res["message"]

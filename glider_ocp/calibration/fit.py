@@ -821,6 +821,12 @@ def calibrate(rec: FlightRecord, model: GliderModel, fit: Sequence[str] | str | 
     per = {"dive": figures(used & (rec.pitch < 0)), "climb": figures(used & (rec.pitch > 0))}
     tot = figures(used)
     issues = _fit_issues(rec, names, pv, se, per, rules or UsageRules())
+    # a model that misses the depth rate by as much as the glider sinks explains nothing
+    w_typ = float(np.median(np.abs(w_all[used]))) if used.any() else math.nan
+    if tot["rms_w_mps"] is not None and tot["rms_w_mps"] > MAX_RMS_FRACTION * w_typ:
+        issues.append(f"the model misses the depth rate by {tot['rms_w_mps']:.3g} m/s RMS, "
+                      f"more than {MAX_RMS_FRACTION:.0%} of the {w_typ:.3g} m/s the glider "
+                      "sinks or rises (a record in other units, or another vehicle)")
     message = f"{status} (Levenberg-Marquardt, {it} iterations)"
     if issues:
         message = ("the record does not determine this fit: " + "; ".join(issues)
@@ -850,6 +856,9 @@ def _fit_issues(rec: FlightRecord, names, values, std_errors, per: dict,
     return issues
 
 
+#: A fit whose depth-rate RMS residual exceeds this fraction of the record's median
+#: |depth rate| is undetermined (the comet fit: 0.039 of 0.13 m/s, 30 %).
+MAX_RMS_FRACTION = 0.5
 #: A record's buoyancy change spanning less than this fraction of the vehicle's engine swing,
 #: or more than this factor, is in other units (litres, mm^3) or of another vehicle.
 MIN_ENGINE_FRACTION = 0.02

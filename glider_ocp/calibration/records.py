@@ -390,8 +390,10 @@ def _build_record(header, body, src, columns, density) -> FlightRecord:
 #: Least depth span [m] of a record worth calibrating on or reconstructing speed from.
 MIN_DEPTH_SPAN = 0.5
 #: A record whose valid rows' vertical speed has a median outside this range [m/s] (over
-#: samples pitched more than 10 deg) cannot be a glider's: gliders fly 0.05-0.5 m/s.
-PLAUSIBLE_DEPTH_RATE = (0.002, 3.0)
+#: samples pitched more than 10 deg) cannot be a glider's: gliders fly 0.05-0.5 m/s (the
+#: KIOST's 2 kn glide, among the fastest, sinks at 0.73 m/s; the comet record's median is
+#: 0.13 m/s, and 1.3 m/s with its pressure read as dbar for bar).
+PLAUSIBLE_DEPTH_RATE = (0.002, 1.0)
 
 
 def check_plausible(rec: FlightRecord) -> None:
