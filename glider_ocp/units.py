@@ -75,6 +75,42 @@ def dbar_to_pa(p_dbar: float) -> float:
     return p_dbar * DBAR
 
 
+def pa_to_dbar(p_pa: float) -> float:
+    """Pressure in Pa to decibar."""
+    return p_pa / DBAR
+
+
+#: Unit strings found in glider files (CF/UDUNITS spellings and the vendors' own), by the
+#: dimension they measure -> factor to SI (angles to radians, temperatures stay deg C,
+#: salinity stays practical salinity). Keys are lower case with spaces removed.
+FILE_UNITS: dict[str, dict[str, float]] = {
+    "pressure": {"dbar": DBAR, "decibar": DBAR, "decibars": DBAR, "bar": BAR, "bars": BAR,
+                 "pa": 1.0, "kpa": 1.0e3, "mbar": 100.0, "hpa": 100.0},
+    "angle": {"degrees": math.pi / 180.0, "degree": math.pi / 180.0, "deg": math.pi / 180.0,
+              "rad": 1.0, "radian": 1.0, "radians": 1.0},
+    "speed": {"m/s": 1.0, "ms-1": 1.0, "m.s-1": 1.0, "m/sec": 1.0, "cm/s": 0.01,
+              "cms-1": 0.01, "cm.s-1": 0.01, "mm/s": 1.0e-3},
+    "density": {"kg/m^3": 1.0, "kg/m3": 1.0, "kgm-3": 1.0, "kg.m-3": 1.0, "g/cm^3": 1.0e3,
+                "g/cm3": 1.0e3, "gram/cc": 1.0e3, "g/cc": 1.0e3, "gcm-3": 1.0e3,
+                "g/m^3": 1.0e-3, "g/m3": 1.0e-3, "gm-3": 1.0e-3},
+    "volume": {"cc": CC, "cm^3": CC, "cm3": CC, "ml": CC, "l": LITRE, "litre": LITRE,
+               "liter": LITRE, "m^3": 1.0, "m3": 1.0},
+    "length": {"m": 1.0, "meter": 1.0, "meters": 1.0, "metre": 1.0, "metres": 1.0,
+               "cm": 0.01, "mm": 1.0e-3},
+    "conductivity": {"s/m": 1.0, "sm-1": 1.0, "s.m-1": 1.0, "ms/cm": 0.1, "mscm-1": 0.1},
+    "temperature": {"degrees_celsius": 1.0, "degc": 1.0, "celsius": 1.0, "c": 1.0,
+                    "deg_c": 1.0, "degree_celsius": 1.0},
+    "salinity": {"1e-3": 1.0, "psu": 1.0, "pss-78": 1.0, "1": 1.0, "": 1.0, "ppt": 1.0},
+}
+
+
+def file_unit_factor(dimension: str, units: str | None) -> float | None:
+    """Factor to SI of a file's ``units`` text for a dimension of :data:`FILE_UNITS`
+    (None when the text is not one of that dimension's units)."""
+    key = (units or "").strip().lower().replace(" ", "")
+    return FILE_UNITS[dimension].get(key)
+
+
 #: Suffix of a key name -> factor that turns the value into SI (angles into radians).
 #: Used by the vehicle loader, so that a key's unit is read from its name, once.
 SUFFIX_TO_SI: dict[str, float] = {

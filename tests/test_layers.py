@@ -15,8 +15,8 @@ PKG = Path(__file__).resolve().parents[1] / "glider_ocp"
 #: The layers, bottom up. A module may import its own layer and those below it.
 LAYERS = [
     # solvers (IPOPT presets) sits at the bottom: the steady glide and the Myring fit use
-    # them as much as the OCP does
-    {"units", "errors", "variables", "results", "solvers"},
+    # them as much as the OCP does; seawater (TEOS-10) is a base for the model and readers
+    {"units", "errors", "variables", "results", "solvers", "seawater"},
     {"vehicle"},
     {"geometry", "hydro"},
     {"model"},

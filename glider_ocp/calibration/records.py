@@ -120,6 +120,22 @@ class FlightRecord:
     valid: np.ndarray
     mask_counts: dict[str, int] = field(default_factory=dict)
     source: str = ""
+    #: in-situ temperature [deg C] and practical salinity [-] where the file has a CTD
+    temperature: np.ndarray | None = None
+    salinity: np.ndarray | None = None
+    #: dive number of every sample (1, 2, ...): the file's own, else from the surfacings
+    dive: np.ndarray | None = None
+    #: what ``speed`` is: "DVL", "basestation flight model (speed)", "OG1 GLIDE_SPEED", ...
+    speed_source: str = ""
+    #: where the density comes from ("TEOS-10 from temperature, salinity and pressure", ...)
+    density_source: str = ""
+    #: the file's format: "csv", "og1", "seaglider_basestation", "slocum_dbd"
+    format: str = "csv"
+    #: vehicle constants the file carries (SI, name -> value) and their variable names
+    constants: dict[str, float] = field(default_factory=dict)
+    constant_sources: dict[str, str] = field(default_factory=dict)
+    #: unit corrections and defaults applied while reading, one sentence each
+    notes: list[str] = field(default_factory=list)
 
     def __len__(self) -> int:
         return int(self.time.size)
@@ -151,8 +167,18 @@ class FlightRecord:
 
     def summary(self) -> dict[str, object]:
         """Counts for reports: rows, good rows and masked rows per reason."""
-        return {"rows": len(self), "valid_rows": self.n_valid,
-                "masked": dict(self.mask_counts), "has_speed": self.has_speed}
+        out = {"rows": len(self), "valid_rows": self.n_valid,
+               "masked": dict(self.mask_counts), "has_speed": self.has_speed,
+               "format": self.format}
+        if self.dive is not None:
+            out["dives"] = int(np.unique(self.dive[self.valid]).size)
+        if self.speed_source:
+            out["speed_source"] = self.speed_source
+        if self.density_source:
+            out["density_source"] = self.density_source
+        if self.notes:
+            out["notes"] = list(self.notes)
+        return out
 
 
 def parse_columns(text: str | None) -> dict[str, str]:
@@ -333,11 +359,13 @@ def _build_record(header, body, src, columns, density) -> FlightRecord:
         raise InputError(f"density {density!r}: must be a number in [900, 1100] kg/m^3",
                          field="density")
     rho = get("density_kgm3", optional=True)
+    dsource = f"column {names['density_kgm3']}"
     if rho is None:
         if density is None:
             raise InputError(f"data {src}: no density_kgm3 column; give --density RHO "
                              "(kg/m^3, 900..1100) or map one with --columns", field="data")
         rho = np.full(t.size, float(density))
+        dsource = f"constant {float(density):g} kg/m^3 (--density)"
     speed = get("speed_mps", optional=True)
 
     pressure = None
@@ -345,11 +373,27 @@ def _build_record(header, body, src, columns, density) -> FlightRecord:
         pressure = np.array([bar_to_pa(v) for v in p_bar])
     elif p_dbar is not None:
         pressure = np.array([dbar_to_pa(v) for v in p_dbar])
+    pitch = np.array([deg_to_rad(v) for v in pitch_deg])
+    dv = np.array([cc_to_m3(v) for v in dv_cc])
+    return assemble_record(src, t, pitch, dv, rho, pressure=pressure, depth=depth, speed=speed,
+                           speed_source=f"column {names['speed_mps']}" if speed is not None
+                           else "", density_source=dsource)
 
+
+def assemble_record(src: str, t, pitch, dv, rho, *, pressure=None, depth=None, speed=None,
+                    **extra) -> FlightRecord:
+    """A :class:`FlightRecord` from SI arrays (any reader's): bad rows masked (in the order
+    of :data:`MASK_REASONS`), depth from pressure (or pressure from depth) hydrostatically,
+    negative speeds blanked, and the record checked (:func:`check_plausible`).
+
+    ``t`` [s], ``pitch`` [rad], ``dv`` [m^3], ``rho`` [kg/m^3], ``pressure`` [Pa] or
+    ``depth`` [m], ``speed`` [m/s] or None; ``extra`` sets the other FlightRecord fields.
+    """
+    t = np.asarray(t, dtype=float)
     n = t.size
     valid = np.ones(n, bool)
     counts = dict.fromkeys(MASK_REASONS, 0)
-    req = [t, pitch_deg, dv_cc, rho, depth if pressure is None else pressure]
+    req = [t, pitch, dv, rho, depth if pressure is None else pressure]
     finite = np.logical_and.reduce([np.isfinite(a) for a in req])
     bad = ~finite
     counts["non_finite"] = int(bad.sum())
@@ -363,7 +407,7 @@ def _build_record(header, body, src, columns, density) -> FlightRecord:
             counts["time_not_increasing"] += 1
             continue
         last = t[i]
-    over = valid & (np.abs(pitch_deg) > 90.0)
+    over = valid & (np.abs(pitch) > 0.5 * math.pi)
     counts["pitch_out_of_range"] = int(over.sum())
     valid &= ~over
     dens = valid & ((rho < 900.0) | (rho > 1100.0))
@@ -378,13 +422,30 @@ def _build_record(header, body, src, columns, density) -> FlightRecord:
         pressure = rho_mean * G0 * depth
     elif depth is None:
         depth = pressure / (rho_mean * G0)
-    pitch = np.array([deg_to_rad(v) for v in pitch_deg])
-    dv = np.array([cc_to_m3(v) for v in dv_cc])
     if speed is not None:
         speed = np.where(valid & np.isfinite(speed) & (speed >= 0), speed, np.nan)
-    rec = FlightRecord(t, depth, pressure, pitch, dv, rho, speed, valid, counts, src)
+    rec = FlightRecord(t, np.asarray(depth, float), np.asarray(pressure, float),
+                       np.asarray(pitch, float), np.asarray(dv, float), np.asarray(rho, float),
+                       speed, valid, counts, src, **extra)
+    if rec.dive is None:
+        rec.dive = dive_numbers(rec.depth, rec.valid)
     check_plausible(rec)
     return rec
+
+
+#: Depth [m] above which a glider is at the surface, for numbering dives.
+SURFACE_DEPTH = 2.0
+
+
+def dive_numbers(depth: np.ndarray, valid: np.ndarray, surface: float = SURFACE_DEPTH):
+    """Dive number (1, 2, ...) of every sample: a dive starts where the depth goes below
+    ``surface`` [m] after the vehicle was above it (the record's first dive is 1)."""
+    z = np.where(valid, depth, np.nan)
+    below = np.nan_to_num(z, nan=0.0) > surface
+    starts = below & ~np.concatenate([[False], below[:-1]])
+    # a dive lasts from its first sample below the surface layer to the next one
+    num = np.maximum(np.cumsum(starts), 1)
+    return num.astype(int)
 
 
 #: Least depth span [m] of a record worth calibrating on or reconstructing speed from.

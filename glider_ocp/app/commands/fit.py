@@ -11,7 +11,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from ...calibration import FitResult, FlightRecord, calibrate, load_flight_record
+from ...calibration import FitResult, FlightRecord, calibrate
+from ...calibration.formats import read_record
 from ...model import GliderModel
 from ...vehicle import FAMILIES, load_vehicle
 from ..files import prepare_out, save_figure, write_csv
@@ -24,9 +25,15 @@ HELP = "calibrate the flight model on data"
 
 def add_data_arguments(parser: argparse.ArgumentParser) -> None:
     """The flight-record options of ``fit`` and ``speed``."""
-    parser.add_argument("--data", required=True,
-                        help="flight-record CSV, or slocum_comet_baltic2016_dvl (the bundled "
-                             "Slocum DVL record, whose columns are recognised)")
+    parser.add_argument("--data", required=True, nargs="+", action="extend",
+                        metavar="FILE",
+                        help="flight-record files, read by their content: CSV, OG1.0 netCDF, "
+                             "Seaglider basestation p*.nc, Slocum .dbd/.sbd (with their "
+                             ".ebd/.tbd beside them); several files or a quoted glob make one "
+                             "record; or slocum_comet_baltic2016_dvl (the bundled Slocum DVL "
+                             "record)")
+    parser.add_argument("--cac", default=None, metavar="DIR",
+                        help="Slocum header cache folder (default: cac/ beside the files)")
     parser.add_argument("--columns", default=None,
                         help="NAME=COLUMN,... mapping headers onto time_s, depth_m, "
                              "pressure_dbar, pressure_bar, pitch_deg, buoyancy_change_cc, "
@@ -40,7 +47,7 @@ def add_data_arguments(parser: argparse.ArgumentParser) -> None:
 def load_inputs(args: argparse.Namespace) -> tuple[GliderModel, FlightRecord]:
     """The vehicle's model (slocum_g2 without ``--vehicle``) and the flight record."""
     model = GliderModel(load_vehicle(getattr(args, "vehicle", None) or "slocum_g2"))
-    rec = load_flight_record(args.data, args.columns, args.density)
+    rec = read_record(args.data, args.columns, args.density, getattr(args, "cac", None))
     return model, rec
 
 

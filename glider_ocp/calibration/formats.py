@@ -1,0 +1,681 @@
+"""Readers of the files gliders write, chosen by content: OG1 netCDF, Seaglider basestation
+netCDF, Slocum dbd/sbd (+ ebd/tbd) and CSV (:mod:`.records`).
+
+Every reader turns its file into the SI arrays of :func:`.records.assemble_record`:
+
+==================  ====================================  =================================
+quantity            OG1.0                                 Seaglider basestation ``p*.nc``
+==================  ====================================  =================================
+time                ``TIME``                              ``time`` (or ``ctd_time``)
+pressure            ``PRES``                              ``pressure`` / ``ctd_pressure``
+pitch               ``PITCH``                             ``eng_pitchAng``
+bladder volume      ``VBD_CC``                            ``eng_vbdCC`` (cc; it has no units)
+temperature         ``TEMP``                              ``temperature``
+salinity            ``PSAL`` (or from ``CNDC``)           ``salinity`` (or ``conductivity``)
+density (file's)    ``DENSITY`` / ``density_insitu``      ``density``
+reference speed     ``GLIDE_SPEED``                       ``speed`` (its flight model)
+dive                ``divenum`` / ``PROFILE_NUMBER``      the ``dive_number`` attribute
+==================  ====================================  =================================
+
+Slocum (``dbdreader``): ``m_present_time``, ``m_pressure``, ``m_pitch``, ``m_de_oil_vol``
+or ``m_ballast_pumped``, and from the science file ``sci_water_temp``, ``sci_water_cond``,
+``sci_water_pressure``, interpolated onto the flight computer's pitch times.
+
+Units come from each variable's ``units`` attribute (dbdreader's units for Slocum) and are
+checked against what the quantity can be: a label the values contradict (a density labelled
+g/m^3 holding 1027, a speed labelled m/s holding 25, a pitch labelled radians that reaches
+30) is corrected to the unit of the quantity that makes the values
+plausible, with a note in :attr:`FlightRecord.notes`; when none does, it is refused.
+
+Density: TEOS-10 in-situ density from temperature, salinity (or conductivity) and pressure
+(:mod:`glider_ocp.seawater`) where the file has a CTD; else the file's density; else the
+``density`` given.
+"""
+
+from __future__ import annotations
+
+import glob
+import math
+import re
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+from .. import seawater
+from ..errors import InputError
+from ..units import file_unit_factor
+from .records import FlightRecord, assemble_record, load_flight_record
+
+#: Largest netCDF or dbd file read [bytes].
+MAX_FILE_BYTES = 1 << 31
+#: Most files one record is made of.
+MAX_FILES = 2000
+#: Plausible ranges of the quantities' median magnitude in SI and a typical value, used to
+#: check a file's unit labels (gliders fly at 0.1-1.5 m/s through seawater of 1000-1050).
+PLAUSIBLE = {"density": (900.0, 1100.0, 1025.0), "speed": (0.02, 3.0, 0.3)}
+
+_NETCDF_MAGIC = (b"CDF\x01", b"CDF\x02", b"CDF\x05", b"\x89HDF")
+_TIME_UNITS = {"nanoseconds": 1e-9, "microseconds": 1e-6, "milliseconds": 1e-3,
+               "seconds": 1.0, "second": 1.0, "s": 1.0, "minutes": 60.0, "hours": 3600.0,
+               "days": 86400.0}
+
+
+def sniff(path: str | Path) -> str:
+    """The file's kind by its first bytes: ``"netcdf"``, ``"dbd"`` or ``"csv"``."""
+    try:
+        with Path(path).open("rb") as fh:
+            head = fh.read(16)
+    except (FileNotFoundError, IsADirectoryError, PermissionError, OSError):
+        return "csv"  # the CSV reader gives the one-line message
+    if head.startswith(_NETCDF_MAGIC):
+        return "netcdf"
+    if head.startswith(b"dbd_label:"):
+        return "dbd"
+    return "csv"
+
+
+def expand_paths(paths: str | Path | Sequence[str | Path]) -> list[str]:
+    """File names from names and glob patterns, sorted within each pattern, each once.
+
+    Raises
+    ------
+    InputError
+        A pattern that matches nothing, or more than :data:`MAX_FILES` files.
+    """
+    items = [paths] if isinstance(paths, str | Path) else list(paths)
+    out: list[str] = []
+    for item in items:
+        text = str(item)
+        if any(c in text for c in "*?[") and not Path(text).exists():
+            hits = sorted(glob.glob(text))
+            if not hits:
+                raise InputError(f"data {text}: the pattern matches no file", field="data")
+            out += [h for h in hits if h not in out]
+        elif text not in out:
+            out.append(text)
+    if len(out) > MAX_FILES:
+        raise InputError(f"data: {len(out)} files; at most {MAX_FILES} make one record",
+                         field="data")
+    return out
+
+
+def read_record(paths: str | Path | Sequence[str | Path], columns=None,
+                density: float | None = None, cac: str | Path | None = None) -> FlightRecord:
+    """One :class:`FlightRecord` from one or several files of any supported format.
+
+    Parameters
+    ----------
+    paths : str, Path or sequence
+        Files or glob patterns; several files make one record in time order, with a dive
+        number per sample (each basestation file is one dive).
+    columns : mapping or str, optional
+        CSV column mapping (:func:`.records.load_flight_record`).
+    density : float, optional
+        Constant density [kg/m^3] for a file with neither a CTD nor a density.
+    cac : str or Path, optional
+        Slocum header-cache folder (default ``cac/`` beside the files).
+    """
+    files = expand_paths(paths)
+    kinds = {f: sniff(f) for f in files}
+    if all(k == "csv" for k in kinds.values()) and len(files) == 1:
+        return load_flight_record(files[0], columns, density)
+    if "dbd" in kinds.values():
+        if any(k != "dbd" for k in kinds.values()):
+            raise InputError("data: Slocum dbd files cannot be mixed with other formats in one "
+                             "record", field="data")
+        return _assemble(_read_dbd(files, cac), density)
+    parts = []
+    for f in files:
+        if kinds[f] == "csv":
+            raise InputError(f"data {f}: several files make one record only for netCDF or dbd "
+                             "files; give one CSV", field="data")
+        parts.append(_read_netcdf(f))
+    return _assemble(_concatenate(parts), density)
+
+
+# --------------------------------------------------------------------------- units
+
+
+def _units(var) -> str | None:
+    u = var.attrs.get("units") if hasattr(var, "attrs") else None
+    return None if u is None else str(u)
+
+
+def convert(values, dimension: str, units: str | None, name: str, src: str,
+            notes: list[str]) -> np.ndarray:
+    """Values of a variable in SI by its ``units`` label, checked against the quantity.
+
+    A label the values contradict is corrected to the unit of the dimension that makes them
+    plausible, the most typical one if several do (:data:`PLAUSIBLE`; for angles: a pitch
+    labelled radians that reaches more than 2 pi is in degrees), with a note; an unknown label
+    with no plausible reading is refused. (A pitch in radians labelled degrees is refused by
+    :func:`.records.check_plausible`, which sees the depth span.)
+    """
+    v = np.asarray(values, dtype=float)
+    factor = file_unit_factor(dimension, units)
+    fin = v[np.isfinite(v)]
+    if dimension in PLAUSIBLE and fin.size:
+        lo, hi, typical = PLAUSIBLE[dimension]
+        med = float(np.median(np.abs(fin[fin != 0]))) if np.any(fin != 0) else 0.0
+
+        def ok(f):
+            return lo <= med * f <= hi
+
+        if factor is None or not ok(factor):
+            # the unit that makes the values most typical
+            fits = sorted({f for f in _factors(dimension) if ok(f)},
+                          key=lambda f: abs(math.log(med * f / typical)) if med else 0.0)
+            if fits:
+                label = units if units is not None else "no units"
+                unit = _unit_name(dimension, fits[0])
+                notes.append(f"{name} is labelled {label!r} but its values (median {med:.4g}) "
+                             f"are in {unit}: read as {unit}")
+                factor = fits[0]
+            elif factor is None:
+                raise InputError(f"data {src}: {name} has units {units!r}, not a unit of "
+                                 f"{dimension} ({', '.join(_names(dimension))})", field="data")
+            else:
+                raise InputError(f"data {src}: {name} in {units!r} gives a median of "
+                                 f"{med * factor:.4g} in SI, outside [{lo:g}, {hi:g}]; "
+                                 "no unit of the quantity makes it plausible", field="data")
+    elif dimension == "angle":
+        peak = float(np.max(np.abs(fin))) if fin.size else 0.0
+        if factor is None:
+            factor = 1.0 if peak <= 0.5 * math.pi + 1e-6 else math.pi / 180.0
+            notes.append(f"{name} has no angle units ({units!r}); its values (max |{peak:.3g}|) "
+                         f"read as {'radians' if factor == 1.0 else 'degrees'}")
+        elif factor == 1.0 and peak > 2 * math.pi:
+            notes.append(f"{name} is labelled {units!r} but reaches {peak:.3g}: read as degrees")
+            factor = math.pi / 180.0
+    elif factor is None:
+        raise InputError(f"data {src}: {name} has units {units!r}, not a unit of {dimension} "
+                         f"({', '.join(_names(dimension))})", field="data")
+    return v * factor
+
+
+def _factors(dimension):
+    from ..units import FILE_UNITS
+
+    return set(FILE_UNITS[dimension].values())
+
+
+def _names(dimension):
+    from ..units import FILE_UNITS
+
+    return list(FILE_UNITS[dimension])[:6]
+
+
+def _unit_name(dimension, factor):
+    from ..units import FILE_UNITS
+
+    return next(k for k, f in FILE_UNITS[dimension].items() if f == factor)
+
+
+def time_seconds(var, name: str, src: str) -> np.ndarray:
+    """A CF time variable (``UNIT since DATE``) as unix time [s]."""
+    units = _units(var) or ""
+    m = re.match(r"\s*(\w+)\s+since\s+(.+?)\s*$", units)
+    if not m or m.group(1).lower() not in _TIME_UNITS:
+        raise InputError(f"data {src}: {name} has units {units!r}; need 'UNIT since DATE' "
+                         f"(UNIT one of {', '.join(_TIME_UNITS)})", field="data")
+    ref = _epoch(m.group(2), name, src)
+    return ref + np.asarray(var.values, dtype=float) * _TIME_UNITS[m.group(1).lower()]
+
+
+def _epoch(text: str, name: str, src: str) -> float:
+    t = text.strip().replace("T", " ").rstrip("Z").strip()
+    t = re.sub(r"\s*(UTC|GMT|\+00:?00)$", "", t)
+    m = re.match(r"(\d{4})-(\d{1,2})-(\d{1,2})"
+                 r"(?:\s+(\d{1,2}):(\d{1,2})(?::(\d{1,2}(?:\.\d*)?))?)?$", t)
+    if not m:
+        raise InputError(f"data {src}: {name}: cannot read the reference date {text!r}",
+                         field="data")
+    y, mo, d = int(m.group(1)), int(m.group(2)), int(m.group(3))
+    hh, mm = int(m.group(4) or 0), int(m.group(5) or 0)
+    ss = float(m.group(6) or 0.0)
+    day = np.datetime64(f"{y:04d}-{mo:02d}-{d:02d}", "D").astype("int64")
+    return float(day) * 86400.0 + hh * 3600.0 + mm * 60.0 + ss
+
+
+# --------------------------------------------------------------------------- netCDF
+
+
+def _open(path: str):
+    try:
+        import xarray as xr
+    except ImportError:
+        raise InputError(f"data {path}: reading netCDF needs the data extra: "
+                         "pip install 'glider-ocp[data]'", field="data") from None
+    size = Path(path).stat().st_size
+    if size > MAX_FILE_BYTES:
+        raise InputError(f"data {path}: {size >> 20} MiB; at most {MAX_FILE_BYTES >> 20} MiB "
+                         "per file", field="data")
+    try:
+        return xr.open_dataset(path, decode_times=False, mask_and_scale=True)
+    except Exception as exc:  # netCDF4/h5 errors have no common base class
+        raise InputError(f"data {path}: not a readable netCDF file ({exc})",
+                         field="data") from None
+
+
+def _read_netcdf(path: str) -> dict:
+    ds = _open(path)
+    try:
+        name = Path(path).name
+        conv = str(ds.attrs.get("Conventions", ""))
+        if "eng_pitchAng" in ds.variables and ("sg_cal_mass" in ds.variables
+                                               or "log_MASS" in ds.variables):
+            return _basestation(ds, name)
+        if "OG-1" in conv or {"TIME", "PRES", "PITCH"} <= set(ds.variables):
+            return _og1(ds, name)
+        raise InputError(f"data {name}: a netCDF file that is neither OG1.0 (TIME, PRES, "
+                         "PITCH) nor a Seaglider basestation file (eng_pitchAng, sg_cal_mass)",
+                         field="data")
+    finally:
+        ds.close()
+
+
+class _Grid:
+    """The samples of a netCDF file: its base time variable and the variables placed on it."""
+
+    def __init__(self, ds, tname: str, src: str):
+        self.ds, self.src, self.dims = ds, src, ds[tname].dims
+        self.t = time_seconds(ds[tname], tname, src)
+
+    def on(self, var: str) -> np.ndarray:
+        """A variable on the base time grid: itself when it shares the grid's dimension,
+        else interpolated in time from the time variable of its own dimension."""
+        ds, a = self.ds, self.ds[var]
+        if a.dims == self.dims:
+            return np.asarray(a.values, dtype=float)
+        tvar = next((v for v in ds.variables if ds[v].dims == a.dims and "time" in v.lower()
+                     and "since" in str(ds[v].attrs.get("units", ""))), None)
+        if tvar is None:
+            raise InputError(f"data {self.src}: {var} is on {a.dims} with no time variable to "
+                             "place it on the samples", field="data")
+        t = time_seconds(ds[tvar], tvar, self.src)
+        y = np.asarray(a.values, dtype=float)
+        good = np.isfinite(t) & np.isfinite(y)
+        if good.sum() < 2:
+            return np.full(self.t.size, np.nan)
+        return np.interp(self.t, t[good], y[good], left=np.nan, right=np.nan)
+
+
+def _first(ds, names):
+    return next((n for n in names if n in ds.variables), None)
+
+
+def _qc_good(ds, var) -> np.ndarray | None:
+    """Samples whose basestation/OG1 QC flag (``VAR_qc`` / ``VAR_QC``) is 1 or 2 (good,
+    probably good); None without a flag."""
+    q = _first(ds, (var + "_qc", var + "_QC"))
+    if q is None:
+        return None
+    raw = np.asarray(ds[q].values)
+    if raw.dtype.kind in "SU":
+        flags = np.array([int(x) if str(x).strip(" b'\"").isdigit() else 9 for x in
+                          (r.decode() if isinstance(r, bytes) else r for r in raw)])
+    else:
+        flags = np.nan_to_num(raw.astype(float), nan=9).astype(int)
+    return (flags == 1) | (flags == 2)
+
+
+def _ctd(g: _Grid, notes, names) -> dict:
+    """Temperature, salinity (or from conductivity), the file's density, position."""
+    ds, src = g.ds, g.src
+    out = {}
+    pres = out["pressure"] = convert(g.on(names["pressure"]), "pressure",
+                                     _units(ds[names["pressure"]]), names["pressure"], src,
+                                     notes)
+    tv, sv, cv = (_first(ds, names[k]) for k in ("temperature", "salinity", "conductivity"))
+    if tv:
+        out["temperature"] = g.on(tv)
+        if sv:
+            out["salinity"] = g.on(sv)
+        elif cv:
+            c = convert(g.on(cv), "conductivity", _units(ds[cv]), cv, src, notes)
+            out["salinity"] = seawater.practical_salinity(c, out["temperature"], pres)
+            notes.append(f"salinity from {cv} (TEOS-10 SP_from_C)")
+    dv = next((d for d in names["density"] if d in ds.variables
+               and not _potential(ds[d])), None)
+    if dv:
+        out["file_density"] = convert(g.on(dv), "density", _units(ds[dv]), dv, src,
+                                      notes)
+        out["file_density_name"] = dv
+    lat, lon = _first(ds, names["latitude"]), _first(ds, names["longitude"])
+    if lat and lon:
+        la, lo = g.on(lat), g.on(lon)
+        if np.any(np.isfinite(la)) and np.any(np.isfinite(lo)):
+            out["latitude"], out["longitude"] = la, lo
+    return out
+
+
+def _potential(var) -> bool:
+    """Whether a density variable is a potential density (a basestation's ``density`` is,
+    referenced to 0 dbar): it cannot stand for the in-situ density (4 kg/m^3 less at
+    800 dbar)."""
+    text = " ".join(str(var.attrs.get(k, "")) for k in ("comment", "long_name",
+                                                        "standard_name")).lower()
+    return "potential" in text or "ref_pressure" in var.attrs or "sigma" in text
+
+
+def _og1(ds, src: str) -> dict:
+    notes: list[str] = []
+    g = _Grid(ds, "TIME", src)
+    t = g.t
+    rec = {"source": src, "format": "og1", "time": t, "notes": notes}
+    rec["pitch"] = convert(g.on("PITCH"), "angle", _units(ds["PITCH"]), "PITCH",
+                           src, notes)
+    rec.update(_ctd(g, notes, {
+        "pressure": "PRES", "temperature": ("TEMP",), "salinity": ("PSAL",),
+        "conductivity": ("CNDC",), "density": ("DENSITY", "density_insitu"),
+        "latitude": ("LATITUDE",), "longitude": ("LONGITUDE",)}))
+    if "VBD_CC" in ds.variables:
+        rec["dv"] = convert(g.on("VBD_CC"), "volume", _units(ds["VBD_CC"]) or "cc",
+                            "VBD_CC", src, notes)
+    else:
+        rec["missing"] = ("VBD_CC", "it cannot be calibrated; speed reconstruction by eq. (15) "
+                          "only")
+    if "GLIDE_SPEED" in ds.variables:
+        rec["speed"] = convert(g.on("GLIDE_SPEED"), "speed",
+                               _units(ds["GLIDE_SPEED"]), "GLIDE_SPEED", src, notes)
+        good = _qc_good(ds, "GLIDE_SPEED")
+        if good is not None and good.any():
+            rec["speed"] = np.where(good, rec["speed"], np.nan)
+        rec["speed_source"] = "OG1 GLIDE_SPEED (the file's flight model)"
+    dive = _first(ds, ("divenum", "DIVE_NUMBER", "dive_number"))
+    if dive:
+        rec["dive"] = np.nan_to_num(g.on(dive), nan=0).astype(int)
+    elif "PROFILE_NUMBER" in ds.variables:  # profiles count dives and climbs apart
+        rec["dive"] = (np.nan_to_num(g.on("PROFILE_NUMBER"), nan=0) // 2 + 1
+                       ).astype(int)
+    return rec
+
+
+#: Basestation constants: SI name -> (variables in order of preference, how the value is
+#: read, what it is).
+BASESTATION_CONSTANTS = {
+    "mass_kg": (("sg_cal_mass", "log_MASS"), "mass", "vehicle mass"),
+    "volmax_m3": (("sg_cal_volmax",), "volume", "displaced volume at VBD max"),
+    "hd_a": (("sg_cal_hd_a", "log_HD_A"), None, "lift coefficient [1/deg]"),
+    "hd_b": (("sg_cal_hd_b", "log_HD_B"), None, "drag coefficient [Pa^(1/4)]"),
+    "hd_c": (("sg_cal_hd_c", "log_HD_C"), None, "induced drag [1/deg^2]"),
+    "abs_compress_per_pa": (("sg_cal_abs_compress",), None,
+                            "hull compressibility [1/dbar in the file]"),
+    "therm_expan_per_c": (("sg_cal_therm_expan",), None, "hull thermal expansion [1/deg C]"),
+    "temp_ref_c": (("sg_cal_temp_ref",), None, "reference temperature [deg C]"),
+    "vbdbias_m3": (("sg_cal_vbdbias",), "volume", "VBD bias"),
+    "rho0_kgm3": (("sg_cal_rho0", "log_RHO"), "density", "reference density"),
+}
+
+
+def _scalar(ds, var) -> float:
+    try:
+        return float(np.asarray(ds[var].values).reshape(-1)[0])
+    except (ValueError, TypeError, IndexError):
+        return math.nan
+
+
+def _constants(ds, src: str, notes: list[str]) -> tuple[dict, dict]:
+    """The vehicle constants a basestation file carries, in SI, and their variables."""
+    values, sources = {}, {}
+    for key, (names, dim, _what) in BASESTATION_CONSTANTS.items():
+        var = _first(ds, names)
+        if var is None:
+            continue
+        v = _scalar(ds, var)
+        if not math.isfinite(v):
+            continue
+        if dim == "mass":  # kg; log_MASS is in grams, and some files label grams as kg
+            if v > 500.0:
+                notes.append(f"{var} = {v:g} is in grams (no glider weighs {v:g} kg): "
+                             "read as grams")
+                v *= 1e-3
+        elif dim == "volume":  # cc by the basestation's definition, whatever the label
+            label = _units(ds[var])
+            if label not in (None, "cc", "cm^3", "ml") and v > 1.0:
+                notes.append(f"{var} is labelled {label!r} but holds {v:g}: read as cc "
+                             "(the basestation's unit)")
+            v *= 1e-6
+        elif dim == "density":
+            v = v * 1e3 if v < 2.0 else v  # log_RHO in g/cc (1.027) or kg/m^3
+        if key == "abs_compress_per_pa":
+            v *= 1e-4  # the basestation's 1/dbar
+        values[key], sources[key] = v, var
+    return values, sources
+
+
+def _basestation(ds, src: str) -> dict:
+    notes: list[str] = []
+    tname = "time" if "time" in ds.variables else _first(ds, ("ctd_time",))
+    g = _Grid(ds, tname, src)
+    t = g.t
+    rec = {"source": src, "format": "seaglider_basestation", "time": t, "notes": notes}
+    rec["pitch"] = convert(g.on("eng_pitchAng"), "angle",
+                           _units(ds["eng_pitchAng"]) or "degrees", "eng_pitchAng", src, notes)
+    pres = _first(ds, ("pressure", "ctd_pressure"))
+    if pres is None:
+        raise InputError(f"data {src}: no pressure or ctd_pressure: no depth to fly",
+                         field="data")
+    rec.update(_ctd(g, notes, {
+        "pressure": pres, "temperature": ("temperature", "temperature_raw"),
+        "salinity": ("salinity", "salinity_raw"), "conductivity": ("conductivity",),
+        "density": ("density", "density_insitu"),
+        "latitude": ("latitude", "latitude_gsm"), "longitude": ("longitude", "longitude_gsm")}))
+    if "eng_vbdCC" in ds.variables:
+        rec["dv"] = convert(g.on("eng_vbdCC"), "volume",
+                            _units(ds["eng_vbdCC"]) or "cc", "eng_vbdCC", src, notes)
+    else:
+        rec["missing"] = ("eng_vbdCC", "it cannot be calibrated; speed reconstruction by eq. "
+                          "(15) only")
+    if "speed" in ds.variables:
+        sp = convert(g.on("speed"), "speed", _units(ds["speed"]), "speed", src,
+                     notes)
+        good = _qc_good(ds, "speed")
+        rec["speed"] = np.where(good, sp, np.nan) if good is not None else sp
+        rec["speed_source"] = "Seaglider basestation flight model (speed)"
+    dive = ds.attrs.get("dive_number", _scalar(ds, "log_DIVE") if "log_DIVE" in ds else None)
+    if dive is not None and math.isfinite(float(dive)):
+        rec["dive"] = np.full(t.size, int(dive))
+    rec["constants"], rec["constant_sources"] = _constants(ds, src, notes)
+    return rec
+
+
+# --------------------------------------------------------------------------- Slocum
+
+#: Slocum variables: quantity -> names in order of preference (flight, then science).
+SLOCUM = {
+    "time": ("m_present_time",),
+    "pressure": ("m_pressure", "sci_water_pressure"),
+    "pitch": ("m_pitch",),
+    "dv": ("m_de_oil_vol", "m_ballast_pumped"),
+    "temperature": ("sci_water_temp",),
+    "conductivity": ("sci_water_cond",),
+    "latitude": ("m_lat",),
+    "longitude": ("m_lon",),
+}
+_SCIENCE = {".dbd": ".ebd", ".sbd": ".tbd", ".mbd": ".nbd"}
+
+
+def _read_dbd(files: list[str], cac) -> dict:
+    try:
+        import dbdreader
+    except ImportError:
+        raise InputError("data: reading Slocum dbd files needs dbdreader (GPL-3.0, not in the "
+                         "core install): pip install 'glider-ocp[data]'", field="data") from None
+    names = list(files)
+    for f in files:  # the science file beside each flight file
+        p = Path(f)
+        sci = _SCIENCE.get(p.suffix.lower())
+        if sci:
+            for cand in (p.with_suffix(sci), p.with_suffix(sci.upper())):
+                if cand.exists() and str(cand) not in names:
+                    names.append(str(cand))
+    cac = Path(cac) if cac else Path(files[0]).parent / "cac"
+    if not cac.is_dir():
+        raise InputError(f"cac {cac}: no such folder; give the Slocum header cache with --cac "
+                         "DIR", field="cac")
+    src = Path(files[0]).name + (f" (+{len(files) - 1} files)" if len(files) > 1 else "")
+    notes: list[str] = []
+    try:
+        dbd = dbdreader.MultiDBD(filenames=names, cacheDir=str(cac))
+        have = set(dbd.parameterNames["eng"]) | set(dbd.parameterNames["sci"])
+
+        def pick(q):  # the first of the quantity's variables that holds data
+            return next((n for n in SLOCUM[q] if n in have and len(dbd.get(n)[0]) > 1), None)
+
+        need = {q: pick(q) for q in ("pressure", "pitch")}
+        missing = [SLOCUM[q][0] for q, v in need.items() if v is None]
+        if missing:
+            raise InputError(f"data {src}: no {' or '.join(missing)}: not a flight record",
+                             field="data")
+        t, pitch_raw = dbd.get(need["pitch"])
+        rec = {"source": src, "format": "slocum_dbd", "time": np.asarray(t, float),
+               "notes": notes}
+        rec["pitch"] = convert(pitch_raw, "angle", dbd.parameterUnits.get(need["pitch"]),
+                               need["pitch"], src, notes)
+
+        def on_t(var):
+            tt, vv = dbd.get(var)
+            tt, vv = np.asarray(tt, float), np.asarray(vv, float)
+            if tt.size < 2:
+                return np.full(rec["time"].size, np.nan)
+            return np.interp(rec["time"], tt, vv, left=np.nan, right=np.nan)
+
+        rec["pressure"] = convert(on_t(need["pressure"]), "pressure",
+                                  dbd.parameterUnits.get(need["pressure"]), need["pressure"],
+                                  src, notes)
+        dvn = pick("dv")
+        dv = on_t(dvn) if dvn else None
+        if dv is None or not np.any(np.isfinite(dv)):
+            rec["missing"] = ("m_de_oil_vol or m_ballast_pumped", "it cannot be calibrated; "
+                              "speed reconstruction by eq. (15) only")
+        else:
+            rec["dv"] = convert(dv, "volume", dbd.parameterUnits.get(dvn) or "cc", dvn, src,
+                                notes)
+        tv, cv = pick("temperature"), pick("conductivity")
+        if tv and cv:
+            temp = on_t(tv)
+            cond = convert(on_t(cv), "conductivity", dbd.parameterUnits.get(cv), cv, src, notes)
+            good = np.isfinite(temp) & np.isfinite(cond) & (cond > 0.1)
+            if good.sum() >= 2:
+                rec["temperature"] = np.where(good, temp, np.nan)
+                rec["salinity"] = np.where(good, seawater.practical_salinity(
+                    np.where(good, cond, 3.0), np.where(good, temp, 10.0), rec["pressure"]),
+                    np.nan)
+        la, lo = pick("latitude"), pick("longitude")
+        if la and lo:
+            lat, lon = _nmea_deg(on_t(la)), _nmea_deg(on_t(lo))
+            if np.any(np.isfinite(lat)):
+                rec["latitude"], rec["longitude"] = lat, lon
+    except InputError:
+        raise
+    except Exception as exc:  # dbdreader raises its own error types
+        raise InputError(f"data {src}: cannot read the Slocum files ({exc})",
+                         field="data") from None
+    return rec
+
+
+def _nmea_deg(v):
+    """Slocum positions in decimal degrees: DDMM.MMMM (as the glider stores them) converted,
+    decimal degrees (as dbdreader may already give them) kept; NaN for the 69696969 fill."""
+    v = np.asarray(v, float)
+    v = np.where(np.abs(v) > 18000.0, np.nan, v)
+    if not np.any(np.abs(v) > 180.0):
+        return v
+    d = np.trunc(v / 100.0)
+    return d + (v - 100.0 * d) / 60.0
+
+
+# --------------------------------------------------------------------------- assembly
+
+
+def _concatenate(parts: list[dict]) -> dict:
+    if len(parts) == 1:
+        return parts[0]
+    keys = ("time", "pitch", "pressure", "dv", "temperature", "salinity", "file_density",
+            "speed", "latitude", "longitude", "dive")
+    out = {"source": f"{parts[0]['source']} (+{len(parts) - 1} files)",
+           "format": parts[0]["format"], "notes": []}
+    formats = {p["format"] for p in parts}
+    if len(formats) > 1:
+        raise InputError(f"data: files of different formats ({', '.join(sorted(formats))}) "
+                         "cannot make one record", field="data")
+    order = np.argsort([float(np.nanmin(p["time"])) if np.any(np.isfinite(p["time"]))
+                        else math.inf for p in parts])
+    parts = [parts[i] for i in order]
+    for k in keys:
+        if all(k in p for p in parts):
+            out[k] = np.concatenate([p[k] for p in parts])
+        elif k == "dive":
+            out[k] = np.concatenate([np.full(p["time"].size, i + 1) for i, p in
+                                     enumerate(parts)])
+    for p in parts:
+        out["notes"] += [n for n in p["notes"] if n not in out["notes"]]
+        for k in ("missing", "speed_source", "file_density_name"):
+            if k in p:
+                out.setdefault(k, p[k])
+    out["constants"] = parts[0].get("constants", {})
+    out["constant_sources"] = parts[0].get("constant_sources", {})
+    for p in parts[1:]:
+        for k, v in p.get("constants", {}).items():
+            if k in out["constants"] and not math.isclose(v, out["constants"][k], rel_tol=1e-9):
+                out["notes"].append(f"{p['source']}: {k} = {v:g} differs from the first "
+                                    f"file's {out['constants'][k]:g}; the first is used")
+    return out
+
+
+def _assemble(raw: dict, density: float | None) -> FlightRecord:
+    src = raw["source"]
+    if "missing" in raw:
+        var, why = raw["missing"]
+        raise InputError(f"data {src} has no {var}: {why}", field="data")
+    t, p = raw["time"], raw["pressure"]
+    notes = list(raw["notes"])
+    if "temperature" in raw and "salinity" in raw:
+        lat, lon = raw.get("latitude"), raw.get("longitude")
+        if lat is not None:
+            lat = _fill(lat)
+            lon = _fill(lon)
+        rho = seawater.insitu_density(raw["temperature"], raw["salinity"], p, lon, lat)
+        how = "TEOS-10 in-situ density from temperature, salinity and pressure"
+        if lat is None:
+            how += f" ({seawater.NO_POSITION})"
+        ok = np.isfinite(rho)
+        if "file_density" in raw:  # CTD gaps: the file's own density where it has one
+            fd = raw["file_density"]
+            rho = np.where(ok, rho, fd)
+            if np.any(~ok & np.isfinite(fd)):
+                how += f"; {raw['file_density_name']} where the CTD has gaps"
+        elif not ok.all() and ok.sum() >= 2:  # CTD gaps: interpolate the profile in time
+            rho = np.interp(t, t[ok], rho[ok])
+            how += "; interpolated in time over CTD gaps"
+    elif "file_density" in raw:
+        rho, how = raw["file_density"], f"the file's {raw['file_density_name']}"
+    elif density is not None:
+        if not (isinstance(density, int | float) and 900.0 <= density <= 1100.0):
+            raise InputError(f"density {density!r}: must be a number in [900, 1100] kg/m^3",
+                             field="density")
+        rho, how = np.full(t.size, float(density)), f"constant {density:g} kg/m^3 (--density)"
+    else:
+        raise InputError(f"data {src}: no temperature and salinity and no density; give "
+                         "--density RHO (kg/m^3, 900..1100)", field="data")
+    dive = raw.get("dive")
+    return assemble_record(src, t, raw["pitch"], raw["dv"], rho, pressure=p,
+                           speed=raw.get("speed"), temperature=raw.get("temperature"),
+                           salinity=raw.get("salinity"),
+                           dive=None if dive is None else np.asarray(dive, int),
+                           speed_source=raw.get("speed_source", ""), density_source=how,
+                           format=raw["format"], constants=raw.get("constants", {}),
+                           constant_sources=raw.get("constant_sources", {}), notes=notes)
+
+
+def _fill(a):
+    """A position series with its gaps filled by the nearest fix (one position per dive is
+    enough for the salinity anomaly)."""
+    a = np.asarray(a, float)
+    ok = np.isfinite(a)
+    if not ok.any():
+        return None
+    idx = np.arange(a.size)
+    return np.interp(idx, idx[ok], a[ok])
