@@ -570,6 +570,11 @@ class FitResult:
     iterations: int = 0
     solve_time_s: float = 0.0
     message: str = ""
+    #: what the record is (:meth:`FlightRecord.summary`: format, dives, density and
+    #: reference-speed sources, unit notes), its density [kg/m^3] and dive number per sample
+    record: dict = field(default_factory=dict)
+    density: np.ndarray | None = None
+    dive: np.ndarray | None = None
 
     @property
     def ok(self) -> bool:
@@ -589,8 +594,12 @@ class FitResult:
                                   "parameters": self.parameters, "rms_w_mps": self.rms_w}
         if self.rms_speed is not None:
             out["rms_speed_mps"] = self.rms_speed
+            # the speed the RMS is against: a DVL, or the file's own flight model
+            out["reference_speed"] = self.record.get("speed_source", "measured")
         out["dive"] = self.per_direction["dive"]
         out["climb"] = self.per_direction["climb"]
+        if self.record:
+            out["record"] = self.record
         return out
 
     def columns(self) -> dict[str, np.ndarray]:
@@ -601,6 +610,10 @@ class FitResult:
                 "aoa_deg": self.aoa * 180.0 / math.pi, "used": self.used.astype(int)}
         if self.speed_measured is not None:
             cols["speed_measured_mps"] = self.speed_measured
+        if self.density is not None:
+            cols["density_kgm3"] = self.density
+        if self.dive is not None:
+            cols["dive"] = self.dive
         return cols
 
 
@@ -833,7 +846,8 @@ def calibrate(rec: FlightRecord, model: GliderModel, fit: Sequence[str] | str | 
                    + " (is the vehicle the record's, and its trim near the file's?)")
     return FitResult("undetermined" if issues else "ok", fmod.family, names, pv, se, corr,
                      tot["rms_w_mps"], tot.get("rms_speed_mps"), per, rec.time, w_all, Wall,
-                     Vall, Aall, used, speed_meas, excluded, it, elapsed, message)
+                     Vall, Aall, used, speed_meas, excluded, it, elapsed, message,
+                     rec.summary(), rec.density, rec.dive)
 
 
 def _fit_issues(rec: FlightRecord, names, values, std_errors, per: dict,
