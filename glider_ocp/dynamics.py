@@ -55,8 +55,7 @@ from .actuators import ACTUATOR_CONTROLS, ACTUATOR_STATES, ActuatorConfig, actua
 from .errors import InputError
 from .hydro import wing_lift_slope
 from .model import GliderModel
-from .statics import hull_volume as hull_volume_law
-from .statics import hydrostatic_pressure, net_buoyancy
+from .statics import displaced_volume, hydrostatic_pressure, net_buoyancy
 from .steady import GlideResult
 from .variables import Var, VarSet
 
@@ -105,16 +104,18 @@ def skew(a) -> ca.SX:
                       ca.horzcat(-a[1], a[0], 0))
 
 
-def mass_properties(p: SimpleNamespace, rp1, dV, depth=0.0) -> SimpleNamespace:
+def mass_properties(p: SimpleNamespace, rp1, dV, depth=0.0, law: str = "linear"
+                    ) -> SimpleNamespace:
     """Mass properties with the moving mass at rp1 [m] and the bladder at dV [m^3].
 
     m = mass (constant: the oil moves between a reservoir and the bladder, both taken at
     ``bladder_x``); m r_g = (m - m_p) (x_f, 0, z_f) + m_p (rp1, 0, z_p);
     I(rp1) = I_file + m_p rp1^2 (e_y e_y^T + e_z e_z^T) - m_p rp1 z_p (e_x e_z^T + e_z e_x^T)
     (parallel axis: the file's inertia is about the CB with the moving mass at x = 0);
-    V_h = (m / rho)(1 - eps rho g z) (trimmed neutral at dV = 0, hull compressibility eps;
-    :func:`glider_ocp.statics.hull_volume` at the hydrostatic pressure),
-    V = V_h + dV, x_B = bladder_x dV / V.
+    V = :func:`glider_ocp.statics.displaced_volume` of V0 = m / rho (trimmed neutral at
+    dV = 0), dV and the hydrostatic pressure rho g z, by the vehicle's buoyancy law (linear:
+    V = V0 (1 - eps P) + dV; exponential: (V0 + dV) exp(-eps P)), at the reference
+    temperature; V_h the same without dV; x_B = bladder_x dV / V.
 
     Returns
     -------
@@ -131,9 +132,9 @@ def mass_properties(p: SimpleNamespace, rp1, dV, depth=0.0) -> SimpleNamespace:
     ixz = -mp * rp1 * p.moving_mass_z
     inertia = ca.vertcat(ca.horzcat(p.inertia_xx, 0, ixz), ca.horzcat(0, iyy, 0),
                          ca.horzcat(ixz, 0, izz))
-    hull_volume = hull_volume_law(m / p.rho, p.hull_compressibility,
-                                  hydrostatic_pressure(p.rho, p.g, depth))
-    volume = hull_volume + dV
+    P = hydrostatic_pressure(p.rho, p.g, depth)
+    hull_volume = displaced_volume(m / p.rho, 0.0, P, p.hull_compressibility, law=law)
+    volume = displaced_volume(m / p.rho, dV, P, p.hull_compressibility, law=law)
     return SimpleNamespace(m=m, rg=ca.vertcat(xg, 0, zg), xg=xg, zg=zg, inertia=inertia,
                            iyy=iyy, hull_volume=hull_volume, volume=volume,
                            xb=p.bladder_x * dV / volume)
@@ -215,7 +216,7 @@ class GliderDynamics:
 
     def _rhs_3dof(self, s, a, p):
         """Scalar Leonard-Graver form in the vertical plane (see the module docstring)."""
-        mp = mass_properties(p, a.rp1, a.dV, s.z)
+        mp = mass_properties(p, a.rp1, a.dV, s.z, self.model.vehicle.buoyancy_law)
         lat = lateral_coefficients(p)
         h = self._hydro(p, s.u, 0.0, s.w, s.q)
         m, g = mp.m, p.g
@@ -241,7 +242,7 @@ class GliderDynamics:
 
     def _rhs_6dof(self, s, a, p):
         """Kirchhoff form with the full 6x6 mass matrix (see the module docstring)."""
-        mp = mass_properties(p, a.rp1, a.dV, s.z)
+        mp = mass_properties(p, a.rp1, a.dV, s.z, self.model.vehicle.buoyancy_law)
         lat = lateral_coefficients(p)
         h = self._hydro(p, s.u, s.v, s.w, s.q)
         m, g = mp.m, p.g

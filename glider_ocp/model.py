@@ -44,7 +44,8 @@ SCALED_PARAMETERS = {
 }
 #: The trim parameters of the buoyancy law a calibration may fit besides the family's
 #: coefficients, with their SI units.
-TRIM_UNITS = {"volume_offset": "m^3", "hull_compressibility": "1/Pa", "mass": "kg"}
+TRIM_UNITS = {"volume_offset": "m^3", "hull_compressibility": "1/Pa",
+              "hull_thermal_expansion": "1/K", "mass": "kg"}
 
 
 def si_unit(name: str) -> str:

@@ -14,9 +14,11 @@ import casadi as ca
 import numpy as np
 
 from .model import GliderModel
+from .vehicle import BUOYANCY_LAWS
 
-__all__ = ["GUESS_ALPHA_MAX", "force_balance", "hull_volume", "hydrostatic_pressure",
-           "net_buoyancy", "steady_guess", "steady_residual"]
+__all__ = ["BUOYANCY_LAWS", "GUESS_ALPHA_MAX", "displaced_volume", "force_balance",
+           "hull_volume", "hydrostatic_pressure", "net_buoyancy", "steady_guess",
+           "steady_residual"]
 
 #: The steady guess keeps |alpha| within this [rad].
 GUESS_ALPHA_MAX = 0.3
@@ -55,12 +57,42 @@ def hydrostatic_pressure(rho, g, depth):
     return rho * g * ca.fmax(depth, 0.0)
 
 
+def displaced_volume(volume0, dV, pressure, compressibility, thermal_expansion=0.0,
+                     temperature_change=0.0, law: str = "linear"):
+    """Displaced volume V [m^3]: the one buoyancy law of the package.
+
+    ``linear`` (gliderflight, Merckelbach et al. 2019, with thermal expansion)::
+
+        V = V0 (1 - eps P + a dT) + dV
+
+    ``exponential`` (the Seaglider basestation's, hydrodynamics.py / MakeDiveProfiles)::
+
+        V = (V0 + dV) exp(-eps P + a dT)
+
+    V0 the hull's volume at the surface and the reference temperature [m^3], dV the engine's
+    bladder volume [m^3] (positive light), P gauge pressure [Pa], eps hull compressibility
+    [1/Pa] (the basestation's abs_compress [1/dbar] / 1e4), a thermal expansion [1/K]
+    (therm_expan), dT = T - T0 [K]. The two agree to first order in eps P and a dT; the
+    dynamics (P hydrostatic, V0 = m / rho: trimmed neutral at dV = 0) and the calibration
+    use this one function.
+    """
+    strain = -compressibility * pressure + thermal_expansion * temperature_change
+    if law == "exponential":
+        return (volume0 + dV) * ca.exp(strain) if _symbolic(volume0, dV, strain) \
+            else (volume0 + dV) * np.exp(strain)
+    if law != "linear":
+        raise ValueError(f"buoyancy law {law!r}: must be one of {', '.join(BUOYANCY_LAWS)}")
+    return volume0 * (1 + strain) + dV
+
+
+def _symbolic(*xs) -> bool:
+    return any(isinstance(x, ca.SX | ca.MX | ca.DM) for x in xs)
+
+
 def hull_volume(volume0, compressibility, pressure):
-    """Hull volume V0 (1 - eps P) [m^3] at gauge pressure P [Pa] (hull compressibility eps
-    [1/Pa], V0 the volume at the surface): the one buoyancy law of the package, of which the
-    dynamics' (P hydrostatic, V0 = m / rho: trimmed neutral at dV = 0) and gliderflight's
-    g (rho (V (1 - eps P) + dV) - m) are the two uses."""
-    return volume0 * (1 - compressibility * pressure)
+    """Hull volume V0 (1 - eps P) [m^3] at gauge pressure P [Pa]: :func:`displaced_volume`
+    of the linear law without the engine and at the reference temperature."""
+    return displaced_volume(volume0, 0.0, pressure, compressibility)
 
 
 def net_buoyancy(rho, volume, mass, g):

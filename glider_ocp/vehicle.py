@@ -46,8 +46,8 @@ class Field:
         for suffix in ("_kg_per_m_rad2", "_kg_per_m_rad", "_kg_per_m", "_kg_per_rad",
                        "_kg_m2_per_s", "_kg_per_m3", "_m_per_s2", "_m_per_s", "_cc_per_s",
                        "_deg_per_s", "_pa_quarter", "_per_deg2", "_per_deg", "_per_rad2",
-                       "_per_rad", "_per_pa", "_kg_m2", "_m2", "_m3", "_kg", "_deg", "_m",
-                       "_l", "_w", "_kn", "_s"):
+                       "_per_rad", "_per_pa", "_per_k", "_kg_m2", "_m2", "_m3", "_kg", "_deg",
+                       "_m", "_l", "_w", "_kn", "_s", "_c"):
             if self.key.endswith(suffix):
                 return self.key[: -len(suffix)]
         return self.key
@@ -62,7 +62,7 @@ class Field:
                  "_per_deg2": "1/rad^2", "_per_deg": "1/rad", "_per_rad2": "1/rad^2",
                  "_per_rad": "1/rad", "_per_pa": "1/Pa", "_kg_m2": "kg m^2", "_m2": "m^2",
                  "_m3": "m^3", "_kg": "kg", "_deg": "rad", "_m": "m", "_l": "m^3", "_w": "W",
-                 "_kn": "m/s", "_s": "s"}
+                 "_kn": "m/s", "_s": "s", "_per_k": "1/K", "_c": "degC"}
         for suffix, unit in units.items():
             if self.key.endswith(suffix):
                 return unit
@@ -141,6 +141,10 @@ SCHEMA: tuple[Field, ...] = (
        doc="x of the bladder's volume centre, forward of the CB"),
     _f("hull_compressibility_per_pa", "buoyancy_engine", 0.0, 1e-8, default=0.0,
        doc="hull volume change per pascal (relative)"),
+    _f("hull_thermal_expansion_per_k", "buoyancy_engine", 0.0, 1e-3, default=0.0,
+       doc="hull volume change per kelvin (relative)"),
+    _f("reference_temperature_c", "buoyancy_engine", -5.0, 40.0, default=15.0,
+       doc="temperature at which the hull has its file volume"),
     _f("pitch_limit_deg", "limits", 0.0, 90.0, lo_open=True, doc="largest |pitch|"),
     _f("aoa_limit_deg", "limits", 0.0, 30.0, lo_open=True, doc="largest |angle of attack|"),
     _f("depth_rating_m", "limits", hi=11000.0, **POS, doc="rated depth"),
@@ -168,7 +172,12 @@ SCHEMA: tuple[Field, ...] = (
 )
 FIELDS: dict[str, Field] = {f.key: f for f in SCHEMA}
 SECTIONS: tuple[str, ...] = tuple(dict.fromkeys(f.section for f in SCHEMA))
-TEXT_KEYS = {"": ("name", "description"), "hydrodynamics": ("family",)}
+TEXT_KEYS = {"": ("name", "description"), "hydrodynamics": ("family",),
+             "buoyancy_engine": ("buoyancy_law",)}
+#: The vehicle file's ``buoyancy_law`` values (:func:`glider_ocp.statics.displaced_volume`):
+#: ``linear`` V0 (1 - eps P + a dT) + dV (gliderflight), ``exponential``
+#: (V0 + dV) exp(-eps P + a dT) (the Seaglider basestation).
+BUOYANCY_LAWS = ("linear", "exponential")
 
 
 @dataclass
@@ -197,6 +206,8 @@ class Vehicle:
     description: str = ""
     source: str = ""
     text: str = field(default="", repr=False)
+    #: the buoyancy law (:data:`BUOYANCY_LAWS`)
+    buoyancy_law: str = "linear"
 
     # -- derived quantities (SI) ---------------------------------------------------------
     @property
@@ -226,12 +237,13 @@ class Vehicle:
             if k not in FIELDS:
                 raise InputError(f"{k}: unknown vehicle key")
             vals[k] = v
-        return _build(self.name, self.family, vals, self.description, self.source, self.text)
+        return _build(self.name, self.family, vals, self.description, self.source, self.text,
+                      self.buoyancy_law)
 
 
-def _build(name, family, values, description, source, text) -> Vehicle:
+def _build(name, family, values, description, source, text, law="linear") -> Vehicle:
     si = {FIELDS[k].si_name: to_si(k, v) for k, v in values.items()}
-    veh = Vehicle(name, family, values, si, description, source, text)
+    veh = Vehicle(name, family, values, si, description, source, text, law)
     _check_consistency(veh)
     return veh
 
@@ -339,6 +351,10 @@ def parse_vehicle(text: str, source: str = "<string>") -> Vehicle:
     if family not in FAMILIES:
         raise InputError(f"{source}: [hydrodynamics] family = {family!r}: must be one of "
                          f"{', '.join(FAMILIES)}")
+    law = doc.get("buoyancy_engine", {}).get("buoyancy_law", "linear")
+    if law not in BUOYANCY_LAWS:
+        raise InputError(f"{source}: [buoyancy_engine] buoyancy_law = {law!r}: must be one of "
+                         f"{', '.join(BUOYANCY_LAWS)}")
     values: dict[str, float] = {}
     for section in SECTIONS:
         table = doc.get(section, {})
@@ -369,7 +385,7 @@ def parse_vehicle(text: str, source: str = "<string>") -> Vehicle:
                                      f"({f.doc}, {f.allowed()})")
                 values[key] = f.default
     try:
-        return _build(name, family, values, description, source, text)
+        return _build(name, family, values, description, source, text, law)
     except InputError as exc:
         raise InputError(f"{source}: {exc}") from None
 
@@ -383,15 +399,16 @@ def builtin_vehicles() -> list[str]:
 DEFAULT_VEHICLE = "kiost_ug400"
 
 
-def load_vehicle(name_or_path: str | Path = DEFAULT_VEHICLE) -> Vehicle:
-    """Load a built-in vehicle by name, or a vehicle file by path.
+def load_vehicle(name_or_path: str | Path | None = DEFAULT_VEHICLE) -> Vehicle:
+    """Load a built-in vehicle by name, or a vehicle file by path (None: the default,
+    :data:`DEFAULT_VEHICLE`).
 
     Raises
     ------
     InputError
         Unknown name, unreadable file or invalid content (one line).
     """
-    s = str(name_or_path)
+    s = str(DEFAULT_VEHICLE if name_or_path is None else name_or_path)
     path = Path(s)
     if s.endswith(".toml") or path.exists() or "/" in s:
         if not path.is_file():

@@ -3,8 +3,6 @@ the unit checks, against the files' own independent numbers (tests/data/real/REA
 
 from __future__ import annotations
 
-import json
-import math
 import shutil
 from pathlib import Path
 
@@ -162,22 +160,68 @@ def test_slocum_dbd_with_its_science_file_and_cache():
         read_record(DBD, cac="/nonexistent/cac")
 
 
-def test_fit_on_basestation_dives_against_the_basestation_flight_model(tmp_path):
-    """The issue's figure: on the 5 basestation dives (to 829 dbar) with TEOS-10 density,
-    the fit's speed is within 0.03 m/s RMS of the basestation's own flight model, dives and
-    climbs each."""
+def test_one_buoyancy_law_reproduces_the_basestation_buoyancy():
+    """The exponential law with the file's constants (volmax, C_VBD, the VBD counts, mass)
+    and the basestation's defaults (abs_compress 4.4e-6 /dbar, therm_expan 70.5e-6 /K,
+    temp_ref 15 C) gives the basestation's own ``buoyancy`` column [g] to about a gram (our
+    TEOS-10 density against its own); without compressibility and expansion it is 100 g off."""
+    from glider_ocp import statics
+
+    f = SG_FILES[2]
+    rec = read_record(f)
+    with xr.open_dataset(f, decode_times=False) as ds:
+        b_file = np.asarray(ds["buoyancy"].values, float)
+    c = rec.constants
+    V0 = c["mass_kg"] / c["rho0_kgm3"]  # the record's buoyancy change is relative to neutral
+    dT = rec.temperature - c["temp_ref_c"]
+    ok = np.isfinite(b_file) & np.isfinite(dT)
+    assert ok.sum() > 500
+    for eps, a, tol in ((c["abs_compress_per_pa"], c["therm_expan_per_c"], 2.0), (0, 0, None)):
+        V = statics.displaced_volume(V0, rec.buoyancy_change, rec.pressure, eps, a, dT,
+                                     "exponential")
+        b = 1e3 * (rec.density * V - c["mass_kg"])
+        err = np.abs(b[ok] - b_file[ok])
+        if tol is None:
+            assert np.median(err) > 50.0
+        else:
+            assert np.percentile(err, 95) < tol
+
+
+def test_linear_law_is_gliderflights():
+    """gliderflight (Merckelbach et al. 2019): F = g (rho (V (1 - eps P) + dV) - m), written
+    here independently; the exponential law agrees with it to first order in eps P."""
+    from glider_ocp import statics
+
+    V, dV, P, eps = 0.0513, 2.0e-4, np.array([0.0, 1e6, 1e7]), 5e-10
+    ours = statics.displaced_volume(V, dV, P, eps)
+    assert np.allclose(ours, V * (1 - eps * P) + dV, rtol=0, atol=1e-15)
+    expo = statics.displaced_volume(V, dV, P, eps, law="exponential")
+    assert np.allclose(expo, ours, rtol=0, atol=(eps * 1e7) ** 2 * V + eps * 1e7 * dV)
+
+
+def test_fit_on_basestation_dives_without_a_vehicle_uses_the_files_glider(tmp_path):
+    """The issue's figure with default flags: on the 5 basestation dives (to 829 dbar), the
+    glider of the files' own constants, TEOS-10 density and the exponential law fit within
+    0.03 m/s RMS of the basestation's own flight-model speed, dives and climbs each."""
     from glider_ocp.app.cli import main
-
-    assert main(["--vehicle", "seaglider_sg542", "--json", "fit", "--data",
-                 *map(str, SG_FILES)]) == 0
-    # the same through the Python API, to read the numbers
     from glider_ocp.calibration import calibrate
+    from glider_ocp.calibration.vehicles import vehicle_from_record
     from glider_ocp.model import GliderModel
-    from glider_ocp.vehicle import load_vehicle
+    from glider_ocp.vehicle import parse_vehicle
 
-    res = calibrate(read_record(SG_FILES), GliderModel(load_vehicle("seaglider_sg542")))
-    d = json.loads(json.dumps(res.to_dict(), default=float))
+    out = tmp_path / "fit"
+    assert main(["--json", "fit", "--data", str(SG / "p*.nc"), "--out", str(out)]) == 0
+    rec = read_record(SG_FILES)
+    text, veh = vehicle_from_record(rec)
+    assert veh.family == "seaglider" and veh.buoyancy_law == "exponential"
+    assert veh.si["mass"] == pytest.approx(52.277)
+    assert "# data: sg_cal_hd_b" in text
+    assert parse_vehicle(text).values == veh.values  # the TOML round-trips
+    res = calibrate(rec, GliderModel(veh))
+    d = res.to_dict()
     assert d["status"] == "ok"
+    assert d["reference_speed"].startswith("Seaglider basestation")
     for side in ("dive", "climb"):
         assert d[side]["rms_speed_mps"] < 0.03
-    assert math.isfinite(d["rms_speed_mps"])
+    header = (out / "fit.csv").read_text().splitlines()[0].split(",")
+    assert {"density_kgm3", "dive"} <= set(header)

@@ -93,6 +93,7 @@ _FIT_RANGE = {  # name -> (lower, upper, nominal scale, description); units from
     "c": (0.0, np.inf, 0.03, "Seaglider induced drag"),
     "volume_offset": (-0.01, 0.01, 1e-4, "buoyancy trim offset of the volume"),
     "hull_compressibility": (0.0, 1e-8, 5e-10, "hull compressibility eps"),
+    "hull_thermal_expansion": (0.0, 1e-3, 7e-5, "hull thermal expansion a"),
     "mass": (0.0, np.inf, 50.0, "mass in air"),
 }
 #: Public names of the fittable parameters, with unit and nominal scale.
@@ -206,11 +207,32 @@ def _vectorise(f: ca.Function, width: int, mapped: Sequence[bool]) -> ca.Functio
     return ca.Function(f.name() + "_vec", ins, outs)
 
 
+#: Per-sample data of the steady kernel: theta [rad], rho [kg/m^3], P [Pa], dV [m^3], dT [K].
+DATA_COLUMNS = 5
+
+
+def data_columns(theta, rho, P, dV, dT=None) -> np.ndarray:
+    """The n x :data:`DATA_COLUMNS` data array of the steady kernel (dT default 0)."""
+    theta = np.asarray(theta, float).ravel()
+    dT = np.zeros(theta.size) if dT is None else np.asarray(dT, float).ravel()
+    return np.column_stack([theta, rho, P, dV, dT])
+
+
+def temperature_change(rec: FlightRecord, fmod: FlightModel) -> np.ndarray:
+    """dT = T - T0 [K] per sample for the hull's thermal expansion: 0 where the record has
+    no temperature (or the temperature is missing), T0 the vehicle's reference temperature."""
+    n = len(rec)
+    if rec.temperature is None:
+        return np.zeros(n)
+    dT = np.asarray(rec.temperature, float) - fmod.values["reference_temperature"]
+    return np.where(np.isfinite(dT), dT, 0.0)
+
+
 class SteadyKernel:
     """One damped Newton step on many samples' steady balances, with exact derivatives.
 
     Per sample (an SX function, differentiated by CasADi): inputs z = (V, alpha),
-    d = (theta, rho, P, dV) and the fitted parameters p (k); outputs
+    d = (theta, rho, P, dV, dT) and the fitted parameters p (k); outputs
 
     ``V_next, alpha_next, max|r|, w, F, dV/dp (k), dalpha/dp (k), dw/dp (k)``
 
@@ -226,10 +248,10 @@ class SteadyKernel:
     def __init__(self, fm: FlightModel, names: Sequence[str], width: int = KERNEL_WIDTH):
         self.names, self.width, self.k = tuple(names), int(width), len(names)
         k = self.k
-        z, d, ps = ca.SX.sym("z", 2), ca.SX.sym("d", 4), ca.SX.sym("p", k)
+        z, d, ps = ca.SX.sym("z", 2), ca.SX.sym("d", DATA_COLUMNS), ca.SX.sym("p", k)
         V, a = z[0], z[1]
         p = fm.namespace({nm: ps[i] for i, nm in enumerate(self.names)})
-        r1, r2, w, F = fm.balance(p, V, a, d[0], d[1], d[2], d[3])
+        r1, r2, w, F = fm.balance(p, V, a, d[0], d[1], d[2], d[3], d[4])
         E = ca.vertcat(r1, r2, w)
         Jz, Cp = ca.jacobian(E, z), ca.jacobian(E, ps)
         j11, j12, j21, j22, jwV, jwa = Jz[0, 0], Jz[0, 1], Jz[1, 0], Jz[1, 1], Jz[2, 0], Jz[2, 1]
@@ -251,7 +273,7 @@ class SteadyKernel:
         self.function = _vectorise(self.scalar, self.width, (True, True, False))
         self._buf, self._eval = self.function.buffer()
         self._z = np.empty((self.width, 2))
-        self._d = np.empty((self.width, 4))
+        self._d = np.empty((self.width, DATA_COLUMNS))
         self._r = np.empty((self.width, self.rows))
         self._p = np.empty(self.k)
         for j, arr in enumerate((self._z, self._d, self._p)):
@@ -313,6 +335,7 @@ class FlightModel:
         self.hydro = HydroModel(self.family)
         self.m_ref = float(model.values["mass"])
         self.rho_ref = float(model.values["rho"])
+        self.law = model.vehicle.buoyancy_law
 
     # -- physics ---------------------------------------------------------------------------
     def namespace(self, overrides: Mapping[str, object] | None = None) -> SimpleNamespace:
@@ -322,22 +345,24 @@ class FlightModel:
             setattr(p, k, v)
         return p
 
-    def net_buoyancy(self, p: SimpleNamespace, rho, P, dV):
-        """F = g (rho (V_g (1 - eps P) + dV) - m) [N], positive up.
+    def net_buoyancy(self, p: SimpleNamespace, rho, P, dV, dT=0.0):
+        """F = g (rho V - m) [N], positive up, V by the vehicle's buoyancy law
+        (:func:`glider_ocp.statics.displaced_volume`; linear: V = V_g (1 - eps P + a dT) + dV).
 
-        The one place the flight model writes the buoyancy law (hull compressibility eps =
-        ``hull_compressibility`` [1/Pa], P [Pa], dV [m^3], V_g = m_ref / rho_ref +
-        ``volume_offset``); numeric or symbolic ``p`` and data.
+        Hull compressibility eps = ``hull_compressibility`` [1/Pa], thermal expansion a =
+        ``hull_thermal_expansion`` [1/K], P [Pa], dV [m^3], dT = T - T0 [K], V_g = m_ref /
+        rho_ref + ``volume_offset``; numeric or symbolic ``p`` and data.
         """
         Vg = self.m_ref / self.rho_ref + p.volume_offset
-        return statics.net_buoyancy(rho, statics.hull_volume(Vg, p.hull_compressibility, P) + dV,
-                                    p.mass, p.g)
+        V = statics.displaced_volume(Vg, dV, P, p.hull_compressibility,
+                                     p.hull_thermal_expansion, dT, self.law)
+        return statics.net_buoyancy(rho, V, p.mass, p.g)
 
-    def balance(self, p: SimpleNamespace, V, alpha, theta, rho, P, dV):
+    def balance(self, p: SimpleNamespace, V, alpha, theta, rho, P, dV, dT=0.0):
         """Steady residuals (r1, r2) [N] scaled by 1/g, depth rate w [m/s] and F [N]."""
         p = SimpleNamespace(**vars(p))
         p.rho = rho
-        F = self.net_buoyancy(p, rho, P, dV)
+        F = self.net_buoyancy(p, rho, P, dV, dT)
         L, D = self.hydro.lift_drag(p, V, alpha)
         xi = theta - alpha
         r1, r2 = force_balance(L, D, xi, -F / p.g, p.g)  # the steady glide's own balance
@@ -401,12 +426,13 @@ class FlightModel:
         return kern
 
     def steady_newton(self, names: Sequence[str], pvals, theta, rho, P, dV, z0=None,
-                      iters: int = 30, mask=None, data: np.ndarray | None = None
+                      iters: int = 30, mask=None, data: np.ndarray | None = None, dT=None
                       ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Vectorised damped Newton on every sample's steady balance at parameters ``pvals``.
 
         ``z0`` is (V, alpha) or an n x 2 array (default: :meth:`initial_guess`); ``data``
-        optionally the n x 4 array (theta, rho, P, dV) already stacked. Returns the
+        optionally the n x 5 array (:func:`data_columns`) already stacked, ``dT`` the
+        temperature change T - T0 [K] (default 0). Returns the
         evaluation points Z (n x 2: V, alpha), the kernel outputs at Z (rows of
         :class:`SteadyKernel`) and the converged flags (max |r| < 1e-11). Only the samples in
         ``mask`` (default: those whose buoyancy and pitch agree in sign) are waited for; once
@@ -416,10 +442,10 @@ class FlightModel:
         n = theta.size
         kern = self.kernel(names)
         pv = np.asarray(pvals, float).ravel()
-        D = np.column_stack([theta, rho, P, dV]) if data is None else data
+        D = data_columns(theta, rho, P, dV, dT) if data is None else data
         if z0 is None:
             p_num = self.namespace(dict(zip(names, pv, strict=True)))
-            F = np.asarray(self.net_buoyancy(p_num, rho, P, dV), float).ravel()
+            F = np.asarray(self.net_buoyancy(p_num, rho, P, dV, D[:, 4]), float).ravel()
             V, a = self.initial_guess(theta, F, rho)
             Z = np.column_stack([V, a])
             if mask is None:
@@ -460,7 +486,7 @@ class FlightModel:
         return Z, R, conv
 
     def solve_steady(self, theta, rho, P, dV, names: Sequence[str] = (), pvals=(),
-                     z0=None, iters: int = 30):
+                     z0=None, iters: int = 30, dT=None):
         """Steady (V, alpha, w, F) per sample by a vectorised damped Newton iteration.
 
         Samples with no steady glide (F and theta of opposite sign, or no convergence) are NaN.
@@ -469,7 +495,7 @@ class FlightModel:
         n = theta.size
         Z, R, _conv = self.steady_newton(names, pvals, theta, np.asarray(rho, float).ravel(),
                                          np.asarray(P, float).ravel(),
-                                         np.asarray(dV, float).ravel(), z0, iters)
+                                         np.asarray(dV, float).ravel(), z0, iters, dT=dT)
         V, a, r, w, F = Z[:, 0], Z[:, 1], R[:, 2], R[:, 3], R[:, 4]
         ok = (r < 1e-8) & (np.sign(F) == np.sign(theta)) & (V > 1e-3)
         nan = np.full(n, np.nan)
@@ -667,8 +693,9 @@ def calibrate(rec: FlightRecord, model: GliderModel, fit: Sequence[str] | str | 
         raise InputError(f"data {rec.source}: only {idx.size} samples pass the exclusion rules "
                          f"({', '.join(f'{k} {v}' for k, v in excluded.items())}); need at "
                          f"least {max(10, 3 * len(names))}", field="data")
-    th, rho, P, dV = (a[idx] for a in (rec.pitch, rec.density, rec.pressure,
-                                       rec.buoyancy_change))
+    dT_all = temperature_change(rec, fmod)
+    th, rho, P, dV, dT = (a[idx] for a in (rec.pitch, rec.density, rec.pressure,
+                                           rec.buoyancy_change, dT_all))
     wm = w_all[idx]
     n = idx.size
     scale = np.array([FIT_VARS[k].scale if fmod.values[k] == 0 else abs(fmod.values[k])
@@ -683,7 +710,7 @@ def calibrate(rec: FlightRecord, model: GliderModel, fit: Sequence[str] | str | 
         lo[j], hi[j] = -0.1 * vg, 0.1 * vg
 
     t0 = time.perf_counter()
-    D = np.column_stack([th, rho, P, dV])
+    D = data_columns(th, rho, P, dV, dT)
     Z, R, conv = fmod.steady_newton(names, p0, th, rho, P, dV, data=D)
     good = conv & (np.sign(R[:, 4]) == np.sign(th)) & (Z[:, 0] > 1e-3)
     if good.sum() < max(10, 3 * len(names)):
@@ -694,7 +721,8 @@ def calibrate(rec: FlightRecord, model: GliderModel, fit: Sequence[str] | str | 
     if not good.all():
         excluded["stall"] += int((~good).sum())
         used[idx[~good]] = False
-        idx, th, rho, P, dV, wm, D, Z = (a[good] for a in (idx, th, rho, P, dV, wm, D, Z))
+        idx, th, rho, P, dV, dT, wm, D, Z = (a[good] for a in (idx, th, rho, P, dV, dT, wm, D,
+                                                               Z))
         n = idx.size
         Z, R, conv = fmod.steady_newton(names, p0, th, rho, P, dV, Z, data=D)
     um = None
@@ -815,7 +843,7 @@ def calibrate(rec: FlightRecord, model: GliderModel, fit: Sequence[str] | str | 
     if rest.size:
         ths = rec.pitch[rest]
         Zr, Rr, _ = fmod.steady_newton(names, pv, ths, rec.density[rest], rec.pressure[rest],
-                                        rec.buoyancy_change[rest])
+                                        rec.buoyancy_change[rest], dT=dT_all[rest])
         ok = (Rr[:, 2] < 1e-8) & (np.sign(Rr[:, 4]) == np.sign(ths)) & (Zr[:, 0] > 1e-3)
         Vall[rest] = np.where(ok, Zr[:, 0], np.nan)
         Aall[rest] = np.where(ok, Zr[:, 1], np.nan)

@@ -409,6 +409,12 @@ BASESTATION_CONSTANTS = {
 }
 
 
+#: The basestation's defaults where a file has no sg_cal_ value (its sg_calib_constants
+#: defaults; reproduced by the tests against the files' own ``buoyancy``).
+BASESTATION_DEFAULTS = {"abs_compress_per_pa": 4.4e-6 * 1e-4, "therm_expan_per_c": 70.5e-6,
+                        "temp_ref_c": 15.0, "vbdbias_m3": 0.0}
+
+
 def _scalar(ds, var) -> float:
     try:
         return float(np.asarray(ds[var].values).reshape(-1)[0])
@@ -438,10 +444,30 @@ def _constants(ds, src: str, notes: list[str]) -> tuple[dict, dict]:
                              "(the basestation's unit)")
             v *= 1e-6
         elif dim == "density":
-            v = v * 1e3 if v < 2.0 else v  # log_RHO in g/cc (1.027) or kg/m^3
+            v = round(v * 1e3, 9) if v < 2.0 else v  # log_RHO in g/cc (1.027) or kg/m^3
         if key == "abs_compress_per_pa":
             v *= 1e-4  # the basestation's 1/dbar
         values[key], sources[key] = v, var
+    for key, v in BASESTATION_DEFAULTS.items():
+        if key not in values:
+            values[key], sources[key] = v, "basestation default"
+    # the volume at the pilot's C_VBD: volmax + (C_VBD - vbd_min_cnts) / vbd_cnts_per_cc
+    cnts = [_first(ds, (n,)) for n in ("log_C_VBD", "sg_cal_vbd_min_cnts",
+                                       "sg_cal_vbd_cnts_per_cc")]
+    if "volmax_m3" in values and all(cnts):
+        c_vbd, vmin, per_cc = (_scalar(ds, n) for n in cnts)
+        if all(map(math.isfinite, (c_vbd, vmin, per_cc))) and per_cc != 0:
+            values["vol0_m3"] = values["volmax_m3"] + (c_vbd - vmin) / per_cc * 1e-6
+            sources["vol0_m3"] = "sg_cal_volmax + (log_C_VBD - sg_cal_vbd_min_cnts) / " \
+                                 "sg_cal_vbd_cnts_per_cc"
+    vmax = _first(ds, ("sg_cal_vbd_max_cnts", "log_VBD_MAX"))
+    vmin = _first(ds, ("sg_cal_vbd_min_cnts", "log_VBD_MIN"))
+    per = _first(ds, ("sg_cal_vbd_cnts_per_cc",))
+    if vmax and vmin and per:
+        span = abs(_scalar(ds, vmax) - _scalar(ds, vmin)) / abs(_scalar(ds, per)) * 1e-6
+        if math.isfinite(span) and span > 0:
+            values["vbd_swing_m3"] = span
+            sources["vbd_swing_m3"] = f"|{vmax} - {vmin}| / |{per}|"
     return values, sources
 
 
@@ -462,9 +488,19 @@ def _basestation(ds, src: str) -> dict:
         "salinity": ("salinity", "salinity_raw"), "conductivity": ("conductivity",),
         "density": ("density", "density_insitu"),
         "latitude": ("latitude", "latitude_gsm"), "longitude": ("longitude", "longitude_gsm")}))
+    rec["constants"], rec["constant_sources"] = _constants(ds, src, notes)
     if "eng_vbdCC" in ds.variables:
-        rec["dv"] = convert(g.on("eng_vbdCC"), "volume",
-                            _units(ds["eng_vbdCC"]) or "cc", "eng_vbdCC", src, notes)
+        vbd = convert(g.on("eng_vbdCC"), "volume", _units(ds["eng_vbdCC"]) or "cc",
+                      "eng_vbdCC", src, notes)
+        c = rec["constants"]
+        # relative to neutral at the file's rho0: vol0 + vbd - vbdbias - mass / rho0
+        if {"vol0_m3", "mass_kg", "rho0_kgm3"} <= set(c):
+            trim = c["vol0_m3"] - c["vbdbias_m3"] - c["mass_kg"] / c["rho0_kgm3"]
+            rec["dv"] = vbd + trim
+            notes.append(f"buoyancy change = eng_vbdCC {trim * 1e6:+.1f} cc (vol0 - vbdbias - "
+                         "mass / rho0: relative to neutral at the file's rho0)")
+        else:
+            rec["dv"] = vbd
     else:
         rec["missing"] = ("eng_vbdCC", "it cannot be calibrated; speed reconstruction by eq. "
                           "(15) only")
@@ -477,7 +513,6 @@ def _basestation(ds, src: str) -> dict:
     dive = ds.attrs.get("dive_number", _scalar(ds, "log_DIVE") if "log_DIVE" in ds else None)
     if dive is not None and math.isfinite(float(dive)):
         rec["dive"] = np.full(t.size, int(dive))
-    rec["constants"], rec["constant_sources"] = _constants(ds, src, notes)
     return rec
 
 

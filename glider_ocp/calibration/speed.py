@@ -31,7 +31,7 @@ from ..errors import InputError
 from ..integrators import rk4_step, run, simulator
 from ..model import GliderModel
 from ..units import deg_to_rad, rad_to_deg
-from .fit import FlightModel, check_engine_units
+from .fit import FlightModel, check_engine_units, temperature_change
 from .records import FlightRecord
 
 #: The speed estimates, in the order of the module notes.
@@ -190,7 +190,8 @@ def reconstruct_speed(rec: FlightRecord, model: GliderModel, family: str | None 
     U15 = np.where(v, eq15_speed(w, rec.pitch), np.nan)
     Vs, As = np.full(n, np.nan), np.full(n, np.nan)
     Vv, Av, _, F = fm.solve_steady(rec.pitch[v], rec.density[v], rec.pressure[v],
-                                   rec.buoyancy_change[v])
+                                   rec.buoyancy_change[v],
+                                   dT=temperature_change(rec, fm)[v])
     Vs[v], As[v] = Vv, Av
     t = rec.time[v]
     i0 = np.flatnonzero(np.isfinite(Vv))

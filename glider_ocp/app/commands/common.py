@@ -41,8 +41,10 @@ def add_common(p: argparse.ArgumentParser, out_default: str | None = None,
     come before the command: ``top`` for the main parser, which holds the defaults; a
     command's own copy leaves them alone unless given after the command)."""
     keep = {} if top else {"default": argparse.SUPPRESS}
-    p.add_argument("--vehicle", **({"default": DEFAULT_VEHICLE} if top else keep),
-                   help=f"built-in vehicle name or .toml path (default {DEFAULT_VEHICLE})")
+    p.add_argument("--vehicle", **({"default": None} if top else keep),
+                   help=f"built-in vehicle name or .toml path (default {DEFAULT_VEHICLE}; for "
+                        "fit and speed, the vehicle of the data file's constants, else "
+                        "slocum_g2)")
     p.add_argument("--json", action="store_true", **keep,
                    help="print one JSON object on stdout")
     p.add_argument("--out", type=out_folder, **({"default": None} if top else keep),
@@ -63,5 +65,5 @@ def deliver(result, args: argparse.Namespace,
 
 
 def model_of(args: argparse.Namespace) -> GliderModel:
-    """The model of ``--vehicle``."""
-    return GliderModel(load_vehicle(args.vehicle))
+    """The model of ``--vehicle`` (the default vehicle when it is not given)."""
+    return GliderModel(load_vehicle(getattr(args, "vehicle", None) or DEFAULT_VEHICLE))

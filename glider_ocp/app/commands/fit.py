@@ -13,6 +13,7 @@ from pathlib import Path
 
 from ...calibration import FitResult, FlightRecord, calibrate
 from ...calibration.formats import read_record
+from ...calibration.vehicles import vehicle_from_record
 from ...model import GliderModel
 from ...vehicle import FAMILIES, load_vehicle
 from ..files import prepare_out, save_figure, write_csv
@@ -45,10 +46,13 @@ def add_data_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def load_inputs(args: argparse.Namespace) -> tuple[GliderModel, FlightRecord]:
-    """The vehicle's model (slocum_g2 without ``--vehicle``) and the flight record."""
-    model = GliderModel(load_vehicle(getattr(args, "vehicle", None) or "slocum_g2"))
+    """The vehicle's model and the flight record. Without ``--vehicle``: the glider of the
+    record's constants (a Seaglider basestation file), else slocum_g2."""
     rec = read_record(args.data, args.columns, args.density, getattr(args, "cac", None))
-    return model, rec
+    name = getattr(args, "vehicle", None)
+    if name is None and rec.constants:  # a basestation file: its own glider
+        return GliderModel(vehicle_from_record(rec)[1]), rec
+    return GliderModel(load_vehicle(name or "slocum_g2")), rec
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
