@@ -328,3 +328,27 @@ def test_slocum_steady_agrees_with_the_gliderflight_package():
     alpha, U = gm.solve_model(np.full(3, 1025.0), F, theta, np.zeros(3))
     np.testing.assert_allclose(V, U, rtol=1e-4)
     np.testing.assert_allclose(np.abs(a), np.abs(alpha), rtol=1e-3)
+
+
+@pytest.mark.parametrize("shift_cc", [-400.0, -200.0, 200.0, 400.0])
+def test_a_record_trimmed_otherwise_than_the_vehicle_file_fits_both_directions(shift_cc):
+    """Issue 17, item 5: the record's zero of the pumped volume 200-400 cc off the vehicle
+    file's neutral (a glider re-ballasted since). The trim is estimated from the data before
+    any sample is excluded, so dives and climbs are both used; the drag is the unshifted
+    record's and the fitted offset moves by exactly the shift (the analytic answer)."""
+    import dataclasses
+
+    from glider_ocp.calibration.records import load_comet_dvl
+
+    rec = load_comet_dvl()
+    model = GliderModel(load_vehicle("slocum_g2"))
+    ref = calibrate(rec, model)
+    res = calibrate(dataclasses.replace(rec, buoyancy_change=rec.buoyancy_change
+                                        + shift_cc * 1e-6), model)
+    assert res.status == "ok"
+    for side in ("dive", "climb"):
+        assert res.per_direction[side]["n_samples_used"] == ref.per_direction[side][
+            "n_samples_used"]
+    j = res.names.index("volume_offset")
+    assert res.values[res.names.index("Cd0")] == pytest.approx(ref.values[0], rel=1e-4)
+    assert res.values[j] - ref.values[j] == pytest.approx(-shift_cc * 1e-6, abs=1e-6)

@@ -251,8 +251,8 @@ def test_records_in_the_wrong_units_are_refused_with_the_cause(name, change, cod
 
 
 @pytest.mark.parametrize("argv, words", [
-    # the KIOST vehicle on the Slocum record: every climb sample is left out
-    (["--vehicle", "kiost_ug400"], "no climb sample fits the model"),
+    # (the KIOST vehicle on the Slocum record once lost every climb sample to a trim it did
+    # not share; the record's own trim is now estimated first, and both directions fit)
     # the induced drag goes to its bound of zero with an error far larger than the value
     (["--vehicle", "slocum_g2", "--fit", "Cd0,Cd1_hull,ah,volume_offset"],
      "Cd1_hull at its bound 0"),

@@ -207,6 +207,82 @@ def _vectorise(f: ca.Function, width: int, mapped: Sequence[bool]) -> ca.Functio
     return ca.Function(f.name() + "_vec", ins, outs)
 
 
+#: A starting trim is estimated from the record when the file's leaves fewer than this
+#: fraction of the samples whose pitch needs it with the buoyancy of their direction.
+TRIM_CONSISTENT = 0.98
+
+
+def best_split(below, above, ref: float) -> tuple[float, float, float]:
+    """The x that satisfies the most of "x < b" for b in ``below`` and "x > a" for a in
+    ``above``: (the middle of the best such x, the fraction satisfied at ``ref``, the
+    fraction satisfied at the best)."""
+    lo, hi = np.sort(np.asarray(below, float)), np.sort(np.asarray(above, float))
+    total = max(lo.size + hi.size, 1)
+
+    def score(x):
+        return (lo.size - np.searchsorted(lo, x, "right")) + np.searchsorted(hi, x, "left")
+
+    cand = np.unique(np.concatenate([lo, hi]))
+    if not cand.size:
+        return ref, 1.0, 1.0
+    mids = np.concatenate([[cand[0] - 1e-9], 0.5 * (cand[1:] + cand[:-1]), [cand[-1] + 1e-9]])
+    sc = score(mids)
+    best = np.flatnonzero(sc == sc.max())
+    return (float(0.5 * (mids[best[0]] + mids[best[-1]])), float(score(ref) / total),
+            float(sc.max() / total))
+
+
+def trim_start(fmod: FlightModel, names, p0, theta, rho, P, dV, dT) -> dict | None:
+    """The record's own volume trim [m^3], where the file's is wrong (None where it is right).
+
+    A steady dive needs F < 0 and a climb F > 0. F is affine in the volume offset o for
+    both buoyancy laws, so each sample has the offset o_i at which it is neutral (two
+    evaluations of :meth:`FlightModel.net_buoyancy`); dives need o < o_i, climbs o > o_i.
+    The start is the middle of the offsets that satisfy the most samples
+    (:func:`best_split`), taken when the file's satisfies fewer than
+    :data:`TRIM_CONSISTENT` of them.
+    """
+    j = list(names).index("volume_offset")
+    pv = dict(zip(names, np.asarray(p0, float), strict=True))
+
+    def F(o):
+        return np.asarray(fmod.net_buoyancy(fmod.namespace({**pv, "volume_offset": o}),
+                                            rho, P, dV, dT), float).ravel()
+
+    o_file = float(p0[j])
+    f0, f1 = F(o_file), F(o_file + 1e-4)
+    slope = (f1 - f0) / 1e-4
+    ok = (np.abs(theta) > 0) & np.isfinite(f0) & (slope > 0)
+    if ok.sum() < MIN_ROWS:
+        return None
+    o_i = o_file - f0 / np.where(ok, slope, 1.0)
+    o, at_file, at_best = best_split(o_i[ok & (theta < 0)], o_i[ok & (theta > 0)], o_file)
+    if at_file >= TRIM_CONSISTENT or at_best <= at_file:
+        return None
+    return {"volume_offset_m3": o, "file_fraction": at_file, "start_fraction": at_best}
+
+
+def engine_neutral(rec: FlightRecord, candidates: np.ndarray, fraction: float) -> float:
+    """The bladder volume [m^3] at which the record's glider is neutral, from the data alone.
+
+    Dives fly heavier than neutral (dV < dV_n), climbs lighter (dV > dV_n). The record's own
+    zero stands when at least :data:`TRIM_CONSISTENT` of the ``candidates`` samples (pitched,
+    below the surface layer, engine at rest) are on their direction's side of it by
+    ``fraction`` of the largest |dV|; otherwise dV_n is the middle of the volumes that split
+    dives from climbs best (:func:`best_split`). Hull compression is left to the fit.
+    """
+    th, dv = rec.pitch[candidates], rec.buoyancy_change[candidates]
+    if dv.size < MIN_ROWS:
+        return 0.0
+    margin = fraction * float(np.max(np.abs(dv)))
+    clear = ((th < 0) & (dv <= -margin)) | ((th > 0) & (dv >= margin))
+    if np.mean(clear) >= TRIM_CONSISTENT:
+        return 0.0
+    # dives need dV < x (x above their dV), climbs dV > x (x below theirs)
+    x, _at_zero, _at_best = best_split(dv[th > 0], dv[th < 0], 0.0)
+    return x
+
+
 #: Per-sample data of the steady kernel: theta [rad], rho [kg/m^3], P [Pa], dV [m^3], dT [K].
 DATA_COLUMNS = 5
 
@@ -542,9 +618,12 @@ def usage_mask(rec: FlightRecord, rules: UsageRules | None = None
             right = np.abs(tm[np.clip(pos, 0, tm.size - 1)] - rec.time)
             moving = np.minimum(left, right) <= rules.inflection_s
     tests["inflection"] = moving
-    dvmax = np.nanmax(np.abs(rec.buoyancy_change[rec.valid])) if rec.n_valid else 0.0
-    tests["stall"] = ~((np.sign(rec.pitch) == np.sign(rec.buoyancy_change))
-                       & (np.abs(rec.buoyancy_change) >= rules.min_buoyancy_fraction * dvmax))
+    # the buoyancy relative to the record's own neutral, estimated before any exclusion
+    flown = rec.valid & ~tests["surface"] & ~tests["low_pitch"] & ~moving
+    dv = rec.buoyancy_change - engine_neutral(rec, flown, rules.min_buoyancy_fraction)
+    dvmax = np.nanmax(np.abs(dv[rec.valid])) if rec.n_valid else 0.0
+    tests["stall"] = ~((np.sign(rec.pitch) == np.sign(dv))
+                       & (np.abs(dv) >= rules.min_buoyancy_fraction * dvmax))
     used = np.ones(n, bool)
     counts = {}
     for k in EXCLUSION_RULES:
@@ -708,6 +787,11 @@ def calibrate(rec: FlightRecord, model: GliderModel, fit: Sequence[str] | str | 
         j = names.index("volume_offset")
         scale[j] = max(scale[j], 1e-3 * vg)
         lo[j], hi[j] = -0.1 * vg, 0.1 * vg
+        # the record's own trim, before any sample is excluded (a vehicle file trimmed
+        # otherwise would leave a whole direction without a steady glide)
+        trim = trim_start(fmod, names, p0, th, rho, P, dV, dT)
+        if trim is not None:
+            p0[j] = float(np.clip(trim["volume_offset_m3"], lo[j], hi[j]))
 
     t0 = time.perf_counter()
     D = data_columns(th, rho, P, dV, dT)
