@@ -59,11 +59,15 @@ class InfeasibleError(GliderError):
     """A request no admissible solution satisfies, or a solver failure (CLI exit status 3).
 
     ``result`` carries the (failed) result object when there is one, so that the CLI can
-    still print its ``status`` and ``message`` in JSON.
+    still print its ``status`` and ``message`` in JSON. ``keep_outputs``: the files the run
+    wrote are still useful (a simulation that exceeded a limit: its series shows where), so
+    the output transaction commits them before the exit 3.
     """
 
     exit_code = 3
 
-    def __init__(self, message: str, result: object | None = None):
+    def __init__(self, message: str, result: object | None = None,
+                 keep_outputs: bool = False):
         super().__init__(message)
         self.result = result
+        self.keep_outputs = keep_outputs

@@ -15,11 +15,14 @@ import math
 #: check (re-simulation); ``refused``: the request's assumptions do not hold (e.g. a
 #: sensitivity at a degenerate optimum); ``incomplete``: a run stopped before its end;
 #: ``undetermined``: a fit converged but the data do not determine it (a direction left out,
-#: a parameter at a bound or as uncertain as its value); ``bad_input``: the request itself is
-#: wrong; ``unavailable`` / ``unsupported``: a part of the request this machine or method
-#: cannot do; ``failed``: any other failure.
+#: a parameter at a bound or as uncertain as its value); ``limits_exceeded``: a simulated run
+#: ended but went beyond a vehicle limit (depth rating, pitch, angle of attack, actuator
+#: travel) or had to abort (the run's ``limits_exceeded`` lists them); ``bad_input``: the
+#: request itself is wrong; ``unavailable`` / ``unsupported``: a part of the request this
+#: machine or method cannot do; ``failed``: any other failure.
 STATUSES = ("ok", "infeasible", "solver_failed", "verification_failed", "refused",
-            "incomplete", "undetermined", "bad_input", "unavailable", "unsupported", "failed")
+            "incomplete", "undetermined", "limits_exceeded", "bad_input", "unavailable",
+            "unsupported", "failed")
 
 
 def jsonable(obj):

@@ -25,7 +25,7 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
-from .actuators import ActuatorConfig, ballast_range
+from .actuators import ActuatorConfig, ballast_range, pump_flow_limit
 from .dynamics import OUTPUTS, GliderDynamics
 from .errors import InputError
 from .integrators import compiled, rk4_step
@@ -46,15 +46,24 @@ CONTROLLER_PARAMS = VarSet([
     Var("rp1_ff_dive", "m"), Var("rp1_ff_climb", "m"),
     Var("dV_dive", "m^3"), Var("dV_climb", "m^3"),
     Var("heading", "rad"), Var("k_heading", "-"), Var("k_yaw_rate", "s"),
+    Var("lead_factor", "-", description="inflection lead: share of the swing time to neutral"),
+    Var("lead_time", "s", description="inflection lead: the glider's response time"),
+    Var("abort_depth", "m", description="emergency climb below this depth"),
+    Var("pitch_ref_rate", "rad/s", description="slew rate of the pitch reference"),
+    Var("dV_abort", "m^3", description="bladder volume of the emergency climb (full light)"),
 ])
 #: Controller states appended to the vehicle state inside the closed-loop step.
 CONTROLLER_STATES = VarSet([
-    Var("phase", "-", description="0 dive, 1 climb, 2 surfaced"),
+    Var("phase", "-", description="0 dive, 1 climb, 2 surfaced, 3 emergency climb"),
     Var("cycle", "-", description="completed cycles"),
     Var("pitch_integral", "rad s"),
     Var("time", "s"),
+    Var("pitch_ref", "rad", description="shaped pitch reference"),
 ])
-PHASE_NAMES = {0: "dive", 1: "climb", 2: "surfaced"}
+#: The pitch integral runs only while |pitch error| is below this [rad] (clamping anti-windup:
+#: while the engine still swings the pitch lags the reference by 10 deg and more).
+INTEGRATION_BAND = math.radians(2.0)
+PHASE_NAMES = {0: "dive", 1: "climb", 2: "surfaced", 3: "emergency climb"}
 
 
 @dataclass(frozen=True)
@@ -75,6 +84,16 @@ class ControllerConfig:
         Fraction of each side of the engine's swing used on dive and climb, in (0, 1].
     surface_depth : float
         A climb ends above this depth [m].
+    lead_factor, lead_time : float
+        The inflection's lead (:func:`inflection_lead`): the share of the engine's swing
+        time to neutral [-] and the glider's response time [s] the depth rate is carried
+        over.
+    abort_margin : float
+        The emergency climb starts this far above the depth rating [m].
+    pitch_ref_rate : float
+        Slew rate of the pitch reference [rad/s]: the pitch loop follows a ramp from the
+        start pitch to the dive pitch and from the dive pitch to the climb pitch, not a
+        step (a step overshoots the pitch limit the target sits at).
     """
 
     kp_pitch: float = 0.2
@@ -86,17 +105,24 @@ class ControllerConfig:
     k_yaw_rate: float = 5.0
     ballast_fraction: float = 1.0
     surface_depth: float = 1.0
+    lead_factor: float = 0.29
+    lead_time: float = 0.0
+    abort_margin: float = 0.0
+    pitch_ref_rate: float = math.radians(0.5)
 
     def check(self) -> None:
         """Raise InputError for a gain or target out of range (one line each)."""
         for name in ("kp_pitch", "ki_pitch", "kd_pitch", "integral_limit", "k_heading",
-                     "k_yaw_rate", "surface_depth"):
+                     "k_yaw_rate", "surface_depth", "lead_factor", "lead_time",
+                     "abort_margin"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0):
                 raise InputError.of(name, repr(v), "must be a number >= 0")
         if not (math.isfinite(self.heading) and abs(self.heading) <= 2 * math.pi):
             raise InputError.of("heading_deg", f"{rad_to_deg(self.heading):g}",
                                 "must be in [-360, 360]")
+        if not (math.isfinite(self.pitch_ref_rate) and self.pitch_ref_rate > 0):
+            raise InputError.of("pitch_ref_rate", repr(self.pitch_ref_rate), "must be > 0")
         if not (0 < self.ballast_fraction <= 1):
             raise InputError.of("ballast_fraction", repr(self.ballast_fraction),
                                 "must be in (0, 1]")
@@ -114,16 +140,23 @@ def controller_commands(dyn: GliderDynamics, x, cstate, c):
     """Commands (rp1_cmd, dV_cmd, rudder_cmd) and the pitch error of the controller.
 
     ``x`` vehicle state namespace, ``cstate`` controller-state namespace, ``c``
-    controller-parameter namespace (symbolic or numeric).
+    controller-parameter namespace (symbolic or numeric). The pitch loop tracks the shaped
+    reference ``cstate.pitch_ref`` (:func:`closed_loop_step`); the climb and the emergency
+    climb use the climb's feed-forward, the emergency climb the full-light bladder.
     """
-    climb = cstate.phase > 0.5
-    done = cstate.phase > 1.5
-    theta_ref = ca.if_else(climb, c.pitch_target, -c.pitch_target)
-    ff = ca.if_else(climb, c.rp1_ff_climb, c.rp1_ff_dive)
-    e = theta_ref - x.theta
+    up = cstate.phase > 0.5  # climb, surfaced or emergency climb
+    done = ca.logic_and(cstate.phase > 1.5, cstate.phase < 2.5)
+    abort = cstate.phase > 2.5
+    # feed-forward scheduled on the bladder: the dive's position at the dive's volume, the
+    # climb's at the climb's, linear between (the bladder's moment about the CB is linear
+    # in its volume, and it is what the moving mass balances while the engine swings)
+    s = (x.dV - c.dV_dive) / (c.dV_climb - c.dV_dive)
+    s = ca.fmin(ca.fmax(s, 0.0), 1.0)
+    ff = c.rp1_ff_dive + s * (c.rp1_ff_climb - c.rp1_ff_dive)
+    e = cstate.pitch_ref - x.theta
     rp1_cmd = ff - c.kp_pitch * e - c.ki_pitch * cstate.pitch_integral + c.kd_pitch * x.q
     rp1_cmd = ca.if_else(done, 0.0, rp1_cmd)
-    dv_cmd = ca.if_else(climb, c.dV_climb, c.dV_dive)
+    dv_cmd = ca.if_else(abort, c.dV_abort, ca.if_else(up, c.dV_climb, c.dV_dive))
     if dyn.dof == "6dof":
         err = c.heading - x.psi
         err = ca.atan2(ca.sin(err), ca.cos(err))
@@ -140,11 +173,41 @@ def rk4_substeps(dof: str, dt: float) -> int:
     return max(1, math.ceil(dt / 0.05 - 1e-9)) if dof == "6dof" else 1
 
 
+def inflection_lead(p, depth, depth_rate, dV, c):
+    """Depth [m] the glider still sinks after the inflection command (CasADi or float).
+
+    After the inflection the engine pumps the bladder from the dive setting ``dV`` (< 0,
+    heavy) back to neutral in ``T_n = max(-dV, 0) / Q(z)``, Q(z) the pump's flow at the
+    depth (:func:`~glider_ocp.actuators.pump_flow_limit`: it falls with depth). Over that
+    swing the depth rate w falls from its value at the command to zero: the glide speed as
+    the root of the shrinking net weight, V ~ sqrt(1 - s), and the glide path as the pitch,
+    which the lightening bow and the moving mass bring level at about two thirds of the
+    swing, sin(gamma) ~ 1 - 1.5 s (s = t / T_n). The depth still covered is then
+
+        lead = max(w, 0) (f T_n + tau),   f = int_0^(2/3) sqrt(1 - s) (1 - 1.5 s) ds = 0.29
+
+    plus ``tau`` [s], the glider's response to the pitch reference (the moving mass's
+    travel time and the pitch loop's lag). ``f`` is ``c.lead_factor``, ``tau``
+    ``c.lead_time`` (:class:`ControllerConfig`).
+    """
+    q = pump_flow_limit(p, depth)
+    t_neutral = ca.fmax(-dV, 0.0) / q
+    return ca.fmax(depth_rate, 0.0) * (c.lead_factor * t_neutral + c.lead_time)
+
+
 def closed_loop_step(dyn: GliderDynamics, dt: float) -> ca.Function:
     """One closed-loop step ``F(z, p, c) -> z+``, z = [vehicle state; controller state].
 
     The controller's commands are computed from z and held over the RK4 step; then the
-    pitch integral is advanced (clipped to +-integral_limit) and the phase updated.
+    pitch integral is advanced (clipped to +-integral_limit), the pitch reference slewed
+    toward the phase's pitch at ``pitch_ref_rate`` and the phase updated:
+
+    * dive -> climb (inflection) when depth + :func:`inflection_lead` >= target_depth, the
+      depth rate the step's mean;
+    * dive or climb -> emergency climb (phase 3: full light, pitch up) when the depth
+      reaches ``abort_depth`` (the depth rating less ``ControllerConfig.abort_margin``);
+    * climb -> next dive, or surfaced after the last cycle, and emergency climb ->
+      surfaced, above ``surface_depth``.
     """
     rk4 = rk4_step(dyn.f, dt, rk4_substeps(dyn.dof, dt))
     nx = len(dyn.states)
@@ -157,18 +220,35 @@ def closed_loop_step(dyn: GliderDynamics, dt: float) -> ca.Function:
     u, e = controller_commands(dyn, x, k, c)
     xn = rk4(zs[:nx], u, ps)
     depth = xn[dyn.states.index("z")]
-    # integrate the pitch error only once the vehicle flies (u > 0.3 m/s): no wind-up at rest
-    flying = x.u > 0.3
+    rate = (depth - x.z) / dt
+    dive = k.phase < 0.5
+    # integrate the pitch error only once the vehicle flies (u > 0.3 m/s), the reference
+    # has reached the phase's pitch and the error is within INTEGRATION_BAND: no wind-up at
+    # rest, while the reference ramps or while the engine swings (the wound-up integral is
+    # what carried the pitch 2.5 deg past the limit)
+    goal_now = ca.if_else(dive, -c.pitch_target, c.pitch_target)
+    settled = ca.logic_and(ca.fabs(k.pitch_ref - goal_now) < 1e-9,
+                           ca.fabs(e) < INTEGRATION_BAND)
+    flying = ca.logic_and(x.u > 0.3, settled)
     integ = ca.fmin(ca.fmax(k.pitch_integral + ca.if_else(flying, e * dt, 0.0),
                             -c.integral_limit), c.integral_limit)
-    dive, climb = k.phase < 0.5, ca.logic_and(k.phase > 0.5, k.phase < 1.5)
-    inflect = ca.logic_and(dive, depth >= c.target_depth)
+    climb = ca.logic_and(k.phase > 0.5, k.phase < 1.5)
+    emergency = k.phase > 2.5
+    lead = inflection_lead(dyn.params.split(ps), depth, rate, xn[dyn.states.index("dV")], c)
+    inflect = ca.logic_and(dive, depth + lead >= c.target_depth)
+    abort = ca.logic_and(ca.logic_or(dive, climb), depth >= c.abort_depth)
     surfaced = ca.logic_and(climb, depth <= c.surface_depth)
+    rescued = ca.logic_and(emergency, depth <= c.surface_depth)
     cycle = k.cycle + ca.if_else(surfaced, 1.0, 0.0)
     phase = ca.if_else(inflect, 1.0,
                        ca.if_else(surfaced, ca.if_else(cycle >= c.cycles, 2.0, 0.0), k.phase))
-    integ = ca.if_else(ca.logic_or(inflect, surfaced), 0.0, integ)
-    zn = ca.vertcat(xn, phase, cycle, integ, k.time + dt)
+    phase = ca.if_else(abort, 3.0, ca.if_else(rescued, 2.0, phase))
+    integ = ca.if_else(ca.logic_or(ca.logic_or(inflect, surfaced), abort), 0.0, integ)
+    # the reference slews toward -pitch_target on a dive, +pitch_target otherwise
+    goal = ca.if_else(phase < 0.5, -c.pitch_target, c.pitch_target)
+    step = c.pitch_ref_rate * dt
+    ref = k.pitch_ref + ca.fmin(ca.fmax(goal - k.pitch_ref, -step), step)
+    zn = ca.vertcat(xn, phase, cycle, integ, k.time + dt, ref)
     return ca.Function("closed_loop_step", [zs, ps, cs], [zn], ["z", "p", "c"], ["zf"])
 
 
@@ -207,8 +287,11 @@ class SimulationResult:
     Attributes
     ----------
     status : str
-        ``"ok"`` when every commanded cycle ended at the surface, ``"incomplete"`` when the
-        time limit came first.
+        ``"ok"`` when every commanded cycle ended at the surface within the vehicle's
+        limits, ``"limits_exceeded"`` when the run ended but a limit was exceeded or the
+        controller had to abort (:func:`check_limits`; listed in ``info["limits_exceeded"]``
+        and the summary), ``"incomplete"`` when the time limit came first or the
+        integration diverged.
     message : str
     series : dict
         Column name (unit in the name) -> numpy array, all the same length
@@ -251,7 +334,7 @@ class SimulationResult:
         used = np.abs(c["pitch_deg"]) >= 10.0
         dive = (phase == 0) & (depth > self.info.get("surface_depth_m", 1.0))
         climb = phase == 1
-        flying = c["speed_mps"] > 0.3
+        fly = flying_samples(c, self.info.get("flying_speed_mps", 0.3))
 
         def mean(a, sel):
             return float(np.mean(a[sel])) if np.any(sel) else math.nan
@@ -282,12 +365,16 @@ class SimulationResult:
             "eq15_bias_pct_dive": bias(dive),
             "eq15_bias_pct_climb": bias(climb),
             "max_abs_pitch_deg": float(np.max(np.abs(c["pitch_deg"]))),
-            "max_abs_aoa_deg_flying": float(np.max(np.abs(c["aoa_deg"][flying])))
-            if np.any(flying) else math.nan,
+            "max_abs_aoa_deg_flying": float(np.max(np.abs(c["aoa_deg"][fly])))
+            if np.any(fly) else math.nan,
             "depth_overshoot_m": float(np.max(depth) - self.info.get("depth_m", np.max(depth))),
             "max_pump_power_w": float(np.max(c["pump_power_w"])),
             "ballast_range_l": [float(np.min(c["ballast_volume_l"])),
                                 float(np.max(c["ballast_volume_l"]))],
+            "bladder_range_l": [float(np.min(c["bladder_volume_l"])),
+                                float(np.max(c["bladder_volume_l"]))],
+            "limits_exceeded": list(self.info.get("limits_exceeded", [])),
+            "emergency_climb": bool(np.any(phase > 2.5)),
             "moving_mass_range_m": [float(np.min(c["moving_mass_m"])),
                                     float(np.max(c["moving_mass_m"]))],
             "saturated_fraction": {k[4:]: float(np.mean(v)) for k, v in c.items()
@@ -326,6 +413,35 @@ def float_depth(p, dV) -> float:
     return float(p.diameter / 4 * math.atanh(min(max(2 * sig - 1, -0.999999), 0.999999)))
 
 
+def float_trim(p, dV) -> tuple[float, float]:
+    """(rp1 [m], pitch [rad]) of the vehicle floating at rest with bladder dV.
+
+    The moving mass goes where it holds the vehicle level, clipped to its travel; the pitch
+    is then where the weight's and the bladder's moments about the CB balance (the hull's
+    buoyancy acts at the CB; bladder buoyancy scaled by the submerged fraction)::
+
+        m g (z_g sin th + x_g cos th) = s rho g dV x_b cos th
+    """
+    sig = p.mass / (p.rho * (p.mass / p.rho + dV))
+    mf = p.mass - p.moving_mass
+    level = (sig * p.rho * dV * p.bladder_x - mf * p.fixed_cg_x) / p.moving_mass
+    rp1 = float(np.clip(level, p.moving_mass_travel_min, p.moving_mass_travel_max))
+    xg = (mf * p.fixed_cg_x + p.moving_mass * rp1) / p.mass
+    zg = (mf * p.fixed_cg_z + p.moving_mass * p.moving_mass_z) / p.mass
+    return rp1, float(math.atan2(sig * p.rho * dV * p.bladder_x - p.mass * xg, p.mass * zg))
+
+
+def initial_state(dyn: GliderDynamics, pn, dv_climb: float) -> np.ndarray:
+    """The closed loop's start z0: floating at rest at the surface, light (``dv_climb``),
+    trimmed (:func:`float_trim`), the pitch reference at the start pitch."""
+    rp1, theta = float_trim(pn, dv_climb)
+    x0 = dyn.state_vector(z=float_depth(pn, dv_climb), dV=dv_climb, rp1=rp1, theta=theta,
+                          **({"psi": 0.0} if dyn.dof == "6dof" else {}))
+    k0 = CONTROLLER_STATES.pack({"phase": 0.0, "cycle": 0.0, "pitch_integral": 0.0,
+                                 "time": 0.0, "pitch_ref": theta})
+    return np.concatenate([x0, k0])
+
+
 def controller_parameters(gm: GliderModel, pvec: np.ndarray, depth: float, theta_t: float,
                           ctrl: ControllerConfig, cycles: int = 1):
     """The controller's parameter vector (:data:`CONTROLLER_PARAMS`) for a scenario.
@@ -352,7 +468,10 @@ def controller_parameters(gm: GliderModel, pvec: np.ndarray, depth: float, theta
              "integral_limit": ctrl.integral_limit, "rp1_ff_dive": ff["dive"],
              "rp1_ff_climb": ff["climb"], "dV_dive": dv_dive, "dV_climb": dv_climb,
              "heading": ctrl.heading, "k_heading": ctrl.k_heading,
-             "k_yaw_rate": ctrl.k_yaw_rate}
+             "k_yaw_rate": ctrl.k_yaw_rate, "lead_factor": ctrl.lead_factor,
+             "lead_time": ctrl.lead_time,
+             "abort_depth": max(pn.depth_rating - ctrl.abort_margin, depth),
+             "pitch_ref_rate": ctrl.pitch_ref_rate, "dV_abort": hi_v}
     cvec = CONTROLLER_PARAMS.pack(cvals)
     return cvec, ff, (dv_dive, dv_climb)
 
@@ -404,10 +523,8 @@ def simulate(vehicle: Vehicle | GliderModel | str, depth: float = 250.0,
 
     cvec, ff, (_, dv_climb) = controller_parameters(gm, pvec, depth, theta_t, ctrl, cycles)
 
-    # start floating at rest at the surface, light, level, mass centred
-    x0 = dyn.state_vector(z=float_depth(pn, dv_climb), dV=dv_climb, rp1=0.0,
-                          **({"psi": 0.0} if model == "6dof" else {}))
-    z = np.concatenate([x0, [0.0, 0.0, 0.0, 0.0]])
+    # start floating at rest at the surface, light, trimmed
+    z = initial_state(dyn, pn, dv_climb)
     every = round(output_dt / dt)
     chunk = 200 * every
     sim, cmd, _ = _functions(dyn, float(dt), chunk, jit)
@@ -427,11 +544,11 @@ def simulate(vehicle: Vehicle | GliderModel | str, depth: float = 250.0,
         samples.append(Z[:, every - 1::every])
         z = Z[:, -1]
         steps += chunk
-        if z[iph] > 1.5:
+        if abs(z[iph] - 2.0) < 0.5:
             break
     Zs = np.hstack([s.reshape(len(z), -1) for s in samples])
     # trim after the end of the last cycle (keep one sample at the surface)
-    done = np.nonzero(Zs[iph] > 1.5)[0]
+    done = np.nonzero(np.abs(Zs[iph] - 2.0) < 0.5)[0]
     if done.size:
         Zs = Zs[:, : done[0] + 1]
     finite = np.all(np.isfinite(Zs), axis=0)
@@ -446,11 +563,95 @@ def simulate(vehicle: Vehicle | GliderModel | str, depth: float = 250.0,
     cols = _columns(dyn, Zs, np.array(U), np.array(Y), output_dt)
     cyc = Zs[nx + CONTROLLER_STATES.index("cycle")]
     ends = [float(cols["time_s"][i]) for i in range(1, n) if cyc[i] > cyc[i - 1]]
+    cp = CONTROLLER_PARAMS.unpack(cvec)
+    flying_speed = 0.5 * min(ff.get("dive_speed_mps", 0.6), ff.get("climb_speed_mps", 0.6))
+    exceeded = check_limits(cols, pn, abort_depth=cp["abort_depth"],
+                            flying_speed=flying_speed)
+    if exceeded:
+        text = limits_message(exceeded)
+        message = f"{message}; {text}" if message else text
+        if status == "ok":
+            status = "limits_exceeded"
     info = {"depth_m": depth, "pitch_deg": pitch_deg, "cycles": cycles, "dt_s": dt,
             "output_dt_s": output_dt, "surface_depth_m": ctrl.surface_depth,
             "cycle_end_times_s": ends, "feed_forward": ff,
-            "vehicle": gm.vehicle.name}
+            "vehicle": gm.vehicle.name, "limits_exceeded": exceeded,
+            "abort_depth_m": cp["abort_depth"], "flying_speed_mps": flying_speed}
     return SimulationResult(status, message, cols, model, info)
+
+
+#: Tolerance of the pitch check [deg]: the loop settles on the limit it is commanded to.
+PITCH_TOLERANCE_DEG = 0.5
+#: Samples within this depth of the surface are not "flying" for the angle-of-attack check
+#: [m] (at rest at the surface the angle of attack of a near-zero velocity is meaningless).
+SURFACE_LAYER_M = 2.0
+
+
+def flying_samples(cols: dict[str, np.ndarray], flying_speed: float) -> np.ndarray:
+    """Samples where the glider flies: through-water speed >= ``flying_speed`` [m/s] and
+    deeper than :data:`SURFACE_LAYER_M`. ``simulate`` uses half the slower steady glide
+    speed of the dive and the climb (a quarter of the cruise dynamic pressure): the turn
+    at the inflection, where the vehicle nearly stops, is not flight."""
+    return (cols["speed_mps"] >= flying_speed) & (cols["depth_m"] > SURFACE_LAYER_M)
+
+
+def check_limits(cols: dict[str, np.ndarray], p, abort_depth: float | None = None,
+                 flying_speed: float = 0.3) -> list[dict]:
+    """The vehicle limits a simulated series exceeds, each with its worst value.
+
+    Checks the depth against ``depth_rating``, |pitch| against ``pitch_limit`` (+
+    :data:`PITCH_TOLERANCE_DEG`), |angle of attack| on the flying samples
+    (:func:`flying_samples`) against ``aoa_limit``, the moving mass against its travel and
+    the bladder against the engine's swing; an emergency climb (phase 3) is listed as
+    ``emergency_climb`` with the depth it started at. Returns a list of
+    ``{"limit", "value", "allowed", "unit", "time_s"}`` (empty when every limit holds).
+    """
+    t = cols["time_s"]
+    out: list[dict] = []
+
+    def worst(name, values, allowed, unit, tol, sel=None, low=False):
+        idx = np.arange(len(values)) if sel is None else np.nonzero(sel)[0]
+        if idx.size == 0:
+            return
+        v = values[idx]
+        i = int(np.argmin(v) if low else np.argmax(v))
+        bad = v[i] < allowed - tol if low else v[i] > allowed + tol
+        if bad:
+            out.append({"limit": name, "value": float(v[i]), "allowed": float(allowed),
+                        "unit": unit, "time_s": float(t[idx[i]])})
+
+    worst("depth_rating", cols["depth_m"], p.depth_rating, "m", 1e-9)
+    worst("pitch_limit", np.abs(cols["pitch_deg"]), rad_to_deg(p.pitch_limit), "deg",
+          PITCH_TOLERANCE_DEG)
+    worst("aoa_limit", np.abs(cols["aoa_deg"]), rad_to_deg(p.aoa_limit), "deg", 1e-9,
+          flying_samples(cols, flying_speed))
+    worst("moving_mass_travel_max", cols["moving_mass_m"], p.moving_mass_travel_max, "m",
+          1e-9)
+    worst("moving_mass_travel_min", cols["moving_mass_m"], p.moving_mass_travel_min, "m",
+          1e-9, low=True)
+    lo_v, hi_v = ballast_range(p)
+    worst("bladder_light_end", cols["bladder_volume_l"], m3_to_l(hi_v), "L", 1e-9)
+    worst("bladder_heavy_end", cols["bladder_volume_l"], m3_to_l(lo_v), "L", 1e-9, low=True)
+    em = np.nonzero(cols["phase"] > 2.5)[0]
+    if em.size:
+        out.append({"limit": "emergency_climb", "value": float(cols["depth_m"][em[0]]),
+                    "allowed": float(abort_depth if abort_depth is not None
+                                     else p.depth_rating),
+                    "unit": "m", "time_s": float(t[em[0]])})
+    return out
+
+
+def limits_message(exceeded: list[dict]) -> str:
+    """One line naming every exceeded limit with its worst value."""
+    parts = []
+    for e in exceeded:
+        if e["limit"] == "emergency_climb":
+            parts.append(f"emergency climb at {e['value']:.1f} m (abort depth "
+                         f"{e['allowed']:g} m, t {e['time_s']:.0f} s)")
+        else:
+            parts.append(f"{e['limit']} {e['value']:.4g} {e['unit']} (allowed {e['allowed']:g}"
+                         f" {e['unit']}, t {e['time_s']:.0f} s)")
+    return "limits exceeded: " + "; ".join(parts)
 
 
 def _columns(dyn: GliderDynamics, Z: np.ndarray, U: np.ndarray, Y: np.ndarray,
@@ -482,10 +683,12 @@ def _columns(dyn: GliderDynamics, Z: np.ndarray, U: np.ndarray, Y: np.ndarray,
         "heading_deg": np.mod(deg(st("psi")), 360.0),
         "aoa_deg": deg(y("alpha")), "sideslip_deg": deg(y("beta")),
         "pitch_rate_deg_per_s": deg(st("q")),
-        "ballast_volume_l": m3_to_l(st("dV")), "net_buoyancy_kg": y("m0"),
+        "ballast_volume_l": -m3_to_l(st("dV")), "bladder_volume_l": m3_to_l(st("dV")),
+        "net_buoyancy_kg": y("m0"),
         "moving_mass_m": st("rp1"), "rudder_deg": deg(st("rudder")),
         "moving_mass_cmd_m": U[dyn.controls.index("rp1_cmd")],
-        "ballast_cmd_l": m3_to_l(U[dyn.controls.index("dV_cmd")]),
+        "ballast_cmd_l": -m3_to_l(U[dyn.controls.index("dV_cmd")]),
+        "bladder_cmd_l": m3_to_l(U[dyn.controls.index("dV_cmd")]),
         "rudder_cmd_deg": deg(U[dyn.controls.index("rudder_cmd")]),
         "pump_flow_cc_per_s": y("pump_flow") * 1e6, "pump_power_w": y("pump_power"),
         "energy_j": st("energy"), "lift_n": y("lift"), "drag_n": y("drag"),

@@ -56,6 +56,11 @@ def test_limits_hold_in_every_sample(run3, veh):
     si = veh.si
     half = 0.5 * si["ballast_capacity"] * 1e3
     assert np.all(np.abs(c["ballast_volume_l"]) <= half + 1e-9)
+    # convention: ballast positive heavy (net weight in water), bladder positive light
+    np.testing.assert_array_equal(c["bladder_volume_l"], -c["ballast_volume_l"])
+    np.testing.assert_array_equal(c["bladder_cmd_l"], -c["ballast_cmd_l"])
+    dive = (c["phase"] == 0) & (c["depth_m"] > 50)
+    assert np.all(c["ballast_volume_l"][dive] > 0) and np.all(c["net_buoyancy_kg"][dive] > 0)
     assert np.all(c["moving_mass_m"] <= si["moving_mass_travel_max"] + 1e-12)
     assert np.all(c["moving_mass_m"] >= si["moving_mass_travel_min"] - 1e-12)
     assert np.all(np.abs(c["rudder_deg"]) <= math.degrees(ActuatorConfig().rudder_limit) + 1e-9)

@@ -25,7 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import InputError
+from ..errors import InfeasibleError, InputError
 from ..results import jsonable
 
 __all__ = ["atomic_write", "copy_files", "dumps", "format_float", "jsonable", "output_transaction",
@@ -99,20 +99,14 @@ def output_transaction(out: Path | None, option: str = "--out") -> Iterator[None
         stage = _Stage(target, tmp)
         token = _STAGE.set(stage)
         try:
-            yield
-            # nothing moves unless everything can: a folder where a file goes is refused
-            # before the first file lands
-            for rel in stage.files:
-                for d in (target / rel, *(target / rel).parents):
-                    if d == target:
-                        break
-                    if d.exists() and (d.is_dir() if d == target / rel else not d.is_dir()):
-                        raise InputError(f"{option} {out}: {d.relative_to(target)} is in the "
-                                         "way of an output; move it away")
-            for rel in stage.files:
-                dest = target / rel
-                dest.parent.mkdir(parents=True, exist_ok=True)
-                os.replace(tmp / rel, dest)
+            try:
+                yield
+            except InfeasibleError as exc:  # exit 3 with its files (keep_outputs)
+                if not exc.keep_outputs:
+                    raise
+                _commit(stage, option, out)
+                raise
+            _commit(stage, option, out)
         finally:
             _STAGE.reset(token)
             shutil.rmtree(tmp, ignore_errors=True)
@@ -123,6 +117,24 @@ def output_transaction(out: Path | None, option: str = "--out") -> Iterator[None
         raise
     finally:
         os.close(lock)
+
+
+def _commit(stage: _Stage, option: str, out: Path) -> None:
+    """Move the staged files into place; nothing moves unless everything can."""
+    target, tmp = stage.target, stage.tmp
+    # nothing moves unless everything can: a folder where a file goes is refused
+    # before the first file lands
+    for rel in stage.files:
+        for d in (target / rel, *(target / rel).parents):
+            if d == target:
+                break
+            if d.exists() and (d.is_dir() if d == target / rel else not d.is_dir()):
+                raise InputError(f"{option} {out}: {d.relative_to(target)} is in the "
+                                 "way of an output; move it away")
+    for rel in stage.files:
+        dest = target / rel
+        dest.parent.mkdir(parents=True, exist_ok=True)
+        os.replace(tmp / rel, dest)
 
 
 def prepare_out(out: Path | None, option: str = "--out") -> Path | None:

@@ -33,7 +33,7 @@ from ..simulation import (
     ControllerConfig,
     closed_loop_step,
     controller_parameters,
-    float_depth,
+    initial_state,
     rk4_substeps,
 )
 from ..statics import steady_guess, steady_residual
@@ -261,8 +261,7 @@ class VehicleExport:
         ctrl = ControllerConfig()
         depth, theta_t = 250.0, math.radians(40.0)
         c, _, (_, dv_climb) = controller_parameters(gm, pv, depth, theta_t, ctrl, 1)
-        x0 = self.d3.state_vector(z=float_depth(pn, dv_climb), dV=dv_climb, rp1=0.0)
-        return np.concatenate([x0, np.zeros(len(CONTROLLER_STATES))]), c
+        return initial_state(self.d3, pn, dv_climb), c
 
     def _ep_simulator(self) -> list[EntryPoint]:
         nsub = rk4_substeps("6dof", SIM_DT)

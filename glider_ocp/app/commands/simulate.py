@@ -7,6 +7,7 @@ import math
 from dataclasses import replace
 from pathlib import Path
 
+from ...errors import InfeasibleError
 from ...simulation import ControllerConfig, SimulationResult, simulate
 from ...vehicle import load_vehicle
 from ..files import prepare_out, save_figure, write_csv
@@ -38,7 +39,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> dict:
-    """The summary; with ``--out``, writes the CSV and the plots."""
+    """The summary; with ``--out``, writes the CSV and the plots. A run that exceeds a
+    vehicle limit (status ``limits_exceeded``) still writes them, then exits 3."""
     d = ControllerConfig()
     ctrl = replace(d, heading=math.radians(getattr(args, "heading_deg", 0.0)),
                    ballast_fraction=getattr(args, "ballast_fraction", d.ballast_fraction),
@@ -47,6 +49,12 @@ def run(args: argparse.Namespace) -> dict:
     veh = load_vehicle(args.vehicle)
     res = simulate(veh, depth=args.depth, pitch_deg=args.pitch_deg, model=args.model,
                    cycles=args.cycles, dt=getattr(args, "dt", 0.1), controller=ctrl)
+    if res.status == "limits_exceeded":
+        # exit 3, but the series and plots are written: they show where the limit went
+        out = res.to_dict()
+        if getattr(args, "out", None) is not None:
+            out["files"] = [str(f) for f in write_outputs(res, Path(args.out))]
+        raise InfeasibleError(res.message, out, keep_outputs=True)
     return deliver(res, args, write_outputs)  # "incomplete" (diverged, out of time): exit 3
 
 
