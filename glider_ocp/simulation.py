@@ -20,7 +20,7 @@ carry no controller keys); the ``simulate`` command sets them
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import casadi as ca
 import numpy as np
@@ -646,7 +646,7 @@ def limits_message(exceeded: list[dict]) -> str:
     parts = []
     for e in exceeded:
         if e["limit"] == "emergency_climb":
-            parts.append(f"emergency climb at {e['value']:.1f} m (abort depth "
+            parts.append(f"emergency_climb at {e['value']:.1f} m (abort depth "
                          f"{e['allowed']:g} m, t {e['time_s']:.0f} s)")
         else:
             parts.append(f"{e['limit']} {e['value']:.4g} {e['unit']} (allowed {e['allowed']:g}"
@@ -693,9 +693,130 @@ def _columns(dyn: GliderDynamics, Z: np.ndarray, U: np.ndarray, Y: np.ndarray,
         "pump_flow_cc_per_s": y("pump_flow") * 1e6, "pump_power_w": y("pump_power"),
         "energy_j": st("energy"), "lift_n": y("lift"), "drag_n": y("drag"),
         "phase": Z[nx + CONTROLLER_STATES.index("phase")],
+        "pitch_ref_deg": deg(Z[nx + CONTROLLER_STATES.index("pitch_ref")]),
         "eq15_speed_mps": u15,
     }
     for name in ("sat_rp1", "sat_ballast", "sat_rudder", "sat_rp1_rate", "sat_ballast_rate",
                  "sat_rudder_rate"):
         cols[name] = y(name)
     return {k: np.asarray(v, dtype=float).copy() for k, v in cols.items()}
+
+
+@dataclass
+class SeaTrialResult:
+    """The buoyancy setting that flies the sea trial's cycle (:func:`sea_trial`).
+
+    Attributes
+    ----------
+    status : str
+        ``"ok"`` when a setting gives the cycle time (within ``rtol``) and its run is ok;
+        ``"infeasible"`` when no setting in (``f_min``, 1] of the engine gives it.
+    message : str
+    ballast_fraction : float
+        Share of each side of the engine's swing used on dive and climb.
+    ballast_kg, ballast_volume_l : float
+        The dive's ballast (positive heavy) [kg], [L]; the climb uses the same share of
+        the light side.
+    swing_used_l, capacity_l : float
+        Volume the engine swings between the dive and the climb setting, and its whole
+        swing (heavy end to light end) [L].
+    simulation : SimulationResult
+        The run at that setting.
+    target_cycle_time_s : float
+    """
+
+    status: str
+    message: str
+    ballast_fraction: float
+    ballast_kg: float
+    ballast_volume_l: float
+    swing_used_l: float
+    capacity_l: float
+    simulation: SimulationResult
+    target_cycle_time_s: float
+    evaluations: int = 0
+
+    @property
+    def ok(self) -> bool:
+        return self.status == "ok"
+
+    def to_dict(self) -> dict[str, object]:
+        s = self.simulation.summary()
+        return jsonable({
+            "status": self.status, "message": self.message,
+            "target_cycle_time_s": self.target_cycle_time_s,
+            "ballast_fraction": self.ballast_fraction, "ballast_kg": self.ballast_kg,
+            "ballast_volume_l": self.ballast_volume_l, "swing_used_l": self.swing_used_l,
+            "ballast_capacity_l": self.capacity_l,
+            "swing_used_pct": 100.0 * self.swing_used_l / self.capacity_l,
+            "cycle_time_s": s["cycle_time_s"], "max_depth_m": s["max_depth_m"],
+            "max_abs_pitch_deg": s["max_abs_pitch_deg"],
+            "mean_speed_kn_dive": s["mean_speed_kn_dive"],
+            "mean_speed_kn_climb": s["mean_speed_kn_climb"],
+            "eq15_peak_speed_kn": s["eq15_peak_speed_kn"],
+            "simulation_status": s["status"], "evaluations": self.evaluations,
+        })
+
+
+def sea_trial(vehicle: Vehicle | GliderModel | str, depth: float = 250.0,
+              pitch_deg: float = 40.0, cycle_time: float = 1900.0, model: str = "3dof",
+              controller: ControllerConfig | None = None, p: np.ndarray | None = None,
+              f_min: float = 0.02, rtol: float = 0.005, jit: bool = True) -> SeaTrialResult:
+    """The ballast setting that gives the sea trial's cycle time (KIOST: 250 m at +-40 deg,
+    about 1900 s, 250-260 m reached).
+
+    A 1-D search over :attr:`ControllerConfig.ballast_fraction`: the cycle time falls as
+    the share of the engine grows (glide speed ~ sqrt(ballast)), so the setting is
+    bracketed in [``f_min``, 1] and found by bisection in log(fraction) until the cycle time
+    is within ``rtol`` of ``cycle_time`` [s]. Each evaluation is one :func:`simulate` run
+    of one cycle (the inflection's lead included), about 0.1 s on the compiled step.
+    ``p``: parameter vector (default the model's ``p0``; e.g. another drag reading).
+    """
+    gm = _as_model(vehicle)
+    base = controller or ControllerConfig()
+    pvec = gm.p0 if p is None else np.asarray(p, dtype=float)
+    pn = gm.numeric(pvec)
+    lo_v, hi_v = ballast_range(pn)
+    n = 0
+
+    def run(f):
+        nonlocal n
+        n += 1
+        r = simulate(gm, depth=depth, pitch_deg=pitch_deg, model=model,
+                     controller=replace(base, ballast_fraction=f), p=pvec, jit=jit)
+        ct = r.summary()["cycle_time_s"]
+        return r, (ct if ct is not None and math.isfinite(ct) else math.inf)
+
+    def result(status, msg, f, r):
+        return SeaTrialResult(status, msg, f, float(-pn.rho * f * lo_v),
+                              float(-m3_to_l(f * lo_v)), float(m3_to_l(f * (hi_v - lo_v))),
+                              float(m3_to_l(hi_v - lo_v)), r, cycle_time, n)
+
+    r_hi, t_hi = run(1.0)
+    if t_hi > cycle_time * (1 + rtol):
+        return result("infeasible", f"the whole engine gives a {t_hi:.0f} s cycle, longer than "
+                      f"{cycle_time:g} s", 1.0, r_hi)
+    r_lo, t_lo = run(f_min)
+    if t_lo < cycle_time * (1 - rtol):
+        return result("infeasible", f"{f_min:g} of the engine still gives a {t_lo:.0f} s "
+                      f"cycle, shorter than {cycle_time:g} s", f_min, r_lo)
+    a, b = math.log(f_min), 0.0
+    best = (abs(t_hi - cycle_time), 1.0, r_hi)
+    for _ in range(30):
+        f = math.exp(0.5 * (a + b))
+        r, t = run(f)
+        if abs(t - cycle_time) < best[0]:
+            best = (abs(t - cycle_time), f, r)
+        if abs(t - cycle_time) <= rtol * cycle_time:
+            break
+        if t > cycle_time:
+            a = math.log(f)
+        else:
+            b = math.log(f)
+    err, f, r = best
+    if err > rtol * cycle_time:
+        return result("infeasible", f"no setting within {100 * rtol:g} % of {cycle_time:g} s "
+                      "(the cycle time is not monotonic in the setting here)", f, r)
+    if not r.ok:
+        return result(r.status, r.message, f, r)
+    return result("ok", "", f, r)

@@ -141,18 +141,26 @@ def plot_speed_ballast(ax, ballast: np.ndarray, speed: dict[str, np.ndarray], rh
 def plot_depth(ax, result: SimulationResult):
     """Depth [m] against time [s] (paper Fig. 13); returns ``ax``."""
     c = result.series
-    ax.plot(c["time_s"], c["depth_m"], lw=1.2)
+    ax.plot(c["time_s"], c["depth_m"], lw=1.2, label="depth")
+    if "depth_m" in result.info:
+        ax.axhline(result.info["depth_m"], color="k", ls="--", lw=0.8, label="commanded")
+    if "abort_depth_m" in result.info:
+        ax.axhline(result.info["abort_depth_m"], color="C3", ls=":", lw=0.8,
+                   label="abort (depth rating)")
     ax.invert_yaxis()
-    return _dress(ax, "time [s]", "depth [m]", f"Depth ({result.model})")
+    return _dress(ax, "time [s]", "depth [m]", f"Depth ({result.model})", legend=True)
 
 
 def plot_pitch(ax, result: SimulationResult):
     """Pitch and its target [deg] against time [s] (paper Fig. 14); returns ``ax``."""
     c = result.series
     ax.plot(c["time_s"], c["pitch_deg"], lw=1.2, label="pitch")
-    tgt = result.info.get("pitch_deg", 40.0)
-    ref = np.where(c["phase"] == 1, tgt, np.where(c["phase"] == 0, -tgt, 0.0))
-    ax.plot(c["time_s"], ref, "k--", lw=0.8, label="target")
+    if "pitch_ref_deg" in c:
+        ax.plot(c["time_s"], c["pitch_ref_deg"], "k--", lw=0.8, label="reference")
+    else:
+        tgt = result.info.get("pitch_deg", 40.0)
+        ref = np.where(c["phase"] == 1, tgt, np.where(c["phase"] == 0, -tgt, 0.0))
+        ax.plot(c["time_s"], ref, "k--", lw=0.8, label="target")
     return _dress(ax, "time [s]", "pitch [deg]", "Pitch", legend=True)
 
 
@@ -163,6 +171,23 @@ def plot_speed(ax, result: SimulationResult):
     ax.plot(c["time_s"], _eq15_gaps(c["eq15_speed_mps"]) / KNOT, lw=0.8, alpha=0.8,
             label="eq. (15) from depth and pitch (gaps: |pitch| < 10 deg)")
     return _dress(ax, "time [s]", "speed [kn]", "Speed", legend=True)
+
+
+def plot_engine(ax, result: SimulationResult):
+    """Ballast [L] (positive heavy; the bladder is its negative) and its command, and the
+    moving mass [m] on a second axis, against time [s]; returns ``ax``."""
+    c = result.series
+    ax.plot(c["time_s"], c["ballast_volume_l"], lw=1.2, label="ballast (left, + heavy)")
+    ax.plot(c["time_s"], c["ballast_cmd_l"], "k--", lw=0.8, label="ballast command")
+    ax2 = ax.twinx()
+    ax2.plot(c["time_s"], c["moving_mass_m"], color="C1", lw=1.0, label="moving mass (right)")
+    ax2.set_ylabel("moving mass [m]", color="C1")
+    ax.legend(handles=[*ax.lines, *ax2.lines], loc="best", fontsize="small")
+    ax.grid(alpha=0.3)
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("ballast [L, + heavy]")
+    ax.set_title("Buoyancy engine and moving mass")
+    return ax
 
 
 # -- optimal cycles ---------------------------------------------------------------------------

@@ -11,7 +11,7 @@ from ...errors import InfeasibleError
 from ...simulation import ControllerConfig, SimulationResult, simulate
 from ...vehicle import load_vehicle
 from ..files import prepare_out, save_figure, write_csv
-from ..plots import new_axes, plot_depth, plot_pitch, plot_speed
+from ..plots import new_axes, plot_depth, plot_engine, plot_pitch, plot_speed
 from .common import deliver, finite
 
 NAME = "simulate"
@@ -59,11 +59,13 @@ def run(args: argparse.Namespace) -> dict:
 
 
 def write_outputs(result: SimulationResult, out: Path) -> list[Path]:
-    """Write ``simulation.csv`` and ``depth.png``, ``pitch.png``, ``speed.png`` into ``out``."""
+    """Write ``simulation.csv`` and ``depth.png``, ``pitch.png``, ``speed.png``,
+    ``engine.png`` into ``out``."""
     out = prepare_out(out)
     files = [out / "simulation.csv"]
     write_csv(files[0], result.columns())
-    for name, fn in (("depth", plot_depth), ("pitch", plot_pitch), ("speed", plot_speed)):
+    for name, fn in (("depth", plot_depth), ("pitch", plot_pitch), ("speed", plot_speed),
+                     ("engine", plot_engine)):
         fig, ax = new_axes(size=(8, 4))
         fn(ax, result)
         files.append(out / f"{name}.png")
