@@ -4,17 +4,27 @@ The controller runs at every integration step (sample and hold), in CasADi, insi
 step Function, so that the whole closed loop is one ``mapaccum`` (code-generatable):
 
 * dive/climb state machine, phase 0 = dive (valve to the heavy side, pitch -theta_t),
-  1 = climb (pump to the light side, pitch +theta_t), 2 = surfaced. Dive -> climb when the
-  depth reaches the target (inflection), climb -> next dive (or surfaced after the last
-  cycle) when the depth is above ``surface_depth``;
-* pitch hold with the moving mass: rp1_cmd = rp1_ff - k_p e - k_i int(e) + k_d q,
-  e = theta_ref - theta (moving the mass aft pitches the nose up); the feed-forward rp1_ff
-  is the steady-glide solver's moving-mass position for the commanded ballast and pitch;
+  1 = climb (pump to the light side, pitch +theta_t), 2 = surfaced, 3 = emergency climb
+  (full light, pitch up). Dive -> climb (inflection) when the depth plus the lead
+  :func:`inflection_lead` (the depth rate times 0.29 of the pump's time to swing the
+  bladder back to neutral at that depth) reaches the target; dive or climb -> emergency
+  climb at the depth rating; climb -> next dive (or surfaced after the last cycle) and
+  emergency climb -> surfaced above ``surface_depth``;
+* pitch hold with the moving mass: rp1_cmd = rp1_ff(dV) - k_p e - k_i int(e) + k_d q,
+  e = theta_ref - theta (moving the mass aft pitches the nose up); the feed-forward is the
+  steady-glide solver's moving-mass position for the commanded ballast and pitch on each
+  side, scheduled linearly on the bladder volume between them; theta_ref slews toward the
+  phase's pitch at ``pitch_ref_rate`` and the integral runs only once it is there and the
+  error is small (no overshoot of the pitch limit the target sits at);
+* the vehicle starts at rest at the surface, light, in its static float trim
+  (:func:`float_trim`);
 * heading hold with the rudder (6-DOF): rudder_cmd = k_psi wrap(psi_ref - psi) - k_r r.
 
 The controller's gains and targets live in :class:`ControllerConfig` (the vehicle files
 carry no controller keys); the ``simulate`` command sets them
-(:mod:`glider_ocp.app.commands.simulate`), which also writes the CSV and the plots.
+(:mod:`glider_ocp.app.commands.simulate`), which also writes the CSV and the plots. After a
+run, :func:`check_limits` compares the series with the vehicle's limits (status
+``limits_exceeded``); :func:`sea_trial` finds the buoyancy setting of the paper's trial.
 """
 
 from __future__ import annotations

@@ -39,6 +39,12 @@ def test_default_run_reaches_the_paper_depth_within_limits(run3, veh):
     # |pitch| stays at the vehicle's limit (it overshot to 42.5 deg before)
     assert np.max(np.abs(c["pitch_deg"])) <= veh.values["pitch_limit_deg"] + 0.5
     assert not s["emergency_climb"]
+    # convention: the summary's ballast range is the ballast's (positive heavy): the dive's
+    # heavy end and the climb's light end of the engine
+    half = 0.5 * veh.si["ballast_capacity"] * 1e3
+    assert s["ballast_range_l"] == pytest.approx([-half, half])
+    assert s["ballast_range_l"] == [np.min(c["ballast_volume_l"]), np.max(c["ballast_volume_l"])]
+    assert np.all(c["ballast_volume_l"][(c["phase"] == 0) & (c["depth_m"] > 100)] > 0)
 
 
 @pytest.mark.parametrize("name,depth,model", [

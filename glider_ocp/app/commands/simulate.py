@@ -36,6 +36,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help=f"pitch gain [m/rad] (default {d.kp_pitch:g})")
     parser.add_argument("--ki-pitch", type=finite("--ki-pitch"), default=d.ki_pitch,
                         help=f"pitch integral gain [m/(rad s)] (default {d.ki_pitch:g})")
+    parser.add_argument("--lead-factor", type=finite("--lead-factor"), default=d.lead_factor,
+                        help="inflection lead: the depth rate is carried over this share of "
+                             "the pump's time to swing the bladder back to neutral (default "
+                             f"{d.lead_factor:g}; 0 inflects at the command)")
+    parser.add_argument("--abort-margin", type=finite("--abort-margin"),
+                        default=d.abort_margin,
+                        help="emergency climb this far above the depth rating [m] (default "
+                             f"{d.abort_margin:g})")
 
 
 def run(args: argparse.Namespace) -> dict:
@@ -45,7 +53,9 @@ def run(args: argparse.Namespace) -> dict:
     ctrl = replace(d, heading=math.radians(getattr(args, "heading_deg", 0.0)),
                    ballast_fraction=getattr(args, "ballast_fraction", d.ballast_fraction),
                    kp_pitch=getattr(args, "kp_pitch", d.kp_pitch),
-                   ki_pitch=getattr(args, "ki_pitch", d.ki_pitch))
+                   ki_pitch=getattr(args, "ki_pitch", d.ki_pitch),
+                   lead_factor=getattr(args, "lead_factor", d.lead_factor),
+                   abort_margin=getattr(args, "abort_margin", d.abort_margin))
     veh = load_vehicle(args.vehicle)
     res = simulate(veh, depth=args.depth, pitch_deg=args.pitch_deg, model=args.model,
                    cycles=args.cycles, dt=getattr(args, "dt", 0.1), controller=ctrl)
