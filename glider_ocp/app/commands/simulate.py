@@ -7,10 +7,11 @@ import math
 from dataclasses import replace
 from pathlib import Path
 
+from ...errors import InfeasibleError
 from ...simulation import ControllerConfig, SimulationResult, simulate
 from ...vehicle import load_vehicle
 from ..files import prepare_out, save_figure, write_csv
-from ..plots import new_axes, plot_depth, plot_pitch, plot_speed
+from ..plots import new_axes, plot_depth, plot_engine, plot_pitch, plot_speed
 from .common import deliver, finite
 
 NAME = "simulate"
@@ -35,27 +36,46 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help=f"pitch gain [m/rad] (default {d.kp_pitch:g})")
     parser.add_argument("--ki-pitch", type=finite("--ki-pitch"), default=d.ki_pitch,
                         help=f"pitch integral gain [m/(rad s)] (default {d.ki_pitch:g})")
+    parser.add_argument("--lead-factor", type=finite("--lead-factor"), default=d.lead_factor,
+                        help="inflection lead: the depth rate is carried over this share of "
+                             "the pump's time to swing the bladder back to neutral (default "
+                             f"{d.lead_factor:g}; 0 inflects at the command)")
+    parser.add_argument("--abort-margin", type=finite("--abort-margin"),
+                        default=d.abort_margin,
+                        help="emergency climb this far above the depth rating [m] (default "
+                             f"{d.abort_margin:g})")
 
 
 def run(args: argparse.Namespace) -> dict:
-    """The summary; with ``--out``, writes the CSV and the plots."""
+    """The summary; with ``--out``, writes the CSV and the plots. A run that exceeds a
+    vehicle limit (status ``limits_exceeded``) still writes them, then exits 3."""
     d = ControllerConfig()
     ctrl = replace(d, heading=math.radians(getattr(args, "heading_deg", 0.0)),
                    ballast_fraction=getattr(args, "ballast_fraction", d.ballast_fraction),
                    kp_pitch=getattr(args, "kp_pitch", d.kp_pitch),
-                   ki_pitch=getattr(args, "ki_pitch", d.ki_pitch))
+                   ki_pitch=getattr(args, "ki_pitch", d.ki_pitch),
+                   lead_factor=getattr(args, "lead_factor", d.lead_factor),
+                   abort_margin=getattr(args, "abort_margin", d.abort_margin))
     veh = load_vehicle(args.vehicle)
     res = simulate(veh, depth=args.depth, pitch_deg=args.pitch_deg, model=args.model,
                    cycles=args.cycles, dt=getattr(args, "dt", 0.1), controller=ctrl)
+    if res.status == "limits_exceeded":
+        # exit 3, but the series and plots are written: they show where the limit went
+        out = res.to_dict()
+        if getattr(args, "out", None) is not None:
+            out["files"] = [str(f) for f in write_outputs(res, Path(args.out))]
+        raise InfeasibleError(res.message, out, keep_outputs=True)
     return deliver(res, args, write_outputs)  # "incomplete" (diverged, out of time): exit 3
 
 
 def write_outputs(result: SimulationResult, out: Path) -> list[Path]:
-    """Write ``simulation.csv`` and ``depth.png``, ``pitch.png``, ``speed.png`` into ``out``."""
+    """Write ``simulation.csv`` and ``depth.png``, ``pitch.png``, ``speed.png``,
+    ``engine.png`` into ``out``."""
     out = prepare_out(out)
     files = [out / "simulation.csv"]
     write_csv(files[0], result.columns())
-    for name, fn in (("depth", plot_depth), ("pitch", plot_pitch), ("speed", plot_speed)):
+    for name, fn in (("depth", plot_depth), ("pitch", plot_pitch), ("speed", plot_speed),
+                     ("engine", plot_engine)):
         fig, ax = new_axes(size=(8, 4))
         fn(ax, result)
         files.append(out / f"{name}.png")
