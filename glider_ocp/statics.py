@@ -8,6 +8,7 @@ C of the steady solver. All are CasADi expressions of SX/MX symbols or of number
 
 from __future__ import annotations
 
+import math
 from types import SimpleNamespace
 
 import casadi as ca
@@ -15,8 +16,10 @@ import numpy as np
 
 from .model import GliderModel
 
-__all__ = ["GUESS_ALPHA_MAX", "force_balance", "hull_volume", "hydrostatic_pressure",
-           "net_buoyancy", "steady_guess", "steady_residual"]
+__all__ = ["GUESS_ALPHA_MAX", "centre_of_gravity", "force_balance", "hull_volume",
+           "hydrodynamic_pitch_slope", "hydrostatic_pressure", "metacentric_height",
+           "net_buoyancy", "pitch_authority", "pitch_stiffness", "stability_margins",
+           "static_pitch", "steady_guess", "steady_residual"]
 
 #: The steady guess keeps |alpha| within this [rad].
 GUESS_ALPHA_MAX = 0.3
@@ -106,3 +109,189 @@ def steady_guess(K, angle, m0, g, given: str = "xi", alpha_max: float = GUESS_AL
     kd = kd0 + kdi * alpha**2
     V = op.sqrt(op.max(op.abs(m0) * g * op.abs(op.sin(xi)), 1e-6) / op.max(kd, 1e-12))
     return V, alpha, xi + alpha
+
+
+# -- static stability in pitch ----------------------------------------------------------------
+# Body axes at the centre of buoyancy (CB), x forward, z down. The moving mass slides along x
+# at the fixed height moving_mass_z; the ballast (the bladder) changes the buoyancy at
+# (bladder_x, 0), so it moves the centre of buoyancy, not the centre of gravity.
+def centre_of_gravity(p, rp1=0.0):
+    """(x_G forward, z_G below) of the centre of gravity relative to the CB [m], with the
+    moving mass at ``rp1`` [m]: the mass-weighted mean of the fixed mass
+    m - mbar at (fixed_cg_x, fixed_cg_z) and the moving mass mbar at (rp1, moving_mass_z)."""
+    m_fixed = p.mass - p.moving_mass
+    return ((m_fixed * p.fixed_cg_x + p.moving_mass * rp1) / p.mass,
+            (m_fixed * p.fixed_cg_z + p.moving_mass * p.moving_mass_z) / p.mass)
+
+
+def metacentric_height(p):
+    """BG [m]: the vertical distance of the centre of gravity below the centre of buoyancy
+    (z_G of :func:`centre_of_gravity`; the moving mass travels along x, so it is the same at
+    every position of the moving mass). Positive: the vehicle hangs upright, a pendulum."""
+    return centre_of_gravity(p)[1]
+
+
+def pitch_stiffness(p):
+    """Hydrostatic pitch stiffness m g BG [N m/rad]: the restoring gravity-buoyancy moment
+    per radian of pitch about a level trim (positive: restoring)."""
+    return p.mass * p.g * metacentric_height(p)
+
+
+def static_pitch(p, rp1, m0=0.0):
+    """Pitch [rad] at rest (no flow) with the moving mass at ``rp1`` [m] and ballast ``m0``
+    [kg] acting at bladder_x: where the gravity-buoyancy moment
+    -g ((m x_G + m0 x_b) cos theta + m z_G sin theta) vanishes. Forward mass: nose down."""
+    x_g, z_g = centre_of_gravity(p, rp1)
+    return ca.atan2(-(p.mass * x_g + m0 * p.bladder_x), p.mass * z_g)
+
+
+def hydrodynamic_pitch_slope(p, V):
+    """Pitch-moment slopes dM/dalpha [N m/rad] at alpha = 0 and speed V [m/s]:
+    (K_M V^2, (m_f3 - m_f1) V^2, their sum). The first is the hull and wings' moment
+    (K_M of the vehicle file), the second the Munk moment (m_f3 - m_f1) v1 v3 of the added
+    masses, which turns the nose away from the flow. A negative sum is static stability in
+    pitch (weathercock): a nose-up disturbance of alpha meets a nose-down moment."""
+    hydro = p.K_M * V**2
+    munk = (p.added_mass_z - p.added_mass_x) * V**2
+    return hydro, munk, hydro + munk
+
+
+def _travel_end(p, direction: float) -> float:
+    return p.moving_mass_travel_max if direction > 0 else p.moving_mass_travel_min
+
+
+def _full_ballast(p, direction: float) -> float:
+    from .vehicle import engine_swing
+
+    lo, hi = engine_swing(p.ballast_capacity, p.neutral_offset)
+    return -p.rho * lo if direction > 0 else -p.rho * hi
+
+
+def pitch_authority(model: GliderModel, direction: float = 1.0, p: np.ndarray | None = None,
+                    steady=None) -> dict[str, object]:
+    """The steady glide with full ballast and the moving mass at the end of its travel
+    (forward on a dive, ``direction`` +1; aft on a climb, -1): the steepest pitch the moving
+    mass can hold at full ballast, against the pitch limit.
+
+    The steady-glide polar (:meth:`glider_ocp.steady.SteadyGlide.polar`, ``steady`` when
+    given) brackets the travel end over the glide angle; a Newton solve of
+    :func:`steady_residual` with the ballast and the moving mass fixed finishes it. Returns
+    (SI inside, degrees at the keys that say so) ``pitch_deg``, ``pitch_limit_deg``,
+    ``margin_deg`` = |pitch| - pitch limit (positive: full travel pitches beyond the limit,
+    the limit is reachable with travel to spare; negative: the limit is out of reach at full
+    ballast), the glide (``glide_angle_deg``, ``aoa_deg``, ``speed_mps``,
+    ``horizontal_speed_mps``), ``ballast_kg`` and ``moving_mass_m``;
+    ``travel_for_pitch_limit_m``: where the steady glide at full ballast and the pitch limit
+    puts the moving mass (beyond ``moving_mass_m``: the limit is out of the travel's reach);
+    ``shallowest_pitch_deg``: the pitch with the moving mass at the other end of its travel
+    (NaN when that glide would be shallower than the lift/drag ratio allows). ``status`` is
+    ``"ok"``, ``"steeper_than_any_glide"`` (even a vertical glide needs less travel) or
+    ``"no_steady_glide"``.
+    """
+    from .steady import SteadyGlide
+
+    pv = model.p0 if p is None else np.asarray(p, dtype=float)
+    pn = model.numeric(pv)
+    d = 1.0 if direction > 0 else -1.0
+    m0, rp_end = float(_full_ballast(pn, d)), float(_travel_end(pn, d))
+    sg = steady if steady is not None else SteadyGlide(model)
+    out: dict[str, object] = {"direction": "dive" if d > 0 else "climb", "ballast_kg": m0,
+                              "moving_mass_m": rp_end,
+                              "pitch_limit_deg": math.degrees(pn.pitch_limit)}
+    at_limit = sg.state(m0, pitch=-d * pn.pitch_limit, p=pv)  # flagged, not cleared, if
+    out["travel_for_pitch_limit_m"] = at_limit.x.get("rp1", math.nan)  # beyond the travel
+    xi = -d * np.deg2rad(np.linspace(0.5, 89.5, 179))
+    pol = sg.polar(m0, xi, pv)
+    other = _glide_at_travel(model, pol, m0, float(_travel_end(pn, -d)), pv)
+    out["shallowest_pitch_deg"] = math.degrees(other[3]) if other is not None else math.nan
+    f = d * (pol["rp1"] - rp_end)
+    glide = _glide_at_travel(model, pol, m0, rp_end, pv)
+    if glide is None:
+        out.update(status="steeper_than_any_glide" if np.isfinite(f).any()
+                   and np.nanmax(f) < 0 else "no_steady_glide", pitch_deg=math.nan,
+                   margin_deg=math.nan)
+        return out
+    V, alpha, xi_s, theta = glide
+    out.update(status="ok", pitch_deg=math.degrees(theta), glide_angle_deg=math.degrees(xi_s),
+               aoa_deg=math.degrees(alpha), speed_mps=V, horizontal_speed_mps=V * math.cos(xi_s),
+               margin_deg=math.degrees(abs(theta) - pn.pitch_limit))
+    return out
+
+
+def _glide_at_travel(model: GliderModel, pol: dict, m0: float, rp: float, pv: np.ndarray):
+    """(V, alpha, xi, theta) of the steady glide with ballast m0 and the moving mass at rp,
+    bracketed on the polar ``pol`` (over the glide angle at m0) where rp1 - rp changes sign
+    and finished by Newton; None when the polar does not bracket it."""
+    f = pol["rp1"] - rp
+    ok = np.isfinite(f)
+    cross = np.flatnonzero(ok[:-1] & ok[1:] & (np.sign(f[:-1]) != np.sign(f[1:])))
+    if not cross.size:
+        return None
+    i = int(cross[0])
+    w = f[i] / (f[i] - f[i + 1])
+    guess = [(1 - w) * pol[k][i] + w * pol[k][i + 1]
+             for k in ("V", "alpha", "glide_angle", "theta")]
+    z, r = _travel_newton(model)(np.array(guess), np.concatenate([[m0, rp], pv]))
+    z = np.array(z).ravel()
+    if not float(r) < 1e-9 or not np.all(np.isfinite(z)) or z[0] <= 0:
+        return None
+    return tuple(float(v) for v in z)
+
+
+_TRAVEL_NEWTONS: dict[int, ca.Function] = {}
+
+
+def _travel_newton(model: GliderModel) -> ca.Function:
+    """(z0 = V, alpha, xi, theta; [m0, rp1, p]) -> (z, residual norm): the steady glide with
+    the ballast and the moving mass given."""
+    key = id(model)
+    if key in _TRAVEL_NEWTONS:
+        return _TRAVEL_NEWTONS[key]
+    z = ca.SX.sym("z", 4)
+    m0, rp1 = ca.SX.sym("m0"), ca.SX.sym("rp1")
+    ps, p = model.params.sym("p")
+    x = SimpleNamespace(V=z[0], alpha=z[1], xi=z[2], theta=z[3], m0=m0, rp1=rp1)
+    g = ca.Function("g", [z, ca.vertcat(m0, rp1, ps)], [steady_residual(model, x, p)])
+    rf = ca.rootfinder("steady_at_travel", "newton", g,
+                       {"abstol": 1e-12, "max_iter": 50, "error_on_fail": False})
+    z0, pp = ca.SX.sym("z0", 4), ca.SX.sym("pp", 2 + len(model.params))
+    sol = rf(z0, pp)
+    f = ca.Function("steady_at_travel", [z0, pp], [sol, ca.norm_inf(g(sol, pp))])
+    _TRAVEL_NEWTONS.clear()  # one model at a time: no growth over a sweep of models
+    _TRAVEL_NEWTONS[key] = f
+    return f
+
+
+def stability_margins(model: GliderModel, p: np.ndarray | None = None, steady=None
+                      ) -> dict[str, object]:
+    """The static stability margins of a vehicle, in the CLI's JSON names (units in them).
+
+    ``bg_m`` (:func:`metacentric_height`), the centre of gravity's x with the moving mass at
+    the aft end, the centre and the forward end of its travel (``cg_x_m``), the hydrostatic
+    ``pitch_stiffness_nm_per_rad``, the pitch at rest with full travel either way
+    (``static_pitch_deg``, no flow, neutral ballast), the pitch-moment slopes at the design
+    speed (:func:`hydrodynamic_pitch_slope`) and whether they make the vehicle statically
+    stable in pitch, and the moving mass's authority (:func:`pitch_authority`) on the dive
+    and the climb.
+    """
+    pv = model.p0 if p is None else np.asarray(p, dtype=float)
+    pn = model.numeric(pv)
+    V = model.design_speed
+    ends = {"travel_min": pn.moving_mass_travel_min, "centre": 0.0,
+            "travel_max": pn.moving_mass_travel_max}
+    hydro, munk, total = (float(v) for v in hydrodynamic_pitch_slope(pn, V))
+    stiff = float(pitch_stiffness(pn))
+    return {
+        "bg_m": float(metacentric_height(pn)),
+        "cg_x_m": {k: float(centre_of_gravity(pn, r)[0]) for k, r in ends.items()},
+        "pitch_stiffness_nm_per_rad": stiff,
+        "static_pitch_deg": {k: math.degrees(float(static_pitch(pn, r)))
+                             for k, r in ends.items() if k != "centre"},
+        "design_speed_mps": V,
+        "hydrodynamic_pitch_slope_nm_per_rad": hydro,
+        "munk_pitch_slope_nm_per_rad": munk,
+        "total_pitch_slope_nm_per_rad": total,
+        "statically_stable_in_pitch": bool(total < 0),
+        "authority": {"dive": pitch_authority(model, 1.0, pv, steady),
+                      "climb": pitch_authority(model, -1.0, pv, steady)},
+    }

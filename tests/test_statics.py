@@ -8,7 +8,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from glider_ocp import GliderModel, load_vehicle
+from glider_ocp import GliderModel, SteadyGlide, load_vehicle
 from glider_ocp.model import FAMILY_CARRIERS, QUADRATIC_UNITS, carrier, si_unit
 from glider_ocp.statics import hull_volume, hydrostatic_pressure, net_buoyancy, steady_guess
 from glider_ocp.vehicle import FAMILIES, FIELDS, builtin_vehicles
@@ -87,3 +87,58 @@ def test_lifted_limits(kiost):
     assert v["moving_mass_travel_max"] == pytest.approx(0.5 * kiost.values["length"])
     keep = kiost.params.unpack(kiost.lifted(pitch=False, moving_mass=False, ballast_factor=1))
     assert keep == kiost.values
+
+
+# -- static stability margins ------------------------------------------------------------------
+@pytest.mark.parametrize("name", builtin_vehicles())
+def test_bg_and_pitch_stiffness_by_hand_from_the_file(name):
+    """BG and m g BG from the vehicle file's own numbers (as written, units in the keys)."""
+    from glider_ocp.statics import stability_margins
+
+    model = GliderModel(load_vehicle(name))
+    f = model.vehicle.values
+    mass, mm = f["mass_kg"], f["moving_mass_kg"]
+    bg = ((mass - mm) * f["fixed_cg_z_m"] + mm * f["moving_mass_z_m"]) / mass
+    s = stability_margins(model)
+    assert s["bg_m"] == pytest.approx(bg, rel=1e-12)
+    assert s["pitch_stiffness_nm_per_rad"] == pytest.approx(mass * f["g_m_per_s2"] * bg,
+                                                            rel=1e-12)
+    x_fwd = ((mass - mm) * f["fixed_cg_x_m"] + mm * f["moving_mass_travel_max_m"]) / mass
+    assert s["cg_x_m"]["travel_max"] == pytest.approx(x_fwd, rel=1e-12, abs=1e-15)
+    # at rest the gravity moment vanishes at the static pitch: tan(theta) = -x_G / BG
+    th = math.radians(s["static_pitch_deg"]["travel_max"])
+    assert math.tan(th) == pytest.approx(-x_fwd / bg, rel=1e-9)
+    # the moment slope at the design speed: a central difference of the force model's
+    # moment plus the Munk moment (m_f3 - m_f1) V^2 cos(a) sin(a)
+    V, h = model.design_speed, 1e-5
+    mf = model.values["added_mass_z"] - model.values["added_mass_x"]
+
+    def moment(a):
+        return (float(model.force_function(V, a, 0.0, model.p0)[2])
+                + mf * V**2 * math.cos(a) * math.sin(a))
+
+    slope = (moment(h) - moment(-h)) / (2 * h)
+    assert s["total_pitch_slope_nm_per_rad"] == pytest.approx(slope, rel=1e-6)
+    assert s["statically_stable_in_pitch"] == (slope < 0)
+
+
+@pytest.mark.parametrize("name", ["kiost_ug400", "slocum_g2", "seaglider_sg542"])
+def test_pitch_authority_is_the_steady_glide_at_the_travel_end(name):
+    """The reported pitch, held at full ballast, puts the steady glide's moving mass at the
+    end of its travel (the steady solver's own Newton at that pitch); the margin's sign
+    agrees with where the pitch limit needs the moving mass."""
+    from glider_ocp.statics import pitch_authority
+
+    model = GliderModel(load_vehicle(name))
+    sg = SteadyGlide(model)
+    lo, hi = model.vehicle.ballast_limits
+    for d, m0, end in ((1.0, hi, model.values["moving_mass_travel_max"]),
+                       (-1.0, lo, model.values["moving_mass_travel_min"])):
+        a = pitch_authority(model, d, steady=sg)
+        assert a["status"] == "ok" and a["ballast_kg"] == pytest.approx(m0)
+        r = sg.state(m0, pitch=math.radians(a["pitch_deg"]))
+        assert r.x["rp1"] == pytest.approx(end, abs=1e-9)
+        assert a["speed_mps"] == pytest.approx(r.x["V"], rel=1e-8)
+        assert a["pitch_deg"] * d < 0  # a dive pitches the nose down
+        needs = a["travel_for_pitch_limit_m"]
+        assert (a["margin_deg"] > 0) == (d * needs < d * end), (a, needs)
