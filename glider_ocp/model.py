@@ -170,6 +170,9 @@ def vehicle_summary(model: GliderModel) -> dict[str, object]:
 
     Whatever the family, the equivalent quadratic coefficients at the design speed appear as
     ``K_D0 ... K_q`` [SI]; these names are also the sensitivity parameter names.
+    ``ballast_capacity_kg`` is the buoyancy engine's whole swing rho C (heavy end to light
+    end), ``ballast_limits_kg`` its two ends (m0, positive heavy), ``max_ballast_kg`` the
+    heavy end.
     """
     v, val = model.vehicle, model.values
     K = model.quadratic_coefficients()
@@ -188,8 +191,12 @@ def vehicle_summary(model: GliderModel) -> dict[str, object]:
         "added_inertia_kg_m2": [val["added_inertia_xx"], val["added_inertia_yy"],
                                 val["added_inertia_zz"]],
         "rho_kgm3": val["rho"],
-        "ballast_capacity_kg": v.ballast_capacity_kg,
+        # the engine's whole swing, heavy end to light end (CONVENTION.md "capacity"); one
+        # side is ballast_limits_kg (lightest negative, heaviest positive) and max_ballast_kg
+        "ballast_capacity_kg": val["rho"] * val["ballast_capacity"],
+        "ballast_capacity_l": v.values["ballast_capacity_l"],
         "ballast_limits_kg": [lo, hi],
+        "max_ballast_kg": hi,
         "pitch_limit_deg": v.values["pitch_limit_deg"],
         "aoa_limit_deg": v.values["aoa_limit_deg"],
         "depth_rating_m": val["depth_rating"],

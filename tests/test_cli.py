@@ -29,7 +29,11 @@ def test_vehicle_json_keys(capsys):
     assert len(d["added_mass_kg"]) == 3
     assert d["K_D0"] == pytest.approx(5.4)
     assert d["displaced_volume_m3"] == pytest.approx(108 / 1025)
-    assert d["ballast_capacity_kg"] == pytest.approx(2.05)
+    # the whole swing rho C (4 L), its ends and the heavy end (CONVENTION.md "capacity")
+    assert d["ballast_capacity_kg"] == pytest.approx(1025 * 4e-3)
+    assert d["ballast_capacity_l"] == 4.0
+    assert d["ballast_limits_kg"] == pytest.approx([-2.05, 2.05])
+    assert d["max_ballast_kg"] == pytest.approx(2.05)
 
 
 @pytest.mark.parametrize("name", ["slocum_g2", "seaglider_sg542"])
@@ -195,7 +199,7 @@ def test_out_writes_the_result_as_json(argv, name, tmp_path, capsys):
     assert main([*argv, "--json", "--out", str(tmp_path)]) == 0
     printed = json.loads(capsys.readouterr().out)
     written = json.loads((tmp_path / name).read_text())
-    assert printed["files"] == [str(tmp_path / name)]
+    assert printed["files"][0] == str(tmp_path / name)  # vehicle also writes its inputs CSV
     del printed["files"]
     assert written == printed
 

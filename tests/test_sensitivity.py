@@ -79,7 +79,9 @@ def test_derived_names_move_the_family_parameter():
         K0 = model.quadratic_coefficients()["K_D0"]
         assert (K1 - K0) / h == pytest.approx(1.0, rel=1e-8)
     cap = model.params.index("ballast_capacity")
-    assert pars[1].direction[cap] == pytest.approx(2 / model.values["rho"])
+    # ballast_capacity_kg is the whole swing rho C: one kg more swing is 1/rho more volume
+    assert pars[1].direction[cap] == pytest.approx(1 / model.values["rho"])
+    assert pars[1].nominal == pytest.approx(model.values["rho"] * model.values["ballast_capacity"])
     with pytest.raises(InputError, match="allowed:"):
         resolve_parameters(model, ["K_XYZ"], {"__size__": (0,)})
 

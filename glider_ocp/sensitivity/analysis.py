@@ -96,7 +96,8 @@ def resolve_parameters(model: GliderModel, names: Sequence[str],
     Notes
     -----
     Derived names: ``displaced_volume_m3`` = mass/rho moves the mass at fixed rho;
-    ``ballast_capacity_kg`` = rho C / 2 moves the volume swing C (dC = 2/rho per kg);
+    ``ballast_capacity_kg`` = rho C, the engine's whole swing (heavy end to light end, as in
+    ``vehicle --json``), moves the volume swing C (dC = 1/rho per kg);
     for the merckelbach and seaglider families the equivalent coefficients K_D0, K_D and K_L
     (at the design speed) move the family's parasitic-drag (Cd0, b), induced-drag
     (Cd1_hull, c) and lift (ah, a) parameter by dp = 1 / (dK/dp), chain rule through
@@ -155,9 +156,9 @@ def resolve_parameters(model: GliderModel, names: Sequence[str],
             d[model.params.index("mass")] = vals["rho"]
             nom, unit, rule = vals["mass"] / vals["rho"], "m^3", "derived: mass = rho V"
         elif name == "ballast_capacity_kg":
-            d[model.params.index("ballast_capacity")] = 2.0 / vals["rho"]
-            nom, unit = 0.5 * vals["rho"] * vals["ballast_capacity"], "kg"
-            rule = "derived: rho C / 2, moves the volume swing C"
+            d[model.params.index("ballast_capacity")] = 1.0 / vals["rho"]
+            nom, unit = vals["rho"] * vals["ballast_capacity"], "kg"
+            rule = "derived: rho C, the whole swing, moves the volume swing C"
         elif name in model.vehicle.values and name in FIELDS:
             si = FIELDS[name].si_name
             fac = to_si(name, 1.0)

@@ -55,6 +55,8 @@ def run(args: argparse.Namespace) -> dict:
     else:
         res = sg.best_angle(args.ballast_kg)
     out = res.to_dict()
+    if res.ok:  # CONVENTION.md: the bladder's oil volume relative to neutral, positive light
+        out["bladder_volume_l"] = -out["ballast_volume_l"]
     if not res.ok:
         raise InfeasibleError(res.message, out)
     if prepare_out(args.out):  # the steady state as JSON

@@ -40,9 +40,11 @@ def run(args: argparse.Namespace) -> dict:
 def polar_files(model: GliderModel, out: Path, n: int = 200) -> dict:
     """Glide polars as CSV and PNG: against glide angle at four ballasts, and against ballast.
 
-    Columns: ballast_kg, ballast_volume_l, glide_angle_deg, pitch_deg, aoa_deg, speed_mps,
-    horizontal_speed_mps, horizontal_speed_kn, vertical_speed_mps, moving_mass_offset_m,
-    admissible (1 within every vehicle limit).
+    Columns: ballast_kg (positive heavy), ballast_volume_l (= ballast_kg / rho, positive
+    heavy), glide_angle_deg, pitch_deg, aoa_deg, speed_mps, horizontal_speed_mps,
+    horizontal_speed_kn, vertical_speed_mps, moving_mass_offset_m, admissible (1 within every
+    vehicle limit), and last bladder_volume_l (the bladder's oil volume relative to neutral,
+    positive light: minus ballast_volume_l; last, so the older columns keep their places).
     """
     sg = SteadyGlide(model)
     rho = model.values["rho"]
@@ -52,13 +54,14 @@ def polar_files(model: GliderModel, out: Path, n: int = 200) -> dict:
     cols: dict[str, list] = {k: [] for k in (
         "ballast_kg", "ballast_volume_l", "glide_angle_deg", "pitch_deg", "aoa_deg",
         "speed_mps", "horizontal_speed_mps", "horizontal_speed_kn", "vertical_speed_mps",
-        "moving_mass_offset_m", "admissible")}
+        "moving_mass_offset_m", "admissible", "bladder_volume_l")}
     levels = {}
     for b in ballasts:
         pol = sg.polar(float(b), xi)
         levels[f"{b:.2f} kg ({m3_to_l(b / rho):.2f} L)"] = pol
         cols["ballast_kg"] += list(pol["ballast_kg"])
         cols["ballast_volume_l"] += list(m3_to_l(pol["ballast_kg"] / rho))
+        cols["bladder_volume_l"] += list(-m3_to_l(pol["ballast_kg"] / rho))
         cols["glide_angle_deg"] += list(np.rad2deg(pol["glide_angle"]))
         cols["pitch_deg"] += list(np.rad2deg(pol["theta"]))
         cols["aoa_deg"] += list(np.rad2deg(pol["alpha"]))
@@ -93,7 +96,8 @@ def polar_files(model: GliderModel, out: Path, n: int = 200) -> dict:
         "horizontal_speed_mps": pol["horizontal_speed"],
         "horizontal_speed_kn": pol["horizontal_speed"] / KNOT,
         "vertical_speed_mps": pol["vertical_speed"], "moving_mass_offset_m": pol["rp1"],
-        "admissible": pol["admissible"].astype(float)})
+        "admissible": pol["admissible"].astype(float),
+        "bladder_volume_l": -m3_to_l(bal / rho)})
     save_figure(fig, out / "polar_ballast.png")
     files = [str(out / f) for f in ("polar_glide_angle.csv", "polar_glide_angle.png",
                                     "polar_ballast.csv", "polar_ballast.png")]
