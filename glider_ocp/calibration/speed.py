@@ -15,6 +15,14 @@ M = m I + R diag(m_f1, m_f3) R^T (added masses ``added_mass_x``/``added_mass_z``
 normal to the body), f = -D e_V + L n_V + (0, F); integrated by RK4
 (:func:`glider_ocp.integrators.rk4_step`, accumulated over the record) over the measured
 pitch and buoyancy (zero-order hold), alpha limited smoothly to +-``aoa_limit`` (stall).
+
+Masks: a bad row is NaN in every estimate; ``eq15`` is 0 below 10 deg of pitch; ``steady``
+is NaN where the steady balance has no glide (the buoyancy pushes against the pitch, or no
+convergence). ``dynamic`` is NaN where the glider is at the surface and not flying: shallower
+than :data:`SURFACE_DEPTH` with no steady glide. There the surface holds the floating glider
+(light, nose down, the depth rate zero), which the integration knows nothing of: it read
+0.13 m/s of rising at the surface of the comet record. The integration itself runs on
+through those samples, so that the flying samples keep their values.
 """
 
 from __future__ import annotations
@@ -38,6 +46,9 @@ from .records import FlightRecord
 METHODS = ("eq15", "steady", "dynamic")
 #: eq. (15) small-pitch rule [rad].
 EQ15_MIN_PITCH = deg_to_rad(10.0)
+#: The dynamic estimate is masked shallower than this [m] where no steady glide exists (the
+#: comet record floats at 0-1 m between dives and flies from about 1 m).
+SURFACE_DEPTH = 1.0
 
 
 def eq15_speed(w, theta, min_pitch: float = EQ15_MIN_PITCH) -> np.ndarray:
@@ -173,9 +184,10 @@ def dynamic_speed(fm: FlightModel, time_s, theta, F, rho, v0=(0.0, 0.0), substep
 
 
 def reconstruct_speed(rec: FlightRecord, model: GliderModel, family: str | None = None,
-                      method: str = "steady", values: Mapping[str, float] | None = None
-                      ) -> SpeedResult:
-    """All three speed estimates over a record (bad rows NaN).
+                      method: str = "steady", values: Mapping[str, float] | None = None,
+                      surface_depth: float = SURFACE_DEPTH) -> SpeedResult:
+    """All three speed estimates over a record (bad rows NaN; the masks of the module
+    notes, ``surface_depth`` [m] that of the dynamic estimate).
 
     The steady and dynamic estimates use the vehicle's coefficients (or ``values``).
     """
@@ -201,5 +213,8 @@ def reconstruct_speed(rec: FlightRecord, model: GliderModel, family: str | None 
     u, wu = dynamic_speed(fm, t, rec.pitch[v], F, rec.density[v], v0)
     Vd = np.full(n, np.nan)
     Vd[v] = np.hypot(u, wu)
+    # at the surface and not flying: the surface holds the glider, the integration does not
+    # know it (module notes)
+    Vd[(rec.depth < surface_depth) & ~np.isfinite(Vs)] = np.nan
     meas = rec.speed if rec.has_speed else None
     return SpeedResult(rec.time, U15, Vs, Vd, As, meas, method)
