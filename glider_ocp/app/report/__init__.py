@@ -11,25 +11,30 @@ from pathlib import Path
 
 from ...model import GliderModel
 from ..files import write_json, write_text
-from . import calibration, codegen, cycle, dynamics, glide, sensitivity
+from . import calibration, codegen, cycle, dynamics, glide, glider, sensitivity
 from .context import PAPER_CD, PAPER_DRAG_POINT, ReportContext, Section, drag_reading
 
 __all__ = ["PAPER_CD", "PAPER_DRAG_POINT", "SECTIONS", "ReportContext", "Section",
            "drag_reading", "write_report"]
 
 #: The report's sections, in order.
-SECTIONS: list[Section] = [glide.section_hull, glide.section_coefficients, glide.section_glide,
+SECTIONS: list[Section] = [glider.section_vehicle, glide.section_hull,
+                           glide.section_coefficients, glide.section_glide,
                            glide.section_differences, dynamics.section_dynamics,
                            cycle.section_cycle, sensitivity.section, calibration.section,
                            codegen.section]
 
 
 def write_report(model: GliderModel, out: Path) -> dict:
-    """Run every section, write ``report.md``, the PNGs and ``results.json`` into ``out``."""
+    """Run every section, write ``report.md``, the PNGs and ``results.json`` into ``out``.
+
+    The one-screen summary (:func:`.glider.summary`) is built last, from the sections'
+    results, and goes first, under the title (``summary`` in results.json)."""
     ctx = ReportContext(model, Path(out))
-    parts = [f"# glider_ocp design report: {model.vehicle.name}\n\n{model.vehicle.description}\n"]
-    for section in SECTIONS:
-        parts.append(section(ctx))
+    parts = [section(ctx) for section in SECTIONS]
+    parts.insert(0, glider.summary(ctx))
+    parts.insert(0, f"# glider_ocp design report: {model.vehicle.name}\n\n"
+                    f"{model.vehicle.description}\n")
     write_text(ctx.out / "report.md", "\n".join(parts))
     ctx.results["status"] = "ok"
     write_json(ctx.out / "results.json", ctx.results)

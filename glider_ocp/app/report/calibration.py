@@ -25,8 +25,8 @@ def _median_pct(a, ref, sel) -> tuple[float | None, int]:
     return float(np.median(100.0 * (a[s] - ref[s]) / ref[s])), int(s.sum())
 
 
-def _pct(x: float | None) -> str:
-    return "n/a" if x is None else f"{x:+.1f} %"
+def _pct(x: float | None, unit: str = " %") -> str:
+    return "n/a" if x is None else f"{x:+.1f}{unit}"
 
 
 def section(ctx: ReportContext) -> str:
@@ -75,6 +75,9 @@ def section(ctx: ReportContext) -> str:
     img = ctx.figure("validation_speed.png", fig)
 
     p = d["parameters"]
+    # the paper's name for the pitch-only estimate, in the paper's vehicle's report only
+    eq, Eq = (("eq. (15)", "Eq. (15)") if ctx.paper else
+              ("the pitch-only estimate", "The pitch-only estimate"))
     ex = ", ".join(f"{k} {v}" for k, v in res.excluded.items())
     dv, cl = eq15["dive"], eq15["climb"]
     verdict = "within" if val["meets_published"] else "outside"
@@ -91,25 +94,25 @@ def section(ctx: ReportContext) -> str:
         "| speed against the DVL (dives; no DVL on climbs) | RMS [m/s] |\n|---|---|\n"
         f"| calibrated steady model (this package) | {res.rms_speed:.4f} |\n"
         f"| gliderflight steady model, published | {PUBLISHED_DVL_RMS:.3f} |\n"
-        f"| eq. (15) | {eq15['rms_vs_dvl_mps']:.4f} |\n\n"
+        f"| {eq} U = -w / sin(theta) | {eq15['rms_vs_dvl_mps']:.4f} |\n\n"
         f"The model's speed is {verdict} the published figure; its median bias against the "
         f"DVL is {_pct(dv['model_bias_vs_dvl_median_pct'])}.\n\n"
         f"![validation speed]({img})\n\n"
-        "Eq. (15), U = -w / sin(theta), judged on the same record and samples (median of "
+        f"{Eq}, U15 = -w / sin(theta), judged on the same record and samples (median of "
         "(U15 - U) / U):\n\n"
-        "| against | dives | climbs |\n|---|---|---|\n"
-        f"| DVL | {_pct(dv['bias_vs_dvl_median_pct'])} | "
-        f"{_pct(cl['bias_vs_dvl_median_pct'])} (no DVL) |\n"
-        f"| calibrated model | {_pct(dv['bias_vs_model_median_pct'])} | "
-        f"{_pct(cl['bias_vs_model_median_pct'])} |\n"
-        f"| angle of attack alone (eq. 15 on the model's own w) | "
-        f"{_pct(dv['angle_of_attack_part_median_pct'])} | "
-        f"{_pct(cl['angle_of_attack_part_median_pct'])} |\n"
-        f"| Seaglider model on real dives (REFERENCES sec. 1) | "
-        f"{SEAGLIDER_EQ15_BIAS['dive']:+.0f} % | {SEAGLIDER_EQ15_BIAS['climb']:+.0f} % |\n\n"
-        "Ignoring the angle of attack makes eq. (15) read high both ways, since "
+        "| against | dives [%] | climbs [%] |\n|---|---|---|\n"
+        f"| DVL | {_pct(dv['bias_vs_dvl_median_pct'], '')} | "
+        f"{_pct(cl['bias_vs_dvl_median_pct'], '')} (no DVL) |\n"
+        f"| calibrated model | {_pct(dv['bias_vs_model_median_pct'], '')} | "
+        f"{_pct(cl['bias_vs_model_median_pct'], '')} |\n"
+        f"| angle of attack alone (U15 of the model's own w) | "
+        f"{_pct(dv['angle_of_attack_part_median_pct'], '')} | "
+        f"{_pct(cl['angle_of_attack_part_median_pct'], '')} |\n"
+        f"| Seaglider flight model on real Seaglider dives | "
+        f"{SEAGLIDER_EQ15_BIAS['dive']:+.0f} | {SEAGLIDER_EQ15_BIAS['climb']:+.0f} |\n\n"
+        f"Ignoring the angle of attack makes {eq} read high both ways, since "
         "|xi| = |theta| + |alpha| on dives and on climbs; a low reading on climbs, as in "
         "the Seaglider figure, has to come from the measured depth rate departing from the "
         "steady model's (vertical water motion, unsteady flight, buoyancy errors), not from "
-        "alpha. On this Slocum record eq. (15) over-reads on both legs, by about what the "
+        f"alpha. On this Slocum record {eq} over-reads on both legs, by about what the "
         "angle of attack alone explains.\n")

@@ -49,7 +49,7 @@ def section(ctx: ReportContext) -> str:
         c, py = t.get("c_s", math.nan), t.get("casadi_s", math.nan)
         L.append(f"| `{ep.name}` | {1e6 * c:.3g} | {1e6 * py:.3g} | {py / c:.0f}x | "
                  f"{ver['errors'][ep.name]:.1e} |")
-    L += ["", "| file | bytes |", "|---|---|"]
+    L += ["", "| file | size [bytes] |", "|---|---|"]
     L += [f"| `{f}` | {s} |" for f, s in files.items()]
     L.append("")
     return "\n".join(L)

@@ -20,6 +20,16 @@ from ..plots import (
 )
 from .context import PAPER_CD, PAPER_DRAG_POINT, ReportContext
 
+#: Hull figures (``hull_summary`` keys) -> (what they are, unit) for the report's table.
+HULL_ROWS = {"length_m": ("length", "m"), "diameter_m": ("diameter", "m"),
+             "mid_length_m": ("cylindrical mid-body length", "m"),
+             "volume_m3": ("Myring hull volume", "m^3"),
+             "displacement_kg": ("Myring hull displacement at rho", "kg"),
+             "wetted_area_m2": ("wetted area", "m^2"), "frontal_area_m2": ("frontal area", "m^2"),
+             "centre_of_buoyancy_x_m": ("centre of buoyancy, from the nose tip", "m"),
+             "prismatic_coefficient": ("prismatic coefficient", "-"),
+             "fineness_ratio": ("fineness ratio length / diameter", "-")}
+
 
 def section_hull(ctx: ReportContext) -> str:
     m = ctx.model
@@ -28,10 +38,20 @@ def section_hull(ctx: ReportContext) -> str:
     fig, ax = new_axes(size=(8, 2.4))
     plot_hull(ax, ctx.hull, f"{m.vehicle.name}: Myring hull (Myring 1976 tail form)")
     img = ctx.figure("hull.png", fig)
-    rows = "\n".join(f"| {k} | {v:.4g} |" for k, v in hs.items())
-    return (f"## Hull\n\n![hull]({img})\n\n| quantity | value |\n|---|---|\n{rows}\n\n"
-            f"The glider is trimmed neutral at mid-swing: displaced volume "
-            f"{m.vehicle.displaced_volume:.4f} m3 = mass / rho.\n")
+    rows = "\n".join(f"| {HULL_ROWS.get(k, (k, '-'))[0]} | {v:.4g} | "
+                     f"{HULL_ROWS.get(k, (k, '-'))[1]} |" for k, v in hs.items())
+    mass, disp = m.values["mass"], hs["displacement_kg"]
+    share = disp / mass
+    # the model trims the vehicle neutral at V = m / rho whatever the hull drawing holds: say
+    # so when the drawn hull is far from it (the Slocum's 1.5 m hull alone displaces 66 %)
+    note = ("" if abs(share - 1) < 0.1 else
+            f" The Myring hull drawn from the file displaces {disp:.3g} kg, {100 * share:.0f} % "
+            f"of the vehicle's {mass:.3g} kg: the rest of the volume (wings, tail, fairings, "
+            "antenna) is not drawn. The hull's shape enters only the added-mass and drag "
+            "estimates; the buoyancy is the mass's.")
+    return (f"## Hull\n\n![hull]({img})\n\n| quantity | value | unit |\n|---|---|---|\n"
+            f"{rows}\n\nThe glider is trimmed neutral with the buoyancy engine at neutral: "
+            f"displaced volume {m.vehicle.displaced_volume:.4f} m^3 = mass / rho.{note}\n")
 
 
 def section_coefficients(ctx: ReportContext) -> str:
@@ -73,7 +93,8 @@ def section_coefficients(ctx: ReportContext) -> str:
                "Cd = 0.29 are two different vehicles unless the reference area is 0.036 m2."
                if ctx.paper else "Drag against speed at zero angle of attack.") + "\n\n"
             f"![path angle]({img5})\n\n"
-            + ("Fig. 5 redone: " if ctx.paper else "") + "|xi| = atan(D/L) against alpha.\n")
+            + ("Fig. 5 redone: the" if ctx.paper else "The") + " glide-path angle "
+            "|xi| = atan(D/L) against the angle of attack at the design speed.\n")
 
 
 def _fmt_glide(r) -> str:
@@ -107,9 +128,10 @@ def section_glide(ctx: ReportContext) -> str:
         res["best_angle_at_target_ballast"] = best_at.to_dict()
     climb = sg.min_ballast(target, -1.0)
     res["ballast_for_target_climb"] = climb.to_dict()
+    hi = m.vehicle.ballast_limits[1]
+    res["best_angle_at_full_ballast"] = sg.best_angle(hi).to_dict()
     ctx.results["glide"] = res
     # Fig. 6: speeds against glide angle at the target ballast (or full ballast)
-    hi = m.vehicle.ballast_limits[1]
     m0 = first.x["m0"] if first.ok else hi
     xi = -np.deg2rad(np.linspace(15, 85, 141))
     pol = sg.polar(m0, xi)
@@ -140,7 +162,8 @@ def section_glide(ctx: ReportContext) -> str:
     redone = "Fig. 6 redone: " if ctx.paper else ""
     return (f"## Steady glide\n\nLeast ballast that holds {mps_to_kn(target):.2f} kn "
             "horizontal on the dive, within the pitch, angle-of-attack, moving-mass and "
-            f"ballast limits:\n\n| drag reading | result |\n|---|---|\n" + "\n".join(lines)
+            "ballast limits:\n\n| drag reading | result (units in each cell) |\n|---|---|\n"
+            + "\n".join(lines)
             + f"\n\nThe climb mirrors the dive: {_fmt_glide(climb)}.\n\n"
             f"Fastest steady dive within every limit: {_fmt_glide(best_full)}, "
             f"{mps_to_kn(best_full.horizontal_speed) if best_full.ok else math.nan:.2f} kn "
@@ -218,8 +241,8 @@ def section_differences(ctx: ReportContext) -> str:
         "paper_tail_radius_at_end_m": r_paper_end,
     }
     table = "\n".join(f"| {a} | {p} | {o} |" for a, p, o in rows)
-    return ("## Where we differ from the paper\n\n| item | paper | this package |\n"
-            f"|---|---|---|\n{table}\n")
+    return ("## Where we differ from the paper\n\n| item | paper | this package (units in "
+            f"each cell) |\n|---|---|---|\n{table}\n")
 
 
 def _lifted(ctx: ReportContext, readings: dict[str, np.ndarray]) -> np.ndarray:

@@ -16,6 +16,10 @@ REPORT_PARAMS = ["K_D0", "K_D", "K_L", "K_M", "mass_kg", "rho_kgm3", "ballast_ca
                  "pitch_limit_deg", "aoa_limit_deg", "moving_mass_travel_max",
                  "target_speed_kn"]
 
+#: Those of them that are limits: a zero derivative says the limit is not reached.
+LIMIT_PARAMS = {"ballast_capacity_kg", "pitch_limit_deg", "aoa_limit_deg",
+                "moving_mass_travel_max"}
+
 
 def section(ctx: ReportContext) -> str:
     """Sensitivity section: what the design-speed glide depends on, and the drag ambiguity.
@@ -47,8 +51,20 @@ def section(ctx: ReportContext) -> str:
             k_alt = m.quadratic_coefficients(p=readings[keys[-1]])["K_D0"]
     i_b = res.output_names.index("ballast_kg")
     j_k = [q.name for q in res.parameters].index("K_D0") if "K_D0" in names else None
-    lines = [f"| {r['parameter']} | {r['elasticity']:.3g} | {r['derivative']:.4g} |"
-             for r in rank]
+    par = {q.name: q for q in res.parameters}
+
+    def unit_of(name: str) -> str:
+        u = par[name].unit
+        return {"-": "1", "m^3": "m^3"}.get(u, u)
+
+    def num(x: float, digits: int) -> str:  # round-off (1e-16 of a flat direction) is 0
+        return "0" if abs(x) < 1e-12 else f"{x:.{digits}g}"
+
+    lines = [f"| {r['parameter']} | {par[r['parameter']].nominal:.4g} | "
+             f"{par[r['parameter']].unit} | {num(r['elasticity'], 3)} | "
+             f"{num(r['derivative'], 4)} | kg per {unit_of(r['parameter'])} |"
+             + (" limit not reached here |" if r["derivative"] == 0
+                and r["parameter"] in LIMIT_PARAMS else " |") for r in rank]
     drag = ""
     rj = {}
     if j_k is not None and k_alt is not None:
@@ -77,7 +93,9 @@ def section(ctx: ReportContext) -> str:
             f"{'holds' if a['licq'] else 'fails'}, strict complementarity "
             f"{'holds' if a['strict_complementarity'] else 'fails'}). The design depends "
             f"most on {top} (elasticities: % change of the ballast per % change of the "
-            "parameter).\n\n| parameter | elasticity of ballast | d ballast / d parameter |\n"
-            "|---|---|---|\n" + "\n".join(lines) + f"\n\n![tornado]({img})" + drag + "\n")
+            "parameter; `ballast_capacity_kg` is the engine's whole swing rho C, heavy end "
+            "to light end).\n\n| parameter | nominal | unit | elasticity of ballast [-] | "
+            "d ballast / d parameter | unit | note |\n|---|---|---|---|---|---|---|\n"
+            + "\n".join(lines) + f"\n\n![tornado]({img})" + drag + "\n")
 
 
