@@ -19,7 +19,7 @@ from .model import GliderModel
 __all__ = ["GUESS_ALPHA_MAX", "centre_of_gravity", "force_balance", "hull_volume",
            "hydrodynamic_pitch_slope", "hydrostatic_pressure", "metacentric_height",
            "net_buoyancy", "pitch_authority", "pitch_stiffness", "stability_margins",
-           "static_pitch", "steady_guess", "steady_residual"]
+           "static_pitch", "static_pitch_gain", "steady_guess", "steady_residual"]
 
 #: The steady guess keeps |alpha| within this [rad].
 GUESS_ALPHA_MAX = 0.3
@@ -145,6 +145,13 @@ def static_pitch(p, rp1, m0=0.0):
     return ca.atan2(-(p.mass * x_g + m0 * p.bladder_x), p.mass * z_g)
 
 
+def static_pitch_gain(p):
+    """d(pitch at rest)/d(moving-mass position) at the centre [rad/m]: -mbar / (m BG)
+    (negative: moving the mass forward pitches the nose down); the number a pilot calibrates
+    on the bench."""
+    return -p.moving_mass / (p.mass * metacentric_height(p))
+
+
 def hydrodynamic_pitch_slope(p, V):
     """Pitch-moment slopes dM/dalpha [N m/rad] at alpha = 0 and speed V [m/s]:
     (K_M V^2, (m_f3 - m_f1) V^2, their sum). The first is the hull and wings' moment
@@ -167,14 +174,15 @@ def _full_ballast(p, direction: float) -> float:
     return -p.rho * lo if direction > 0 else -p.rho * hi
 
 
-def pitch_authority(model: GliderModel, direction: float = 1.0, p: np.ndarray | None = None,
-                    steady=None) -> dict[str, object]:
+def pitch_authority(model: GliderModel, steady, direction: float = 1.0,
+                    p: np.ndarray | None = None) -> dict[str, object]:
     """The steady glide with full ballast and the moving mass at the end of its travel
     (forward on a dive, ``direction`` +1; aft on a climb, -1): the steepest pitch the moving
     mass can hold at full ballast, against the pitch limit.
 
-    The steady-glide polar (:meth:`glider_ocp.steady.SteadyGlide.polar`, ``steady`` when
-    given) brackets the travel end over the glide angle; a Newton solve of
+    The steady-glide solver ``steady`` (a :class:`glider_ocp.steady.SteadyGlide` of
+    ``model``, passed in: the steady layer sits above this one) brackets the travel end on
+    its polar over the glide angle; a Newton solve of
     :func:`steady_residual` with the ballast and the moving mass fixed finishes it. Returns
     (SI inside, degrees at the keys that say so) ``pitch_deg``, ``pitch_limit_deg``,
     ``margin_deg`` = |pitch| - pitch limit (positive: full travel pitches beyond the limit,
@@ -185,16 +193,14 @@ def pitch_authority(model: GliderModel, direction: float = 1.0, p: np.ndarray | 
     puts the moving mass (beyond ``moving_mass_m``: the limit is out of the travel's reach);
     ``shallowest_pitch_deg``: the pitch with the moving mass at the other end of its travel
     (NaN when that glide would be shallower than the lift/drag ratio allows). ``status`` is
-    ``"ok"``, ``"steeper_than_any_glide"`` (even a vertical glide needs less travel) or
-    ``"no_steady_glide"``.
+    ``"ok"``, or ``"infeasible"`` with a ``message`` (even a vertical glide needs less
+    travel, or no steady glide holds the travel end).
     """
-    from .steady import SteadyGlide
-
     pv = model.p0 if p is None else np.asarray(p, dtype=float)
     pn = model.numeric(pv)
     d = 1.0 if direction > 0 else -1.0
     m0, rp_end = float(_full_ballast(pn, d)), float(_travel_end(pn, d))
-    sg = steady if steady is not None else SteadyGlide(model)
+    sg = steady
     out: dict[str, object] = {"direction": "dive" if d > 0 else "climb", "ballast_kg": m0,
                               "moving_mass_m": rp_end,
                               "pitch_limit_deg": math.degrees(pn.pitch_limit)}
@@ -207,13 +213,16 @@ def pitch_authority(model: GliderModel, direction: float = 1.0, p: np.ndarray | 
     f = d * (pol["rp1"] - rp_end)
     glide = _glide_at_travel(model, pol, m0, rp_end, pv)
     if glide is None:
-        out.update(status="steeper_than_any_glide" if np.isfinite(f).any()
-                   and np.nanmax(f) < 0 else "no_steady_glide", pitch_deg=math.nan,
-                   margin_deg=math.nan)
+        steeper = bool(np.isfinite(f).any() and np.nanmax(f) < 0)
+        out.update(status="infeasible", pitch_deg=math.nan, margin_deg=math.nan,
+                   message="even a vertical glide needs less travel: full travel pitches "
+                   "steeper than any glide" if steeper else "no steady glide holds the "
+                   "moving mass at the end of its travel")
         return out
     V, alpha, xi_s, theta = glide
-    out.update(status="ok", pitch_deg=math.degrees(theta), glide_angle_deg=math.degrees(xi_s),
-               aoa_deg=math.degrees(alpha), speed_mps=V, horizontal_speed_mps=V * math.cos(xi_s),
+    out.update(status="ok", message="", pitch_deg=math.degrees(theta),
+               glide_angle_deg=math.degrees(xi_s), aoa_deg=math.degrees(alpha), speed_mps=V,
+               horizontal_speed_mps=V * math.cos(xi_s),
                margin_deg=math.degrees(abs(theta) - pn.pitch_limit))
     return out
 
@@ -262,17 +271,18 @@ def _travel_newton(model: GliderModel) -> ca.Function:
     return f
 
 
-def stability_margins(model: GliderModel, p: np.ndarray | None = None, steady=None
+def stability_margins(model: GliderModel, steady, p: np.ndarray | None = None
                       ) -> dict[str, object]:
     """The static stability margins of a vehicle, in the CLI's JSON names (units in them).
 
     ``bg_m`` (:func:`metacentric_height`), the centre of gravity's x with the moving mass at
     the aft end, the centre and the forward end of its travel (``cg_x_m``), the hydrostatic
     ``pitch_stiffness_nm_per_rad``, the pitch at rest with full travel either way
-    (``static_pitch_deg``, no flow, neutral ballast), the pitch-moment slopes at the design
+    (``static_pitch_deg``, no flow, neutral ballast) and its gain per cm of travel at the
+    centre (``static_pitch_gain_deg_per_cm``), the pitch-moment slopes at the design
     speed (:func:`hydrodynamic_pitch_slope`) and whether they make the vehicle statically
-    stable in pitch, and the moving mass's authority (:func:`pitch_authority`) on the dive
-    and the climb.
+    stable in pitch, and the moving mass's authority (:func:`pitch_authority`, with the
+    steady-glide solver ``steady`` of the model) on the dive and the climb.
     """
     pv = model.p0 if p is None else np.asarray(p, dtype=float)
     pn = model.numeric(pv)
@@ -287,11 +297,12 @@ def stability_margins(model: GliderModel, p: np.ndarray | None = None, steady=No
         "pitch_stiffness_nm_per_rad": stiff,
         "static_pitch_deg": {k: math.degrees(float(static_pitch(pn, r)))
                              for k, r in ends.items() if k != "centre"},
+        "static_pitch_gain_deg_per_cm": math.degrees(float(static_pitch_gain(pn))) / 100,
         "design_speed_mps": V,
         "hydrodynamic_pitch_slope_nm_per_rad": hydro,
         "munk_pitch_slope_nm_per_rad": munk,
         "total_pitch_slope_nm_per_rad": total,
         "statically_stable_in_pitch": bool(total < 0),
-        "authority": {"dive": pitch_authority(model, 1.0, pv, steady),
-                      "climb": pitch_authority(model, -1.0, pv, steady)},
+        "authority": {"dive": pitch_authority(model, steady, 1.0, pv),
+                      "climb": pitch_authority(model, steady, -1.0, pv)},
     }

@@ -99,7 +99,7 @@ def test_bg_and_pitch_stiffness_by_hand_from_the_file(name):
     f = model.vehicle.values
     mass, mm = f["mass_kg"], f["moving_mass_kg"]
     bg = ((mass - mm) * f["fixed_cg_z_m"] + mm * f["moving_mass_z_m"]) / mass
-    s = stability_margins(model)
+    s = stability_margins(model, SteadyGlide(model))
     assert s["bg_m"] == pytest.approx(bg, rel=1e-12)
     assert s["pitch_stiffness_nm_per_rad"] == pytest.approx(mass * f["g_m_per_s2"] * bg,
                                                             rel=1e-12)
@@ -108,6 +108,9 @@ def test_bg_and_pitch_stiffness_by_hand_from_the_file(name):
     # at rest the gravity moment vanishes at the static pitch: tan(theta) = -x_G / BG
     th = math.radians(s["static_pitch_deg"]["travel_max"])
     assert math.tan(th) == pytest.approx(-x_fwd / bg, rel=1e-9)
+    # its gain at the centre: d theta / d x = -(mm / mass) / bg [rad/m], per cm in degrees
+    gain = math.degrees(-(mm / mass) / bg) / 100
+    assert s["static_pitch_gain_deg_per_cm"] == pytest.approx(gain, rel=1e-12)
     # the moment slope at the design speed: a central difference of the force model's
     # moment plus the Munk moment (m_f3 - m_f1) V^2 cos(a) sin(a)
     V, h = model.design_speed, 1e-5
@@ -134,7 +137,7 @@ def test_pitch_authority_is_the_steady_glide_at_the_travel_end(name):
     lo, hi = model.vehicle.ballast_limits
     for d, m0, end in ((1.0, hi, model.values["moving_mass_travel_max"]),
                        (-1.0, lo, model.values["moving_mass_travel_min"])):
-        a = pitch_authority(model, d, steady=sg)
+        a = pitch_authority(model, sg, d)
         assert a["status"] == "ok" and a["ballast_kg"] == pytest.approx(m0)
         r = sg.state(m0, pitch=math.radians(a["pitch_deg"]))
         assert r.x["rp1"] == pytest.approx(end, abs=1e-9)

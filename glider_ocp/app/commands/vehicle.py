@@ -6,6 +6,7 @@ import argparse
 
 from ...model import vehicle_summary
 from ...statics import stability_margins
+from ...steady import SteadyGlide
 from ..files import prepare_out, write_csv, write_json
 from ..report.glider import vehicle_inputs
 from .common import model_of
@@ -26,7 +27,7 @@ def run(args: argparse.Namespace) -> dict:
     rows = vehicle_inputs(model)
     out["value_units"] = {r["key"]: r["unit"] for r in rows}
     out["value_sources"] = {r["key"]: r["source"] for r in rows}
-    out["stability"] = stability_margins(model)
+    out["stability"] = stability_margins(model, SteadyGlide(model))
     if prepare_out(args.out):
         write_json(args.out / "vehicle.json", out)
         write_csv(args.out / "vehicle_inputs.csv",
