@@ -104,7 +104,13 @@ def _fmt_glide(r) -> str:
     return (f"{d['ballast_kg']:.3f} kg ({d['ballast_volume_l']:.3f} L), glide "
             f"{d['glide_angle_deg']:.2f} deg, pitch {d['pitch_deg']:.2f} deg, alpha "
             f"{d['aoa_deg']:.2f} deg, V {d['speed_mps']:.3f} m/s, w "
-            f"{d['vertical_speed_mps']:.3f} m/s, moving mass {d['moving_mass_offset_m']:.3f} m")
+            f"{d['vertical_speed_mps']:.3f} m/s, moving mass "
+            f"{1e3 * d['moving_mass_offset_m']:+.1f} mm")
+
+
+def _limits(names) -> str:
+    """Active limits in words (target_speed is the request, not a limit)."""
+    return ", ".join(n.replace("_", " ") for n in names if n != "target_speed") or "none"
 
 
 def section_glide(ctx: ReportContext) -> str:
@@ -160,14 +166,20 @@ def section_glide(ctx: ReportContext) -> str:
                    **{f"horizontal_speed_mps_{ctx.reading_ids[k]}": v.tolist()
                       for k, v in speeds.items()}}
     redone = "Fig. 6 redone: " if ctx.paper else ""
-    return (f"## Steady glide\n\nLeast ballast that holds {mps_to_kn(target):.2f} kn "
+    head = (f"## Steady glide\n\nLeast ballast that holds {mps_to_kn(target):.2f} kn "
             "horizontal on the dive, within the pitch, angle-of-attack, moving-mass and "
-            "ballast limits:\n\n| drag reading | result (units in each cell) |\n|---|---|\n"
-            + "\n".join(lines)
-            + f"\n\nThe climb mirrors the dive: {_fmt_glide(climb)}.\n\n"
+            "ballast limits")
+    if len(lines) > 1:  # the paper's vehicle: one row per drag reading
+        head += (":\n\n| drag reading | result (units in each cell) |\n|---|---|\n"
+                 + "\n".join(lines))
+    else:
+        head += f": {_fmt_glide(first)} (limits reached: {_limits(first.active_limits)})."
+    return (head
+            + f"\n\nOn the climb, the least (negative) ballast for the same speed: "
+            f"{_fmt_glide(climb)}.\n\n"
             f"Fastest steady dive within every limit: {_fmt_glide(best_full)}, "
             f"{mps_to_kn(best_full.horizontal_speed) if best_full.ok else math.nan:.2f} kn "
-            f"horizontal (active limits: {', '.join(best_full.active_limits) or 'none'}).\n\n"
+            f"horizontal (limits reached: {_limits(best_full.active_limits)}).\n\n"
             + (f"Best glide angle at the {mps_to_kn(target):.2f} kn ballast: "
                f"{_fmt_glide(best_at)}.\n\n" if best_at is not None and best_at.ok else "")
             + f"![speeds]({img6})\n\n{redone}Speeds against the glide angle (grey: beyond "

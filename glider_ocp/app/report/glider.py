@@ -109,7 +109,7 @@ def section_vehicle(ctx: ReportContext) -> str:
     """``## The vehicle``: its inputs with units and sources, and its static stability."""
     m = ctx.model
     rows = vehicle_inputs(m)
-    stab = stability_margins(m, steady=ctx.steady)
+    stab = stability_margins(m, ctx.steady)
     ctx.results["inputs"] = rows
     ctx.results["stability"] = stab
     lines = ["## The vehicle", "",
@@ -140,6 +140,8 @@ def _stability_text(m: GliderModel, s: dict) -> str:
         ("pitch at rest, moving mass full aft / full forward",
          f"{s['static_pitch_deg']['travel_min']:+.1f} / {s['static_pitch_deg']['travel_max']:+.1f}",
          "deg", "no flow, neutral ballast"),
+        ("pitch gain at rest, about the centre", f"{s['static_pitch_gain_deg_per_cm']:+.3g}",
+         "deg/cm", "negative: moving the mass forward pitches the nose down"),
         (f"hull and wing pitch-moment slope K_M V^2 at {V:.3g} m/s",
          f"{s['hydrodynamic_pitch_slope_nm_per_rad']:.3g}", "N m/rad", "negative: stabilising"),
         (f"Munk moment slope (m_f3 - m_f1) V^2 at {V:.3g} m/s",
@@ -155,7 +157,9 @@ def _stability_text(m: GliderModel, s: dict) -> str:
                      _g(a["pitch_deg"], 3), "deg", f"limit +-{a['pitch_limit_deg']:.0f} deg"))
         rows.append((f"{name}: pitch with the moving mass at the other end, full ballast",
                      _g(a["shallowest_pitch_deg"], 3), "deg",
-                     "the shallowest it holds (n/a: no steady glide that shallow)"))
+                     "the shallowest pitch it holds at full ballast"
+                     if math.isfinite(a["shallowest_pitch_deg"]) else
+                     "no steady glide that shallow: the lift/drag ratio bounds it"))
         rows.append((f"{name}: margin of the steepest pitch over the limit",
                      f"{a['margin_deg']:+.1f}" if math.isfinite(a["margin_deg"]) else "n/a",
                      "deg", "positive: the limit is within the travel's reach"))
@@ -173,12 +177,14 @@ def _authority_sentence(dive: dict, climb: dict) -> str:
     parts = []
     for a in (dive, climb):
         if a["status"] != "ok":
-            parts.append(f"on the {a['direction']} no steady glide holds the moving mass at "
-                         f"its end ({a['status'].replace('_', ' ')})")
+            parts.append(f"on the {a['direction']} {a['message']}")
         elif a["margin_deg"] >= 0:
             parts.append(f"on the {a['direction']} full travel pitches the glider "
                          f"{abs(a['pitch_deg']):.1f} deg at full ballast, {a['margin_deg']:.1f} "
                          f"deg beyond the {a['pitch_limit_deg']:.0f} deg limit")
+            if math.isfinite(a["shallowest_pitch_deg"]):
+                parts[-1] += (f", and no shallower than {abs(a['shallowest_pitch_deg']):.1f} "
+                              "deg with the mass at the other end")
         else:
             parts.append(f"on the {a['direction']} full travel reaches only "
                          f"{abs(a['pitch_deg']):.1f} deg at full ballast, "
@@ -282,16 +288,23 @@ def summary(ctx: ReportContext) -> str:
             "dive_pitch_full_travel_deg": dive["pitch_deg"],
             "dive_pitch_margin_deg": dive["margin_deg"],
             "climb_pitch_full_travel_deg": st["authority"]["climb"]["pitch_deg"],
-            "climb_pitch_margin_deg": st["authority"]["climb"]["margin_deg"]}
+            "climb_pitch_margin_deg": st["authority"]["climb"]["margin_deg"],
+            "dive_shallowest_pitch_deg": dive["shallowest_pitch_deg"],
+            "climb_shallowest_pitch_deg": st["authority"]["climb"]["shallowest_pitch_deg"]}
         cl = st["authority"]["climb"]
         rows.append(("Stability", f"BG {1e3 * st['bg_m']:.1f} mm, m g BG "
                      f"{st['pitch_stiffness_nm_per_rad']:.3g} N m/rad; "
                      + ("statically stable" if st["statically_stable_in_pitch"]
                         else "statically unstable") + " in pitch at the design speed "
                      f"(dM/dalpha {st['total_pitch_slope_nm_per_rad']:+.3g} N m/rad)"))
-        rows.append(("Pitch authority at full ballast, full travel",
-                     f"dive {_g(dive['pitch_deg'], 3)} deg, climb {_g(cl['pitch_deg'], 3)} deg "
-                     f"against the +-{dive['pitch_limit_deg']:.0f} deg limit (margins "
+        def span(a: dict) -> str:
+            lo = a["shallowest_pitch_deg"]
+            return (f"{_g(lo, 3)} to {_g(a['pitch_deg'], 3)}" if math.isfinite(lo)
+                    else f"up to {_g(a['pitch_deg'], 3)}")
+
+        rows.append(("Pitch the moving mass holds at full ballast",
+                     f"dive {span(dive)} deg, climb {span(cl)} deg against the "
+                     f"+-{dive['pitch_limit_deg']:.0f} deg limit (margins of the steepest "
                      f"{_signed(dive['margin_deg'])} / {_signed(cl['margin_deg'])} deg)"))
     res["summary"] = out
     table = "\n".join(f"| {a} | {b} |" for a, b in rows)
