@@ -13,8 +13,10 @@ def section_dynamics(ctx: ReportContext) -> str:
 
     m = ctx.model
     depth = min(250.0, 0.9 * m.values["depth_rating"])
-    res = simulate(m, depth=depth, pitch_deg=min(40.0, m.vehicle.values["pitch_limit_deg"]))
+    pitch, why = commanded_pitch(ctx)
+    res = simulate(m, depth=depth, pitch_deg=pitch)
     s = res.summary()
+    s["commanded_pitch_deg"] = pitch
     ctx.results["dynamics"] = s
     fig, axes = new_axes(3, 1, size=(8, 2.4))
     plot_depth(axes[0], res)
@@ -36,8 +38,8 @@ def section_dynamics(ctx: ReportContext) -> str:
         table = "\n".join(f"| {a} | {o} |" for a, _, o in rows)
         return ("## Dynamics: a dive-climb cycle simulated\n\n"
                 f"The on-board controller (pump to dive, inflect at {depth:.0f} m, pump back, "
-                f"hold the pitch with the moving mass) flies the 3-DOF model of "
-                f"{m.vehicle.name} with its actuator limits.\n\n![cycle]({img})\n\n"
+                f"hold +-{pitch:.0f} deg with the moving mass: {why}) flies the 3-DOF model "
+                f"of {m.vehicle.name} with its actuator limits.\n\n![cycle]({img})\n\n"
                 f"| quantity | simulated |\n|---|---|\n{table}\n")
     table = "\n".join(f"| {a} | {p} | {o} |" for a, p, o in rows)
     trial = _sea_trial(ctx, depth)
@@ -56,6 +58,23 @@ def section_dynamics(ctx: ReportContext) -> str:
             "at the surface flow, and its flow falls with depth, so the climb's pitch lags as "
             "in the paper. 2.11 kn is a peak of the depth-rate estimator, not a cycle mean.\n"
             f"{trial}")
+
+
+def commanded_pitch(ctx: ReportContext) -> tuple[float, str]:
+    """The |pitch| [deg] the report's cycle commands, and why: 40 deg (the KIOST trial's)
+    within the pitch limit and within what the moving mass holds at full ballast on both
+    sides (:func:`glider_ocp.statics.pitch_authority`, whole degrees, at least 10), so that
+    the pitch loop is not left saturated for the whole cycle."""
+    lim = ctx.model.vehicle.values["pitch_limit_deg"]
+    pitch, why = min(40.0, lim), ("the sea trial's 40 deg" if lim >= 40.0
+                                  else "the pitch limit")
+    auth = ctx.results.get("stability", {}).get("authority", {})
+    held = [abs(a["pitch_deg"]) for a in auth.values()
+            if a.get("status") == "ok" and a.get("pitch_deg") is not None]
+    if held and min(held) < pitch:
+        pitch = max(10.0, float(int(min(held))))
+        why = f"the most the moving mass holds at full ballast ({min(held):.1f} deg)"
+    return pitch, why
 
 
 def _sea_trial(ctx: ReportContext, depth: float) -> str:
