@@ -104,7 +104,9 @@ def test_straight_legs_follow_from_steady_glide(fast_vehicle):
     mid = int(np.argmin(np.abs(c["depth_m"][:n1] - 200.0)))
     assert c["horizontal_speed_mps"][mid] == pytest.approx(best.horizontal_speed, rel=2e-3)
     assert math.radians(c["pitch_deg"][mid]) == pytest.approx(best.x["theta"], abs=2e-3)
-    assert c["ballast_volume_l"][mid] == pytest.approx(-1000 * best.x["m0"] / 1025.0, rel=1e-3)
+    # the convention: ballast positive heavy (the dive's), the bladder's volume positive light
+    assert c["ballast_volume_l"][mid] == pytest.approx(1000 * best.x["m0"] / 1025.0, rel=1e-3)
+    assert c["bladder_volume_l"][mid] == pytest.approx(-c["ballast_volume_l"][mid])
     # and the cycle's mean approaches the steady speed (turns are short)
     assert r.mean_horizontal_speed > 0.95 * best.horizontal_speed
 
@@ -120,29 +122,21 @@ def test_energy_cycle_holds_its_speed(speed_cycle, kiost):
 
 def test_failed_check_is_solved_again_at_a_higher_degree():
     """A cycle that fails the re-simulation check at the default degree is solved once more
-    at FALLBACK_DEGREE from it. With degree 1 as the policy's default, Seaglider's 1000 m cycle
-    at 100 intervals misses by about 11 m; the returned cycle is degree 3's, and it passes."""
+    at FALLBACK_DEGREE from it. With degree 1 as the policy's default, Seaglider's 0.8 kn
+    energy cycle to 1000 m at 100 intervals misses the check; the returned cycle is degree
+    3's, and it passes. (Its speed cycle, which missed by 11 m at degree 1 before the
+    moving-mass and pitch-rate regularisation, now passes at degree 1.)"""
     import glider_ocp.ocp as ocp
 
     sg542 = GliderModel(load_vehicle("seaglider_sg542"))
-    coarse = make_optimizer(sg542, "speed", intervals=100, degree=1)
-    failed = coarse.solve(q=coarse.problem_values(depth=1000.0))
-    assert failed.status == "verification_failed" and failed.resim_final_error > 5.0
     first_degree_1 = RefinementPolicy(default_degree=1)
-    res, opt = solve_cycle(sg542, "speed", {"depth": 1000.0}, intervals=100,
-                           policy=first_degree_1)
-    assert res.ok, res.message
-    assert opt.method.degree == ocp.FALLBACK_DEGREE
-    assert res.resim_final_error < 0.1 and res.iterations > failed.iterations
-    # a degree the user chose is kept, and its failure reported
-    res1, opt1 = solve_cycle(sg542, "speed", {"depth": 1000.0}, intervals=100, degree=1)
-    assert res1.status == "verification_failed" and opt1.method.degree == 1
-    # the cycles continued from the speed optimum too: the energy cycle at 0.8 kn
     q = {"depth": 1000.0, "target_speed": kn_to_mps(0.8)}
-    e1, _ = solve_cycle(sg542, "energy", q, intervals=100, degree=1)
-    assert e1.status == "verification_failed"
+    # a degree the user chose is kept, and its failure reported
+    e1, opt1 = solve_cycle(sg542, "energy", q, intervals=100, degree=1)
+    assert e1.status == "verification_failed" and opt1.method.degree == 1
     e, eopt = solve_cycle(sg542, "energy", q, intervals=100, policy=first_degree_1)
     assert e.ok and eopt.method.degree == ocp.FALLBACK_DEGREE, e.message
+    assert e.resim_final_error < e1.resim_final_error and e.iterations > e1.iterations
     assert mps_to_kn(e.mean_horizontal_speed) == pytest.approx(0.8, abs=1e-4)
 
 
@@ -167,9 +161,9 @@ def test_failed_check_is_solved_again_on_a_finer_grid(kiost):
     ref = cold.solve(q=cold.problem_values(depth=400.0))
     assert ref.ok
     assert res.mean_horizontal_speed == pytest.approx(ref.mean_horizontal_speed, rel=1e-6)
-    bad, _ = solve_cycle(kiost, "speed", q, intervals=20, degree=1, refine_grid=True)
+    bad, _ = solve_cycle(kiost, "speed", q, intervals=10, degree=1, refine_grid=True)
     assert bad.status == "verification_failed"
-    assert "tried 20 intervals at degree 1, 40 intervals at degree 1" in bad.message
+    assert "tried 10 intervals at degree 1, 20 intervals at degree 1" in bad.message
     # the command: without --intervals the grid is free, and the JSON names the one solved
     policy = RefinementPolicy(default_intervals=10)
     out = optimize(build_parser().parse_args(["optimize", "--depth", "400", "--degree", "2"]),

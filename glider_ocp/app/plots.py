@@ -171,7 +171,7 @@ def plot_schedule(axes, res: CycleResult):
     c = res.columns()
     t = c["time_s"]
     panels = (("depth_m", "depth [m]", True), ("pitch_deg", "pitch [deg]", False),
-              ("ballast_volume_l", "ballast volume [L]", False),
+              ("ballast_volume_l", "ballast [L, + heavy]", False),
               ("horizontal_speed_kn", "horizontal speed [kn]", False))
     for ax, (key, label, invert) in zip(axes, panels, strict=True):
         ax.plot(t, c[key])
@@ -182,7 +182,7 @@ def plot_schedule(axes, res: CycleResult):
     axes[-1].set_xlabel("time [s]")
     axes[0].set_title(f"Optimal cycle ({res.objective}): {res.cycle_time:.0f} s, "
                       f"{res.mean_horizontal_speed / KNOT:.2f} kn mean")
-    axes[2].lines[0].set_label("ballast volume (left)")
+    axes[2].lines[0].set_label("ballast volume, + heavy (left)")
     ax2 = axes[2].twinx()
     ax2.plot(t, c["moving_mass_m"], color="C1", label="moving mass (right)")
     ax2.set_ylabel("moving mass [m]", color="C1")

@@ -104,7 +104,10 @@ def simulation_guess(problem: CycleProblem, grid: CycleGrid, p: np.ndarray, q: n
     src = {"x": c["x_m"] - c["x_m"][i0], "z": np.clip(z, qv["top_depth"], qv["depth"]),
            "theta": deg_to_rad(c["pitch_deg"]), "u": c["u_mps"], "w": c["w_mps"],
            "q": deg_to_rad(c["pitch_rate_deg_per_s"]), "rp1": c["moving_mass_m"],
-           "dV": l_to_m3(c["ballast_volume_l"]),
+           # the bladder's volume dV (positive light); a simulation without that column
+           # gives its ballast_volume_l with the former meaning, dV
+           "dV": l_to_m3(c["bladder_volume_l"] if "bladder_volume_l" in c
+                         else c["ballast_volume_l"]),
            "energy": c["energy_j"] - c["energy_j"][i0]}
     for name, col in src.items():
         X[st.index(name)] = np.interp(tg, t, col)

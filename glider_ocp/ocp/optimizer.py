@@ -349,7 +349,8 @@ class CycleOptimizer:
         run = solve_with_fallback(solver, fallback, **args)
         res = CycleResult(status="ok", objective=pr.objective, states=pr.states,
                           iterations=run.iterations, solve_time=run.wall_time,
-                          rho=pr.model.numeric(p).rho, p=p.copy(), q=q.copy())
+                          rho=pr.model.numeric(p).rho, p=p.copy(), q=q.copy(),
+                          speed_hold=pr.speed_hold)
         if not run.success:
             rs = run.stats["return_status"]
             res.status = "infeasible" if "Infeasible" in rs else "solver_failed"
@@ -364,7 +365,7 @@ class CycleOptimizer:
         res.X, res.U = X, U
         res.cycle_time = float(T.sum())
         res.distance = float(X[pr.states.index("x"), -1])
-        res.energy = float(X[pr.states.index("energy"), -1])
+        res.energy = float(pr.cycle_energy(X[:, -1]))
         res.objective_value = float(sol["f"])
         res.w_opt = wopt
         res.dual = {"lam_g": self.last_solution["lam_g"], "lam_x": self.last_solution["lam_x"]}

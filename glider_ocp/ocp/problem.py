@@ -23,7 +23,9 @@ from ..model import GliderModel
 from ..units import mps_to_kn
 from ..variables import Var, VarSet
 
-OBJECTIVES = ("speed", "energy", "range", "sizing")
+#: The objectives (``least_energy``, the least pump energy of a cycle within its time budget,
+#: only estimates the least energy budget a range request can work with).
+OBJECTIVES = ("speed", "energy", "range", "sizing", "least_energy")
 #: Default cycle-time budget of the range objective [s].
 RANGE_TIME_BUDGET = 3600.0
 #: The time budget of the other objectives unless given [s]: practically none.
@@ -61,13 +63,66 @@ PROBLEM_PARAMS = VarSet([
 PATH_LIMITS = ("pitch_limit", "pitch_limit", "aoa_limit", "aoa_limit", "moving_mass_travel",
                "moving_mass_travel", "ballast_capacity", "ballast_capacity",
                "moving_mass_speed", "moving_mass_speed", "pump_flow", "pump_power",
-               "valve_flow", "depth_band", "depth_band")
+               "valve_flow", "depth_band", "depth_band", "leg_speed")
+#: Depth [m] outside the straight legs over which sizing's node-wise speed hold fades out.
+LEG_FADE = 5.0
 
 
 #: Normalising scale of each box limit in :meth:`CycleProblem.path` (a parameter's name or m).
 BOX_SCALE = {"theta": "pitch_limit", "rp1": "travel", "dV": "ballast_capacity",
              "z": 100.0, "rp1_rate": "moving_mass_speed", "q_pump": "pump_cap",
              "q_valve": "valve_flow"}
+
+
+@dataclass(frozen=True)
+class Regularisation:
+    """The small terms added to a cycle's objective, so that its optimum is unique and its
+    schedule smooth (each weight multiplies a sum of scaled, dimensionless terms).
+
+    ``energy``: w E(T) / 10 kJ, added to every objective but ``energy`` (whose objective is
+    the energy per metre): a lexicographic second objective. Without it the pump energy of a
+    speed (or sizing) optimum is not determined: pump and valve may run at once (24 of the
+    100 nodes of the default speed cycle did), or pump earlier or later, at no cost to the
+    objective, so two solves of one cycle (IPOPT at tol 1e-7, and its 1e-12 polish in
+    ``sensitivity``) reported 17309 and 17243 J. With 1e-4 the two agree to 2e-5 and the
+    energy is nearly the least of the fastest cycles (16.2 kJ on the default cycle). (At 1e-3,
+    16.0 kJ, Seaglider's 150 m speed cycle on 40 intervals ends with nine weakly active
+    bounds, whose sensitivities are refused.)
+
+    ``moving_mass_rate``: w sum_k ((r_k+1 - r_k) / 2 mm/s)^2 over the moving-mass rates of
+    neighbouring intervals, and ``pitch_rate``: w sum_k ((q_k+1 - q_k) / 0.01 rad/s)^2 over
+    the pitch rates of neighbouring nodes: together they take the pitch's zig-zag near the
+    inflections (the rate jumping from one interval to the next) from 1.3 to 0.5 deg; with
+    the energy term the default cycle's mean speed moves by 0.04 % (1e-3 each would make the
+    pitch smooth there, for 0.2 %). ``controls``: w sum of the squared changes of every
+    scaled control; ``pump_valve``: w sum of pump x valve flow (scaled), against running both
+    at once.
+    """
+
+    energy: float = 1e-4
+    moving_mass_rate: float = 1e-4
+    pitch_rate: float = 1e-4
+    controls: float = 1e-6
+    pump_valve: float = 1e-6
+
+    @classmethod
+    def legacy(cls) -> Regularisation:
+        """The terms before the energy and moving-mass-rate ones (for comparisons)."""
+        return cls(energy=0.0, moving_mass_rate=0.0, pitch_rate=0.0)
+
+
+#: Ways of holding sizing's target speed on the straight legs.
+SPEED_HOLDS = ("legs", "mean")
+#: The straight legs of a cycle: the depths between this fraction of the depth band below its
+#: top and the same fraction above its bottom (the middle half of the band); the turns at the
+#: surface and at the bottom take the rest.
+LEG_MARGIN = 0.25
+
+
+def leg_depths(top_depth: float, depth: float) -> tuple[float, float]:
+    """The depths [m] between which a cycle flies its straight legs (:data:`LEG_MARGIN`)."""
+    span = depth - top_depth
+    return top_depth + LEG_MARGIN * span, depth - LEG_MARGIN * span
 
 
 @dataclass(frozen=True)
@@ -83,20 +138,30 @@ class CycleProblem:
         distance grows without bound in time, so the CLI defaults the budget to 1 h).
         ``sizing``: minimise the bladder capacity C, with the vehicle's pump (the flow the
         schedule uses at most is reported as the pump flow it needs), with the horizontal
-        speed >= target on average over the straight parts (the middle half of the depth
-        band).
+        speed >= target at every node of the straight legs (the middle half of the depth
+        band, :func:`leg_depths`), or with ``speed_hold`` "mean" on their mean.
     dof : {"3dof", "6dof"}
+    regularisation : Regularisation
+        The small terms of the objective (:class:`Regularisation`).
+    speed_hold : {"legs", "mean"}
+        Sizing: hold the target speed at every node of the straight legs (the nodes between
+        :func:`leg_depths`, the default), or only on their mean (weighted by time).
     """
 
     model: GliderModel
     objective: str = "speed"
     dof: str = "3dof"
+    regularisation: Regularisation = Regularisation()
+    speed_hold: str = "legs"
 
     def __post_init__(self):
         if self.objective not in OBJECTIVES:
             raise InputError(f"objective {self.objective}: must be one of "
                              f"{', '.join(OBJECTIVES[:3])} (or --problem sizing)",
                              field="objective")
+        if self.speed_hold not in SPEED_HOLDS:
+            raise InputError(f"speed_hold {self.speed_hold}: must be one of "
+                             f"{', '.join(SPEED_HOLDS)}", field="speed_hold")
 
     @cached_property
     def dynamics(self) -> GliderDynamics:
@@ -250,16 +315,32 @@ class CycleProblem:
         aoa_lo, aoa_hi, power = self.nonlinear_path(x, u, p)
         th, travel, vol, speed = (both(n) for n in ("theta", "rp1", "dV", "rp1_rate"))
         return [*th, aoa_lo, aoa_hi, *travel, *vol, *speed,
-                both("q_pump")[0], power, both("q_valve")[0], *both("z")[::-1]]
+                both("q_pump")[0], power, both("q_valve")[0], *both("z")[::-1],
+                self.leg_speed(x, prob)]
+
+    def leg_speed(self, x, prob):
+        """Sizing's speed hold at one node (>= 0): (u_h - target) / target on the straight
+        legs (the depths of :func:`leg_depths`), relaxed outside them by
+        ((distance outside) / :data:`LEG_FADE`)^2, so that the turns take what speed they need
+        (the row is smooth, C1, and exact on the legs). 1 (no limit) unless the problem is
+        sizing with ``speed_hold`` "legs"."""
+        if not (self.sizing and self.speed_hold == "legs"):
+            return 1.0
+        za, zb = leg_depths(prob.top_depth, prob.depth)
+        uh = x.u * ca.cos(x.theta) + x.w * ca.sin(x.theta)
+        out_a, out_b = ca.fmax(za - x.z, 0.0) / LEG_FADE, ca.fmax(x.z - zb, 0.0) / LEG_FADE
+        return (uh - prob.target_speed) / prob.target_speed + out_a ** 2 + out_b ** 2
 
     def path_rows(self) -> list[int]:
         """Indices into :data:`PATH_LIMITS` of the path constraints an NLP states as rows.
 
         The box limits are bounds of the node variables; the rows left are the coupled
-        limits, and in sizing the bladder volume, whose capacity is a variable.
+        limits, and in sizing the bladder volume, whose capacity is a variable, and the speed
+        hold on the legs (:meth:`leg_speed`).
         """
         return [i for i, n in enumerate(PATH_LIMITS) if n in ("aoa_limit", "pump_power")
-                or (self.sizing and n == "ballast_capacity")]
+                or (self.sizing and n == "ballast_capacity")
+                or (self.sizing and self.speed_hold == "legs" and n == "leg_speed")]
 
     def boundary(self, X, Q, n1: int) -> list:
         """Boundary conditions (each = 0, scaled) on the node states ``X`` (SI, one column
@@ -287,6 +368,12 @@ class CycleProblem:
         return bnd
 
     # -- objectives ------------------------------------------------------------------------
+    def cycle_energy(self, x_end):
+        """The pump energy of one cycle [J]: the energy state at the cycle's last node
+        ``x_end`` (SI; it starts at zero). The one definition of ``energy_j``: the optimizer's
+        result and the sensitivity's output both take it."""
+        return x_end[self.states.index("energy")]
+
     def cost(self, X, Us, T, K=None):
         """The objective to minimise, of the node states ``X`` (SI), the scaled controls
         ``Us``, the phase durations ``T`` = (T1, T2) [s] and, in sizing, the scaled
@@ -294,13 +381,14 @@ class CycleProblem:
 
         ``speed``: -x(T)/T; ``energy``: E(T)/x(T) [J/m]; ``range``: -x(T)/1000; ``sizing``:
         k0 + 1e-2 k1^2 + 1e-2 T/1000 (k1 is fixed at zero by its bounds; the small time term
-        picks the quickest of the cycles that need the least capacity). A light
-        regularisation is added: smooth controls, no simultaneous pump and valve.
+        picks the quickest of the cycles that need the least capacity). The terms of
+        :attr:`regularisation` are added (:class:`Regularisation`): the energy as a second
+        objective, a smooth moving-mass rate, smooth controls, no simultaneous pump and valve.
         """
         st = self.states
         N = X.shape[1] - 1
         dist = X[st.index("x"), N]
-        energy = X[st.index("energy"), N]
+        energy = self.cycle_energy(X[:, N])
         Ttot = T[0] + T[1]
         if self.objective == "speed":
             J = -dist / Ttot
@@ -308,26 +396,38 @@ class CycleProblem:
             J = energy / dist  # J/m
         elif self.objective == "range":
             J = -dist / 1000.0
+        elif self.objective == "least_energy":
+            J = energy / 1e4 - 1e-4 * dist / 1000.0  # the farthest of the cheapest
         else:  # sizing
             J = K[0] + 1e-2 * K[1] ** 2 + 1e-2 * Ttot / 1000.0
+        reg, cn = self.regularisation, OCP_CONTROLS
         dU = Us[:, 1:] - Us[:, :-1]
-        return J + 1e-6 * ca.sumsqr(dU) + 1e-6 * ca.sum2(Us[OCP_CONTROLS.index("q_valve"), :]
-                                                         * Us[OCP_CONTROLS.index("q_pump"), :])
+        J = J + reg.controls * ca.sumsqr(dU) + reg.pump_valve * ca.sum2(
+            Us[cn.index("q_valve"), :] * Us[cn.index("q_pump"), :])
+        if reg.moving_mass_rate:
+            J = J + reg.moving_mass_rate * ca.sumsqr(dU[cn.index("rp1_rate"), :])
+        if reg.pitch_rate:
+            qr = X[self.states.index("q"), :]
+            J = J + reg.pitch_rate * ca.sumsqr((qr[1:] - qr[:-1]) / 0.01)
+        if reg.energy and self.objective not in ("energy", "least_energy"):
+            J = J + reg.energy * energy / 1e4
+        return J
 
     def constraints(self, X, T, dt, Q) -> tuple[list, list[float], list[float]]:
         """The objective's own constraints and the time budget: (rows, lower, upper).
 
         ``X`` the node states (SI), ``T`` = (T1, T2) [s], ``dt`` the interval lengths [s]
         (a row), ``Q`` the problem parameters. ``energy``: x(T)/T >= target; ``range``:
-        E(T) <= energy budget; ``sizing``: the mean horizontal speed over the straight legs
-        (the middle half of the depth band, weighted smoothly by 5 m sigmoids so that the
-        turns may take what depth they need at both ends) at least the target. Every
-        objective: T <= time budget.
+        E(T) <= energy budget; ``sizing`` with ``speed_hold`` "mean": the mean horizontal
+        speed over the straight legs (the middle half of the depth band, weighted smoothly by
+        5 m sigmoids so that the turns may take what depth they need at both ends) at least
+        the target (with "legs", the default, the target is held at every leg node by a path
+        row, :meth:`leg_speed`). Every objective: T <= time budget.
         """
         st, qn = self.states, PROBLEM_PARAMS
         N = X.shape[1] - 1
         dist = X[st.index("x"), N]
-        energy = X[st.index("energy"), N]
+        energy = self.cycle_energy(X[:, N])
         Ttot = T[0] + T[1]
         rows, lo, hi = [], [], []
         tgt = Q[qn.index("target_speed")]
@@ -339,11 +439,11 @@ class CycleProblem:
             rows.append((Q[qn.index("energy_budget")] - energy) / 1e4)
             lo.append(0.0)
             hi.append(np.inf)
-        elif self.objective == "sizing":
+        elif self.objective == "sizing" and self.speed_hold == "mean":
+            # (speed_hold "legs": a path row at every node, leg_speed)
             top, bottom = Q[qn.index("top_depth")], Q[qn.index("depth")]
             z = X[st.index("z"), :]
-            za = top + 0.25 * (bottom - top)
-            zb = top + 0.75 * (bottom - top)
+            za, zb = leg_depths(top, bottom)
             inside = 1 / (1 + ca.exp(-(z - za) / 5.0)) / (1 + ca.exp(-(zb - z) / 5.0))
             th, uu, ww = (X[st.index(n), :N] for n in ("theta", "u", "w"))
             uh = uu * ca.cos(th) + ww * ca.sin(th)

@@ -9,7 +9,7 @@ import numpy as np
 
 from ..units import KNOT, m3_to_cc, m3_to_l, mps_to_kn
 from ..variables import VarSet
-from .problem import NO_TIME_BUDGET, OCP_CONTROLS, PROBLEM_PARAMS
+from .problem import NO_TIME_BUDGET, OCP_CONTROLS, PROBLEM_PARAMS, leg_depths
 
 
 @dataclass
@@ -44,6 +44,8 @@ class CycleResult:
     #: the vehicle and problem parameters it was solved for (SI)
     p: np.ndarray | None = None
     q: np.ndarray | None = None
+    #: sizing: how the target speed is held on the legs ("legs" or "mean")
+    speed_hold: str = "legs"
 
     @property
     def ok(self) -> bool:
@@ -52,6 +54,27 @@ class CycleResult:
     @property
     def mean_horizontal_speed(self) -> float:
         return self.distance / self.cycle_time
+
+    def leg_mask(self) -> np.ndarray:
+        """Which nodes fly the straight legs: those whose depth is between
+        :func:`~.problem.leg_depths` of the request (the middle half of the depth band)."""
+        q = PROBLEM_PARAMS.unpack(self.q)
+        za, zb = leg_depths(q["top_depth"], q["depth"])
+        z = self.x("z")
+        return (z >= za) & (z <= zb)
+
+    def leg_speeds(self) -> dict[str, float]:
+        """The horizontal speed [m/s] on the straight legs (:meth:`leg_mask`): its least
+        value at a node, and its mean weighted by the nodes' intervals."""
+        c = self.columns()
+        legs = self.leg_mask()
+        uh = c["horizontal_speed_mps"]
+        dt = np.append(np.diff(self.t), 0.0)
+        w = np.where(legs, dt, 0.0)
+        if not legs.any():
+            return {"min": math.nan, "mean": math.nan}
+        return {"min": float(uh[legs].min()),
+                "mean": float(np.sum(uh * w) / w.sum()) if w.sum() > 0 else math.nan}
 
     def x(self, name: str) -> np.ndarray:
         """A state's time series (SI)."""
@@ -77,6 +100,11 @@ class CycleResult:
         if self.objective == "sizing":
             out["bladder_capacity_l"] = m3_to_l(self.capacity)
             out["pump_flow_ccs"] = m3_to_cc(self.pump_flow)
+            out["speed_hold"] = self.speed_hold
+        if self.q is not None and self.X.size:
+            legs = self.leg_speeds()
+            out["min_leg_speed_kn"] = mps_to_kn(legs["min"])
+            out["mean_leg_speed_kn"] = mps_to_kn(legs["mean"])
         if self.q is not None:  # the request the cycle answers, defaults included
             q = PROBLEM_PARAMS.unpack(self.q)
             out["request"] = {"depth_m": q["depth"], "top_depth_m": q["top_depth"],
@@ -87,7 +115,11 @@ class CycleResult:
         return out
 
     def columns(self) -> dict[str, np.ndarray]:
-        """The schedule as named columns with units (CSV)."""
+        """The schedule as named columns with units (CSV).
+
+        ``ballast_volume_l`` is the buoyancy engine's ballast, positive heavy (-dV: positive
+        on the dive), ``bladder_volume_l`` the bladder's oil volume relative to neutral,
+        positive light (dV)."""
         u = np.hstack([self.U, self.U[:, -1:]])
         th, uu, ww = self.x("theta"), self.x("u"), self.x("w")
         xdot = uu * np.cos(th) + ww * np.sin(th)
@@ -96,7 +128,9 @@ class CycleResult:
             "time_s": self.t,
             "pump_flow_ccs": m3_to_cc(u[OCP_CONTROLS.index("q_pump")]),
             "valve_flow_ccs": m3_to_cc(u[OCP_CONTROLS.index("q_valve")]),
-            "ballast_volume_l": m3_to_l(self.x("dV")),
+            # the convention: ballast positive heavy (-dV), the bladder's volume positive light
+            "ballast_volume_l": m3_to_l(-self.x("dV")),
+            "bladder_volume_l": m3_to_l(self.x("dV")),
             "moving_mass_m": self.x("rp1"),
             "moving_mass_rate_mps": u[OCP_CONTROLS.index("rp1_rate")],
             "pitch_deg": np.rad2deg(th),

@@ -16,13 +16,14 @@ from typing import TypeVar
 
 import numpy as np
 
+from ..errors import InputError
 from ..model import GliderModel
 from ..solvers import IpoptSettings
 from ..steady import SteadyGlide
 from ..units import m3_to_l, mps_to_kn
 from .grid import phase_grid
 from .optimizer import CycleOptimizer
-from .problem import NO_TIME_BUDGET, PROBLEM_PARAMS, CycleProblem
+from .problem import NO_TIME_BUDGET, PROBLEM_PARAMS, CycleProblem, default_time_budget
 from .result import CycleResult
 from .transcription import (
     COLLOCATION_DEGREE,
@@ -46,6 +47,15 @@ SIZING_TIME_FACTOR = 1.5
 #: it once more at this degree, from the failed cycle (Seaglider's sizing for 0.88 kn at
 #: 500 m and 100 intervals misses by 4.6 m at degree 2, passes at degree 3).
 FALLBACK_DEGREE = 3
+#: Intervals of the quick solve that estimates the least pump energy of a cycle within its
+#: time budget (:func:`least_cycle_energy`): about a second; within 4 % of 100 intervals' on
+#: the KIOST glider's cycles to 100 and 250 m in 2000 and 3600 s.
+LEAST_ENERGY_INTERVALS = 20
+#: A range request whose energy budget is below this fraction of that estimate is refused at
+#: once (the estimate's own error is within a few per cent); the least workable budget named
+#: is :data:`LEAST_ENERGY_MARGIN` times the estimate.
+RANGE_REFUSAL = 0.9
+LEAST_ENERGY_MARGIN = 1.05
 #: Intervals of the CLI's cycle problems when ``--intervals`` is not given.
 DEFAULT_INTERVALS = 100
 #: A cycle that still fails the re-simulation check at :data:`FALLBACK_DEGREE` is solved
@@ -125,19 +135,56 @@ def make_optimizer(model: GliderModel, objective: str, dof: str = "3dof",
                    method: str = "collocation", intervals: int = 200,
                    ipopt_options: dict | IpoptSettings | None = None,
                    depth_hint: float = 250.0,
-                   degree: int | None = None) -> CycleOptimizer:
+                   degree: int | None = None,
+                   speed_hold: str = "legs") -> CycleOptimizer:
     """A built optimizer for one problem, transcription and solver.
 
     ``depth_hint`` [m] only sizes the RK4 substeps of the shooting method; ``degree`` is the
     collocation's (None: :data:`COLLOCATION_DEGREE`; checked whatever the method, although
-    shooting has no use for it).
+    shooting has no use for it); ``speed_hold`` sizing's (:class:`CycleProblem`).
     """
     degree = check_degree(COLLOCATION_DEGREE if degree is None else degree)
     if method == "shooting":
         meth = MultipleShooting(intervals, shooting_substeps(model, intervals, depth_hint))
     else:
         meth = Collocation(intervals, degree)
-    return CycleOptimizer(CycleProblem(model, objective, dof), meth, ipopt_options)
+    return CycleOptimizer(CycleProblem(model, objective, dof, speed_hold=speed_hold), meth,
+                          ipopt_options)
+
+
+def least_cycle_energy(model: GliderModel, q: np.ndarray, dof: str = "3dof",
+                       p: np.ndarray | None = None) -> float:
+    """An estimate of the least pump energy [J] of one cycle of the request ``q`` (problem
+    parameters, SI) within its time budget: the fastest cycle, then the cheapest within the
+    budget from it (objective ``least_energy``), both on :data:`LEAST_ENERGY_INTERVALS`
+    intervals, without the re-simulation check (about a second). NaN when either solve fails.
+    """
+    speed = make_optimizer(model, "speed", dof, intervals=LEAST_ENERGY_INTERVALS)
+    first = speed.solve(p, q, verify=False)
+    if not first.ok:
+        return math.nan
+    cheap = make_optimizer(model, "least_energy", dof, intervals=LEAST_ENERGY_INTERVALS)
+    res = cheap.solve(p, q, start=first, verify=False)
+    return res.energy if res.ok else math.nan
+
+
+def check_energy_budget(model: GliderModel, q: np.ndarray, dof: str = "3dof",
+                        p: np.ndarray | None = None) -> float:
+    """Refuse (:class:`InputError` on ``energy_budget_j``) a range request whose energy budget
+    is below :data:`RANGE_REFUSAL` x :func:`least_cycle_energy`, naming the least workable
+    budget; returns the estimate (NaN when unknown: nothing is refused)."""
+    qv = PROBLEM_PARAMS.unpack(q)
+    least = least_cycle_energy(model, q, dof, p)
+    if math.isfinite(least) and qv["energy_budget"] < RANGE_REFUSAL * least:
+        tb = qv["time_budget"]
+        raise InputError.of(
+            "energy_budget_j", f"{qv['energy_budget']:g}",
+            f"too small for one cycle to {qv['depth']:g} m within {tb:.0f} s: the cheapest such "
+            f"cycle needs about {least:.0f} J of pump energy (a quick solve on "
+            f"{LEAST_ENERGY_INTERVALS} intervals), so the least workable budget is "
+            f"{math.ceil(LEAST_ENERGY_MARGIN * least)} J (a longer time budget or a shallower "
+            "depth needs less)")
+    return least
 
 
 def best_steady_glides(sg: SteadyGlide, p: np.ndarray) -> list:
@@ -229,7 +276,8 @@ def solve_cycle(model: GliderModel, objective: str, q_values: dict, dof: str = "
                 degree: int | None = None,
                 speed_result: CycleResult | None = None,
                 refine_grid: bool = False,
-                policy: RefinementPolicy | None = None) -> tuple[CycleResult, CycleOptimizer]:
+                policy: RefinementPolicy | None = None,
+                speed_hold: str = "legs") -> tuple[CycleResult, CycleOptimizer]:
     """Solve one cycle problem; other objectives than speed start from the speed optimum.
 
     The speed-optimal cycle is the robust one to find from straight steady glides; energy,
@@ -247,7 +295,8 @@ def solve_cycle(model: GliderModel, objective: str, q_values: dict, dof: str = "
     ``refine_grid`` (or the policy's) then allows ``grid_refinement``
     (:data:`GRID_REFINEMENT`) times the intervals (the CLI sets it when ``--intervals`` is
     not given). A degree or grid the caller fixed is kept. The returned optimizer is the one
-    of the returned cycle; times and iterations add up over the attempts.
+    of the returned cycle; times and iterations add up over the attempts. ``speed_hold``:
+    sizing's, "legs" (the target at every straight-leg node) or "mean" (:class:`CycleProblem`).
     """
     p = model.p0 if p is None else p
     policy = RefinementPolicy() if policy is None else policy
@@ -265,7 +314,8 @@ def solve_cycle(model: GliderModel, objective: str, q_values: dict, dof: str = "
         def attempt(n: int, d: int | None, state):
             res, opt = state
             finer = make_optimizer(model, opt.problem.objective, dof, method, n,
-                                   degree=policy.default_degree if d is None else d)
+                                   degree=policy.default_degree if d is None else d,
+                                   speed_hold=speed_hold)
             again = finer.solve(p, q, start=res)
             again.solve_time += res.solve_time
             again.iterations += res.iterations
@@ -284,7 +334,10 @@ def solve_cycle(model: GliderModel, objective: str, q_values: dict, dof: str = "
         return res, opt
 
     speed = make_optimizer(model, "speed", dof, method, intervals, degree=first_degree)
+    if objective == "range" and q_values.get("time_budget") is None:
+        q_values = {**q_values, "time_budget": default_time_budget("range")}
     q = speed.problem_values(**{k: v for k, v in q_values.items() if v is not None})
+    least = check_energy_budget(model, q, dof, p) if objective == "range" else math.nan
     tgt = PROBLEM_PARAMS.unpack(q)["target_speed"]
     # an energy cycle without a target speed holds ENERGY_SPEED_FRACTION of the fastest
     # cycle's mean (the design speed is often beyond any cycle's mean: the turns cost time)
@@ -336,7 +389,7 @@ def solve_cycle(model: GliderModel, objective: str, q_values: dict, dof: str = "
             speed.verify(fastest, p, q_free)  # the message says it flies: check that
             best = fastest if fastest.ok else None
         res.message = diagnose_cycle(CycleProblem(model, objective, dof), first, p, q,
-                                     best=best)
+                                     best=best) + _least(least)
         return res, speed
     if objective == "speed":
         return refine(first, speed, q)
@@ -347,9 +400,11 @@ def solve_cycle(model: GliderModel, objective: str, q_values: dict, dof: str = "
         # beyond the fastest cycle's mean (a local optimum, hence the margin) the energy
         # problem is infeasible: IPOPT would take hundreds of iterations to say so
         res = CycleResult("infeasible", objective)
-        res.message = diagnose_cycle(CycleProblem(model, objective, dof), res, p, q, best=first)
+        res.message = diagnose_cycle(CycleProblem(model, objective, dof, speed_hold=speed_hold),
+                                     res, p, q, best=first)
         return res, speed
-    opt = make_optimizer(model, objective, dof, method, intervals, degree=first_degree)
+    opt = make_optimizer(model, objective, dof, method, intervals, degree=first_degree,
+                         speed_hold=speed_hold)
     if objective == "sizing" and q_values.get("time_budget") is None and first.ok:
         # the least capacity is reached by ever longer turns at the bottom: keep the cycle
         # within SIZING_TIME_FACTOR times the fastest one's
@@ -357,5 +412,13 @@ def solve_cycle(model: GliderModel, objective: str, q_values: dict, dof: str = "
                                     "time_budget": SIZING_TIME_FACTOR * first.cycle_time})
     res = opt.solve(p, q, start=first)
     if res.status in ("infeasible", "solver_failed"):
-        res.message = diagnose_cycle(opt.problem, res, p, q, best=first)
+        res.message = diagnose_cycle(opt.problem, res, p, q, best=first) + _least(least)
     return refine(res, opt, q)
+
+
+def _least(least: float) -> str:
+    """The range diagnosis's note of the least energy estimate (none when unknown)."""
+    if not math.isfinite(least):
+        return ""
+    return (f"; the cheapest cycle within the time budget needs about {least:.0f} J "
+            f"(a quick solve on {LEAST_ENERGY_INTERVALS} intervals)")

@@ -221,7 +221,8 @@ class CycleProblem:
         P = ca.SX.sym("P", len(model.params) + len(PROBLEM_PARAMS))
         sx = st.scale
         dist = w[N * nx + st.index("x")] * sx[st.index("x")]
-        energy = w[N * nx + st.index("energy")] * sx[st.index("energy")]
+        # the energy of optimize's result, by the one definition (CycleProblem.cycle_energy)
+        energy = self.opt.problem.cycle_energy(w[N * nx:(N + 1) * nx] * sx)
         T1, T2 = 1000 * w[self.iT], 1000 * w[self.iT + 1]
         y = ca.vertcat(T1 + T2, T1, T2, dist, dist / (T1 + T2) / KNOT, energy)
         self._out = ca.Function("cycle_outputs", [w, P],
