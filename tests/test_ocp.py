@@ -16,6 +16,7 @@ from glider_ocp.ocp import (
     CycleOptimizer,
     CycleProblem,
     RefinementPolicy,
+    Regularisation,
     make_optimizer,
     refinement_steps,
     solve_cycle,
@@ -29,6 +30,19 @@ N = 100
 def speed_cycle(kiost):
     opt = make_optimizer(kiost, "speed", intervals=N)
     return opt, opt.solve(None, opt.problem_values(depth=250.0))
+
+
+@pytest.fixture
+def legacy_regularisation(monkeypatch):
+    """The cycles of the refinement tests as they were measured, without the energy,
+    moving-mass-rate and pitch-rate terms of :class:`Regularisation` (which smooth some
+    coarse schedules enough to pass the re-simulation check these tests need them to fail)."""
+    import functools
+
+    import glider_ocp.ocp.strategy as strategy
+
+    monkeypatch.setattr(strategy, "CycleProblem", functools.partial(
+        CycleProblem, regularisation=Regularisation.legacy()))
 
 
 @pytest.fixture(scope="module")
@@ -120,27 +134,35 @@ def test_energy_cycle_holds_its_speed(speed_cycle, kiost):
     assert res.energy / res.distance < fastest.energy / fastest.distance
 
 
-def test_failed_check_is_solved_again_at_a_higher_degree():
+def test_failed_check_is_solved_again_at_a_higher_degree(legacy_regularisation):
     """A cycle that fails the re-simulation check at the default degree is solved once more
-    at FALLBACK_DEGREE from it. With degree 1 as the policy's default, Seaglider's 0.8 kn
-    energy cycle to 1000 m at 100 intervals misses the check; the returned cycle is degree
-    3's, and it passes. (Its speed cycle, which missed by 11 m at degree 1 before the
-    moving-mass and pitch-rate regularisation, now passes at degree 1.)"""
+    at FALLBACK_DEGREE from it. With degree 1 as the policy's default, Seaglider's 1000 m cycle
+    at 100 intervals misses by about 11 m; the returned cycle is degree 3's, and it passes."""
     import glider_ocp.ocp as ocp
 
     sg542 = GliderModel(load_vehicle("seaglider_sg542"))
+    coarse = make_optimizer(sg542, "speed", intervals=100, degree=1)
+    failed = coarse.solve(q=coarse.problem_values(depth=1000.0))
+    assert failed.status == "verification_failed" and failed.resim_final_error > 5.0
     first_degree_1 = RefinementPolicy(default_degree=1)
-    q = {"depth": 1000.0, "target_speed": kn_to_mps(0.8)}
+    res, opt = solve_cycle(sg542, "speed", {"depth": 1000.0}, intervals=100,
+                           policy=first_degree_1)
+    assert res.ok, res.message
+    assert opt.method.degree == ocp.FALLBACK_DEGREE
+    assert res.resim_final_error < 0.1 and res.iterations > failed.iterations
     # a degree the user chose is kept, and its failure reported
-    e1, opt1 = solve_cycle(sg542, "energy", q, intervals=100, degree=1)
-    assert e1.status == "verification_failed" and opt1.method.degree == 1
+    res1, opt1 = solve_cycle(sg542, "speed", {"depth": 1000.0}, intervals=100, degree=1)
+    assert res1.status == "verification_failed" and opt1.method.degree == 1
+    # the cycles continued from the speed optimum too: the energy cycle at 0.8 kn
+    q = {"depth": 1000.0, "target_speed": kn_to_mps(0.8)}
+    e1, _ = solve_cycle(sg542, "energy", q, intervals=100, degree=1)
+    assert e1.status == "verification_failed"
     e, eopt = solve_cycle(sg542, "energy", q, intervals=100, policy=first_degree_1)
     assert e.ok and eopt.method.degree == ocp.FALLBACK_DEGREE, e.message
-    assert e.resim_final_error < e1.resim_final_error and e.iterations > e1.iterations
     assert mps_to_kn(e.mean_horizontal_speed) == pytest.approx(0.8, abs=1e-4)
 
 
-def test_failed_check_is_solved_again_on_a_finer_grid(kiost):
+def test_failed_check_is_solved_again_on_a_finer_grid(kiost, legacy_regularisation):
     """KIOST's 400 m cycle on 10 intervals at degree 2 misses the CVODES re-simulation by
     about 6 m. With the grid left free it is solved again on GRID_REFINEMENT x 10 intervals,
     from the coarse cycle, and gives the cycle a cold solve on that grid finds; a grid the
@@ -161,9 +183,9 @@ def test_failed_check_is_solved_again_on_a_finer_grid(kiost):
     ref = cold.solve(q=cold.problem_values(depth=400.0))
     assert ref.ok
     assert res.mean_horizontal_speed == pytest.approx(ref.mean_horizontal_speed, rel=1e-6)
-    bad, _ = solve_cycle(kiost, "speed", q, intervals=10, degree=1, refine_grid=True)
+    bad, _ = solve_cycle(kiost, "speed", q, intervals=20, degree=1, refine_grid=True)
     assert bad.status == "verification_failed"
-    assert "tried 10 intervals at degree 1, 20 intervals at degree 1" in bad.message
+    assert "tried 20 intervals at degree 1, 40 intervals at degree 1" in bad.message
     # the command: without --intervals the grid is free, and the JSON names the one solved
     policy = RefinementPolicy(default_intervals=10)
     out = optimize(build_parser().parse_args(["optimize", "--depth", "400", "--degree", "2"]),
@@ -176,7 +198,8 @@ def test_failed_check_is_solved_again_on_a_finer_grid(kiost):
     assert out["intervals"] == 10 and out["status"] == "verification_failed"
 
 
-def test_a_failed_refinement_step_does_not_end_the_chain(kiost, monkeypatch):
+def test_a_failed_refinement_step_does_not_end_the_chain(kiost, monkeypatch,
+                                                       legacy_regularisation):
     """When the fall-back degree's solve fails outright (forced here), the finer grid still
     starts from the last cycle that flew, and the attempts' iterations add up."""
     import glider_ocp.ocp as ocp
@@ -197,7 +220,7 @@ def test_a_failed_refinement_step_does_not_end_the_chain(kiost, monkeypatch):
     assert opt.method.intervals == 20 and res.iterations > coarse.iterations
 
 
-def test_time_budget_no_cycle_keeps_is_diagnosed(kiost):
+def test_time_budget_no_cycle_keeps_is_diagnosed(kiost, legacy_regularisation):
     """A range (or speed) request whose time budget no cycle keeps gives the fastest cycle
     without the budget as the schedule known to fly, with the budgets it needs; within a
     budget the fastest cycle keeps, the answer is that cycle."""

@@ -254,7 +254,22 @@ def test_cycle_options_reach_the_sensitivity_problem(kiost):
                                     "9", "--intervals", "20"]))
 
 
-def test_cycle_sensitivity_checks_its_optimum_and_falls_back():
+@pytest.fixture
+def legacy_regularisation(monkeypatch):
+    """The refinement tests' cycles as they were measured, without the energy, moving-mass-
+    rate and pitch-rate terms of the OCP's regularisation (which smooth some coarse cycles
+    enough to pass the check, or leave them with weakly active bounds)."""
+    import functools
+
+    import glider_ocp.ocp.strategy as strategy
+    from glider_ocp.ocp import CycleProblem as Problem
+    from glider_ocp.ocp import Regularisation
+
+    monkeypatch.setattr(strategy, "CycleProblem", functools.partial(
+        Problem, regularisation=Regularisation.legacy()))
+
+
+def test_cycle_sensitivity_checks_its_optimum_and_falls_back(legacy_regularisation):
     """As optimize, the CLI re-simulates the nominal cycle (CVODES) and, when the default
     degree's cycle fails the check, takes the sensitivities at FALLBACK_DEGREE: forced here
     with degree 1 as the default on a coarse grid (20 intervals, 400 m: off by about 19 m at
@@ -272,7 +287,7 @@ def test_cycle_sensitivity_checks_its_optimum_and_falls_back():
     assert exc.value.result["verification"]["resim_final_error"] > 5.0
 
 
-def test_cycle_sensitivity_refines_a_free_grid():
+def test_cycle_sensitivity_refines_a_free_grid(legacy_regularisation):
     """Without --intervals, a cycle that fails the check on the default grid is solved on
     GRID_REFINEMENT x as many intervals (KIOST, 400 m, degree 2: off by about 6 m on 10
     intervals, within 1 m on 20), and the verification names that grid."""

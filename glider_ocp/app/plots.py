@@ -190,6 +190,37 @@ def plot_schedule(axes, res: CycleResult):
     return axes
 
 
+def plot_pitch_schedule(axes, res: CycleResult, before: CycleResult | None = None,
+                        rate_limit: float | None = None):
+    """The pitch at every node (top) and the moving-mass rate of every interval (bottom)
+    against time, to show the schedule's smoothness at the inflections (2 axes).
+
+    ``before``: another schedule of the same cycle drawn beside it (e.g. without the
+    regularisation, :meth:`glider_ocp.ocp.Regularisation.legacy`); ``rate_limit`` [m/s]: the
+    moving mass's speed limit, drawn dashed.
+    """
+    c = res.columns()
+    runs = [("", c)] if before is None else [("before: ", before.columns()), ("", c)]
+    for tag, col in runs:
+        style = {"color": "0.6", "lw": 1.0} if tag else {"color": "C0"}
+        label = f"{tag}{'without' if tag else 'with'} regularisation" if before else None
+        axes[0].plot(col["time_s"], col["pitch_deg"], ".-", ms=3, label=label, **style)
+        axes[1].step(col["time_s"], 1000 * col["moving_mass_rate_mps"], where="post",
+                     label=label, **style)
+    if rate_limit is not None:
+        for sign in (1, -1):
+            axes[1].axhline(sign * 1000 * rate_limit, ls="--", color="k", lw=0.8)
+    axes[0].set_ylabel("pitch [deg]")
+    axes[1].set_ylabel("moving-mass rate [mm/s]")
+    axes[1].set_xlabel("time [s]")
+    axes[0].set_title(f"Pitch schedule ({res.objective}): node by node")
+    for ax in axes:
+        ax.grid(alpha=0.3)
+    if before is not None:
+        axes[0].legend(loc="best", fontsize="small")
+    return axes
+
+
 # -- sensitivities ----------------------------------------------------------------------------
 # (plots of glider_ocp.sensitivity results)
 if TYPE_CHECKING:

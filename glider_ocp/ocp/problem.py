@@ -92,16 +92,20 @@ class Regularisation:
     ``moving_mass_rate``: w sum_k ((r_k+1 - r_k) / 2 mm/s)^2 over the moving-mass rates of
     neighbouring intervals, and ``pitch_rate``: w sum_k ((q_k+1 - q_k) / 0.01 rad/s)^2 over
     the pitch rates of neighbouring nodes: together they take the pitch's zig-zag near the
-    inflections (the rate jumping from one interval to the next) from 1.3 to 0.5 deg; with
-    the energy term the default cycle's mean speed moves by 0.04 % (1e-3 each would make the
-    pitch smooth there, for 0.2 %). ``controls``: w sum of the squared changes of every
-    scaled control; ``pump_valve``: w sum of pump x valve flow (scaled), against running both
-    at once.
+    inflections (the rate jumping from one interval to the next) from 1.3 to 0.5 deg. With
+    the energy term the default cycle's objective moves by 0.04 % and its mean speed by
+    0.01 % (1e-4 each: 0.14 % and 0.04 %; 1e-3 each makes the pitch smooth there, for 0.2 %
+    of the speed).
+
+    ``controls``: w sum of the squared changes of every scaled control; ``pump_valve``: w sum
+    of pump x valve flow (scaled), against running both at once (it is bilinear: at 1e-4 the
+    cycle's reduced Hessian is no longer positive definite, and its sensitivities are
+    refused).
     """
 
     energy: float = 1e-4
-    moving_mass_rate: float = 1e-4
-    pitch_rate: float = 1e-4
+    moving_mass_rate: float = 1e-5
+    pitch_rate: float = 1e-5
     controls: float = 1e-6
     pump_valve: float = 1e-6
 

@@ -38,6 +38,8 @@ T = TypeVar("T")
 
 #: An energy cycle is attempted up to this factor of the fastest cycle's mean speed.
 FASTEST_MARGIN = 1.02
+#: The energy budget per cycle of a range request when none is given [J].
+ENERGY_BUDGET = 2e4
 #: An energy cycle asked without a target speed holds this fraction of the fastest cycle's
 #: mean horizontal speed.
 ENERGY_SPEED_FRACTION = 0.9

@@ -13,13 +13,17 @@ from ...ocp import (
     GRID_REFINEMENT,
     GUESSES,
     MAX_DEGREE,
+    RANGE_TIME_BUDGET,
+    SIZING_TIME_FACTOR,
+    SPEED_HOLDS,
     RefinementPolicy,
     default_time_budget,
     solve_cycle,
 )
+from ...ocp.strategy import ENERGY_BUDGET, ENERGY_SPEED_FRACTION, RANGE_REFUSAL
 from ...units import kn_to_mps
 from ..files import prepare_out, save_figure, write_csv
-from ..plots import new_axes, plot_schedule
+from ..plots import new_axes, plot_pitch_schedule, plot_schedule
 from .common import finite, model_of
 
 NAME = "optimize"
@@ -42,7 +46,11 @@ def add_optimize_arguments(parser: argparse.ArgumentParser,
     if with_problem:
         parser.add_argument("--problem", choices=("cycle", "sizing"), default="cycle",
                             help="cycle: best schedule; sizing: least bladder for the target "
-                                 "speed")
+                                 "speed (default cycle)")
+        parser.add_argument("--speed-hold", choices=SPEED_HOLDS, default="legs",
+                            help="sizing: hold the target speed at every node of the straight "
+                                 "legs (the middle half of the depth band), or only on their "
+                                 "mean (default legs)")
     parser.add_argument("--objective", choices=("speed", "energy", "range"), default="speed",
                         help="for --problem cycle (default speed)")
     parser.add_argument("--depth", type=finite("--depth"), default=250.0,
@@ -51,12 +59,20 @@ def add_optimize_arguments(parser: argparse.ArgumentParser,
                         help="top of the cycle [m] (default 3, below the surface layer)")
     parser.add_argument("--target-speed-kn", type=finite("--target-speed-kn"), default=None,
                         help="mean (energy) or straight-leg (sizing) horizontal speed [kn] "
-                             "(default: for energy 90 %% of the fastest cycle's mean, for "
-                             "sizing the vehicle's design speed)")
-    parser.add_argument("--energy-budget-j", type=finite("--energy-budget-j"), default=2e4,
-                        help="pump energy per cycle for --objective range [J] (default 20000)")
+                             f"(default: for energy {100 * ENERGY_SPEED_FRACTION:.0f} %% of "
+                             "the fastest cycle's mean, for sizing the vehicle's design speed; "
+                             "unused by speed and range)")
+    parser.add_argument("--energy-budget-j", type=finite("--energy-budget-j"),
+                        default=ENERGY_BUDGET,
+                        help="pump energy per cycle for --objective range [J] (default "
+                             f"{ENERGY_BUDGET:.0f}; a budget below "
+                             f"{100 * RANGE_REFUSAL:.0f} %% of the cheapest cycle's, estimated "
+                             "by a quick solve, is refused at once with the least workable "
+                             "value)")
     parser.add_argument("--time-budget-s", type=finite("--time-budget-s"), default=None,
-                        help="longest cycle time [s] (default 3600 for range, else none)")
+                        help=f"longest cycle time [s] (default {RANGE_TIME_BUDGET:.0f} for "
+                             f"range, {SIZING_TIME_FACTOR:g} x the fastest cycle's time for "
+                             "sizing, else none)")
     parser.add_argument("--model", choices=("3dof", "6dof"), default="3dof",
                         help="dynamics of the cycle: 3dof (vertical plane, default) or 6dof")
     parser.add_argument("--method", choices=("shooting", "collocation"), default="collocation",
@@ -81,6 +97,7 @@ def run(args: argparse.Namespace, policy: RefinementPolicy | None = None) -> dic
     the grid and degree defaults and their refinement (default :class:`RefinementPolicy`;
     the grid is refined only when ``--intervals`` is not given)."""
     objective = "sizing" if args.problem == "sizing" else args.objective
+    time_given = args.time_budget_s is not None
     if args.time_budget_s is None:
         args.time_budget_s = default_time_budget(objective)
     if args.target_speed_kn is not None and not args.target_speed_kn > 0:
@@ -93,13 +110,32 @@ def run(args: argparse.Namespace, policy: RefinementPolicy | None = None) -> dic
           "energy_budget": args.energy_budget_j, "time_budget": args.time_budget_s}
     policy = replace(policy or RefinementPolicy(), refine_grid=args.intervals is None)
     intervals = policy.default_intervals if args.intervals is None else args.intervals
+    hold = getattr(args, "speed_hold", "legs")
     res, opt = solve_cycle(model, objective, qv, args.model, args.method, intervals,
                            guess=getattr(args, "guess", "steady"),
-                           degree=getattr(args, "degree", None), policy=policy)
+                           degree=getattr(args, "degree", None), policy=policy,
+                           speed_hold=hold)
     out = res.to_dict()
     out.update({"method": args.method, "intervals": opt.method.intervals})
     if args.method == "collocation":
         out["collocation_degree"] = opt.method.degree
+    if "request" in out:  # every setting the cycle was solved with, defaults included
+        out["request"].update({
+            "problem": args.problem, "objective": objective, "model": args.model,
+            "method": args.method, "intervals": opt.method.intervals,
+            "collocation_degree": getattr(opt.method, "degree", None),
+            "guess": getattr(args, "guess", "steady"), "vehicle": getattr(args, "vehicle", None),
+            "target_speed_default": (None if args.target_speed_kn is not None else
+                                     f"{ENERGY_SPEED_FRACTION:.0%} of the fastest cycle's mean"
+                                     if objective == "energy" else "the vehicle's design speed"
+                                     if objective == "sizing" else "unused"),
+            "time_budget_default": (None if time_given else
+                                    f"{SIZING_TIME_FACTOR:g} x the fastest cycle's time"
+                                    if objective == "sizing" else
+                                    f"{RANGE_TIME_BUDGET:.0f} s" if objective == "range"
+                                    else "none")})
+        if objective == "sizing":
+            out["request"]["speed_hold"] = hold
     if not res.ok:
         raise InfeasibleError(res.message, out)
     if prepare_out(args.out):
@@ -107,5 +143,9 @@ def run(args: argparse.Namespace, policy: RefinementPolicy | None = None) -> dic
         fig, axes = new_axes(4, 1, size=(8, 2.2))
         plot_schedule(axes, res)
         save_figure(fig, args.out / "schedule.png")
-        out["files"] = [str(args.out / "schedule.csv"), str(args.out / "schedule.png")]
+        fig, axes = new_axes(2, 1, size=(8, 2.4))
+        plot_pitch_schedule(axes, res, rate_limit=model.values["moving_mass_speed"])
+        save_figure(fig, args.out / "schedule_pitch.png")
+        out["files"] = [str(args.out / n) for n in ("schedule.csv", "schedule.png",
+                                                    "schedule_pitch.png")]
     return out

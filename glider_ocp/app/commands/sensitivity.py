@@ -20,7 +20,13 @@ import numpy as np
 
 from ...errors import InfeasibleError, InputError
 from ...model import GliderModel
-from ...ocp import RefinementPolicy, default_time_budget, make_optimizer
+from ...ocp import (
+    RefinementPolicy,
+    check_energy_budget,
+    default_time_budget,
+    make_optimizer,
+)
+from ...ocp.strategy import ENERGY_SPEED_FRACTION
 from ...sensitivity import (
     DEFAULT_PARAMS,
     CycleProblem,
@@ -57,12 +63,20 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="glide with --target-speed-kn (default dive)")
     # the cycle's options, as in optimize (its --problem replaced by ours)
     add_cycle_arguments(parser)
+    for action in parser._actions:  # the glide's meaning of the shared option
+        if action.dest == "target_speed_kn":
+            action.help += ("; glide: the least ballast's horizontal speed, default the "
+                            "vehicle's design speed")
     parser.add_argument("--params", default=None,
-                        help="comma-separated parameter names (default: a standard set)")
+                        help="comma-separated parameter names (default for glide: "
+                             f"{','.join(DEFAULT_PARAMS['glide'])}; for cycle: "
+                             f"{','.join(DEFAULT_PARAMS['cycle'])}; those the vehicle has)")
     parser.add_argument("--std", default=None,
-                        help="parameter standard deviations NAME=VALUE,... (named units)")
+                        help="parameter standard deviations NAME=VALUE,... (named units; "
+                             "default none: no propagation)")
     parser.add_argument("--monte-carlo", type=int, default=0, metavar="N",
-                        help="with --std: N warm-started re-solves to check the propagation")
+                        help="with --std: N warm-started re-solves to check the propagation "
+                             "(default 0)")
     parser.add_argument("--fd-check", action="store_true",
                         help="check every derivative against central differences of re-solves "
                              "(cycle: at IPOPT tol 1e-12)")
@@ -89,7 +103,19 @@ def build_problem(model: GliderModel, args: argparse.Namespace,
     budget = args.time_budget_s  # as optimize's
     if budget is None:
         budget = default_time_budget(args.objective)
+    if args.objective == "energy" and tgt is None:
+        # as optimize's default: the energy cycle holds a fraction of the fastest cycle's mean
+        # (the design speed is often beyond any cycle's)
+        fastest = opt if args.objective == "speed" else make_optimizer(
+            model, "speed", args.model, args.method, intervals,
+            degree=policy.default_degree if degree is None else degree)
+        first = fastest.solve(None, fastest.problem_values(args.depth, args.top_depth),
+                              verify=False)
+        if first.ok:
+            tgt = ENERGY_SPEED_FRACTION * first.mean_horizontal_speed
     q = opt.problem_values(args.depth, args.top_depth, tgt, args.energy_budget_j, budget)
+    if args.objective == "range":  # as optimize: a budget no cycle flies is refused at once
+        check_energy_budget(model, q, args.model)
     return CycleProblem(model, opt, q)
 
 
@@ -141,6 +167,10 @@ def run(args: argparse.Namespace, policy: RefinementPolicy | None = None) -> dic
     out = res.to_dict()
     if check:
         out["verification"] = check
+    if isinstance(problem, CycleProblem):  # the request solved, defaults included
+        out["request"] = {**sol["result"].to_dict().get("request", {}),
+                          "objective": args.objective, "model": args.model,
+                          "method": args.method}
     if args.fd_check:
         J_fd = finite_differences(problem, res, warm_from=sol, tight=True)
         rel = relative_error(res.central(), J_fd, np.array(list(res.outputs.values())),

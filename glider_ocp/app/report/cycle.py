@@ -49,11 +49,14 @@ def section_cycle(ctx: ReportContext) -> str:
                  f"for that speed: {2 * m3_to_l(steady.x['m0'] / m.values['rho']):.2f} L)"
                  if steady.ok else "")
         have = m3_to_l(m.values["ballast_capacity"])
+        sd = siz.to_dict()
         text += (f"The smallest bladder with which the cycle holds {mps_to_kn(tgt):.1f} kn "
-                 f"horizontal on its straight legs (the middle half of the depth band), within "
-                 f"the pitch, angle-of-attack, moving-mass and pump limits and verified by "
-                 f"CVODES: **{siz.to_dict()['bladder_capacity_l']:.2f} L**{twice}, with at "
-                 f"most {siz.to_dict()['pump_flow_ccs']:.1f} cc/s of pump flow (the capacity "
+                 f"horizontal at every node of its straight legs (the middle half of the depth "
+                 f"band), within the pitch, angle-of-attack, moving-mass and pump limits and "
+                 f"verified by CVODES: **{sd['bladder_capacity_l']:.2f} L**{twice}; on the "
+                 f"legs the horizontal speed is at least {sd['min_leg_speed_kn']:.3f} kn "
+                 f"(mean {sd['mean_leg_speed_kn']:.3f} kn), with at "
+                 f"most {sd['pump_flow_ccs']:.1f} cc/s of pump flow (the capacity "
                  f"is the bladder's whole swing, heavy to light); this vehicle's spans "
                  f"{have:.2f} L. The sized cycle takes {siz.cycle_time:.0f} s "
                  f"(`glider-ocp optimize --problem sizing --depth {depth:g} "
