@@ -93,6 +93,7 @@ _FIT_RANGE = {  # name -> (lower, upper, nominal scale, description); units from
     "c": (0.0, np.inf, 0.03, "Seaglider induced drag"),
     "volume_offset": (-0.01, 0.01, 1e-4, "buoyancy trim offset of the volume"),
     "hull_compressibility": (0.0, 1e-8, 5e-10, "hull compressibility eps"),
+    "hull_thermal_expansion": (0.0, 1e-3, 7e-5, "hull thermal expansion a"),
     "mass": (0.0, np.inf, 50.0, "mass in air"),
 }
 #: Public names of the fittable parameters, with unit and nominal scale.
@@ -206,11 +207,108 @@ def _vectorise(f: ca.Function, width: int, mapped: Sequence[bool]) -> ca.Functio
     return ca.Function(f.name() + "_vec", ins, outs)
 
 
+#: A starting trim is estimated from the record when the file's leaves fewer than this
+#: fraction of the samples whose pitch needs it with the buoyancy of their direction.
+TRIM_CONSISTENT = 0.98
+
+
+def best_split(below, above, ref: float) -> tuple[float, float, float]:
+    """The x that satisfies the most of "x < b" for b in ``below`` and "x > a" for a in
+    ``above``: (the middle of the best such x, the fraction satisfied at ``ref``, the
+    fraction satisfied at the best)."""
+    lo, hi = np.sort(np.asarray(below, float)), np.sort(np.asarray(above, float))
+    total = max(lo.size + hi.size, 1)
+
+    def score(x):
+        return (lo.size - np.searchsorted(lo, x, "right")) + np.searchsorted(hi, x, "left")
+
+    cand = np.unique(np.concatenate([lo, hi]))
+    if not cand.size:
+        return ref, 1.0, 1.0
+    mids = np.concatenate([[cand[0] - 1e-9], 0.5 * (cand[1:] + cand[:-1]), [cand[-1] + 1e-9]])
+    sc = score(mids)
+    best = np.flatnonzero(sc == sc.max())
+    return (float(0.5 * (mids[best[0]] + mids[best[-1]])), float(score(ref) / total),
+            float(sc.max() / total))
+
+
+def trim_start(fmod: FlightModel, names, p0, theta, rho, P, dV, dT) -> dict | None:
+    """The record's own volume trim [m^3], where the file's is wrong (None where it is right).
+
+    A steady dive needs F < 0 and a climb F > 0. F is affine in the volume offset o for
+    both buoyancy laws, so each sample has the offset o_i at which it is neutral (two
+    evaluations of :meth:`FlightModel.net_buoyancy`); dives need o < o_i, climbs o > o_i.
+    The start is the middle of the offsets that satisfy the most samples
+    (:func:`best_split`), taken when the file's satisfies fewer than
+    :data:`TRIM_CONSISTENT` of them.
+    """
+    j = list(names).index("volume_offset")
+    pv = dict(zip(names, np.asarray(p0, float), strict=True))
+
+    def F(o):
+        return np.asarray(fmod.net_buoyancy(fmod.namespace({**pv, "volume_offset": o}),
+                                            rho, P, dV, dT), float).ravel()
+
+    o_file = float(p0[j])
+    f0, f1 = F(o_file), F(o_file + 1e-4)
+    slope = (f1 - f0) / 1e-4
+    ok = (np.abs(theta) > 0) & np.isfinite(f0) & (slope > 0)
+    if ok.sum() < MIN_ROWS:
+        return None
+    o_i = o_file - f0 / np.where(ok, slope, 1.0)
+    o, at_file, at_best = best_split(o_i[ok & (theta < 0)], o_i[ok & (theta > 0)], o_file)
+    if at_file >= TRIM_CONSISTENT or at_best <= at_file:
+        return None
+    return {"volume_offset_m3": o, "file_fraction": at_file, "start_fraction": at_best}
+
+
+def engine_neutral(rec: FlightRecord, candidates: np.ndarray, fraction: float) -> float:
+    """The bladder volume [m^3] at which the record's glider is neutral, from the data alone.
+
+    Dives fly heavier than neutral (dV < dV_n), climbs lighter (dV > dV_n). The record's own
+    zero stands when at least :data:`TRIM_CONSISTENT` of the ``candidates`` samples (pitched,
+    below the surface layer, engine at rest) are on their direction's side of it by
+    ``fraction`` of the largest |dV|; otherwise dV_n is the middle of the volumes that split
+    dives from climbs best (:func:`best_split`). Hull compression is left to the fit.
+    """
+    th, dv = rec.pitch[candidates], rec.buoyancy_change[candidates]
+    if dv.size < MIN_ROWS:
+        return 0.0
+    margin = fraction * float(np.max(np.abs(dv)))
+    clear = ((th < 0) & (dv <= -margin)) | ((th > 0) & (dv >= margin))
+    if np.mean(clear) >= TRIM_CONSISTENT:
+        return 0.0
+    # dives need dV < x (x above their dV), climbs dV > x (x below theirs)
+    x, _at_zero, _at_best = best_split(dv[th > 0], dv[th < 0], 0.0)
+    return x
+
+
+#: Per-sample data of the steady kernel: theta [rad], rho [kg/m^3], P [Pa], dV [m^3], dT [K].
+DATA_COLUMNS = 5
+
+
+def data_columns(theta, rho, P, dV, dT=None) -> np.ndarray:
+    """The n x :data:`DATA_COLUMNS` data array of the steady kernel (dT default 0)."""
+    theta = np.asarray(theta, float).ravel()
+    dT = np.zeros(theta.size) if dT is None else np.asarray(dT, float).ravel()
+    return np.column_stack([theta, rho, P, dV, dT])
+
+
+def temperature_change(rec: FlightRecord, fmod: FlightModel) -> np.ndarray:
+    """dT = T - T0 [K] per sample for the hull's thermal expansion: 0 where the record has
+    no temperature (or the temperature is missing), T0 the vehicle's reference temperature."""
+    n = len(rec)
+    if rec.temperature is None:
+        return np.zeros(n)
+    dT = np.asarray(rec.temperature, float) - fmod.values["reference_temperature"]
+    return np.where(np.isfinite(dT), dT, 0.0)
+
+
 class SteadyKernel:
     """One damped Newton step on many samples' steady balances, with exact derivatives.
 
     Per sample (an SX function, differentiated by CasADi): inputs z = (V, alpha),
-    d = (theta, rho, P, dV) and the fitted parameters p (k); outputs
+    d = (theta, rho, P, dV, dT) and the fitted parameters p (k); outputs
 
     ``V_next, alpha_next, max|r|, w, F, dV/dp (k), dalpha/dp (k), dw/dp (k)``
 
@@ -226,10 +324,10 @@ class SteadyKernel:
     def __init__(self, fm: FlightModel, names: Sequence[str], width: int = KERNEL_WIDTH):
         self.names, self.width, self.k = tuple(names), int(width), len(names)
         k = self.k
-        z, d, ps = ca.SX.sym("z", 2), ca.SX.sym("d", 4), ca.SX.sym("p", k)
+        z, d, ps = ca.SX.sym("z", 2), ca.SX.sym("d", DATA_COLUMNS), ca.SX.sym("p", k)
         V, a = z[0], z[1]
         p = fm.namespace({nm: ps[i] for i, nm in enumerate(self.names)})
-        r1, r2, w, F = fm.balance(p, V, a, d[0], d[1], d[2], d[3])
+        r1, r2, w, F = fm.balance(p, V, a, d[0], d[1], d[2], d[3], d[4])
         E = ca.vertcat(r1, r2, w)
         Jz, Cp = ca.jacobian(E, z), ca.jacobian(E, ps)
         j11, j12, j21, j22, jwV, jwa = Jz[0, 0], Jz[0, 1], Jz[1, 0], Jz[1, 1], Jz[2, 0], Jz[2, 1]
@@ -251,7 +349,7 @@ class SteadyKernel:
         self.function = _vectorise(self.scalar, self.width, (True, True, False))
         self._buf, self._eval = self.function.buffer()
         self._z = np.empty((self.width, 2))
-        self._d = np.empty((self.width, 4))
+        self._d = np.empty((self.width, DATA_COLUMNS))
         self._r = np.empty((self.width, self.rows))
         self._p = np.empty(self.k)
         for j, arr in enumerate((self._z, self._d, self._p)):
@@ -313,6 +411,7 @@ class FlightModel:
         self.hydro = HydroModel(self.family)
         self.m_ref = float(model.values["mass"])
         self.rho_ref = float(model.values["rho"])
+        self.law = model.vehicle.buoyancy_law
 
     # -- physics ---------------------------------------------------------------------------
     def namespace(self, overrides: Mapping[str, object] | None = None) -> SimpleNamespace:
@@ -322,22 +421,24 @@ class FlightModel:
             setattr(p, k, v)
         return p
 
-    def net_buoyancy(self, p: SimpleNamespace, rho, P, dV):
-        """F = g (rho (V_g (1 - eps P) + dV) - m) [N], positive up.
+    def net_buoyancy(self, p: SimpleNamespace, rho, P, dV, dT=0.0):
+        """F = g (rho V - m) [N], positive up, V by the vehicle's buoyancy law
+        (:func:`glider_ocp.statics.displaced_volume`; linear: V = V_g (1 - eps P + a dT) + dV).
 
-        The one place the flight model writes the buoyancy law (hull compressibility eps =
-        ``hull_compressibility`` [1/Pa], P [Pa], dV [m^3], V_g = m_ref / rho_ref +
-        ``volume_offset``); numeric or symbolic ``p`` and data.
+        Hull compressibility eps = ``hull_compressibility`` [1/Pa], thermal expansion a =
+        ``hull_thermal_expansion`` [1/K], P [Pa], dV [m^3], dT = T - T0 [K], V_g = m_ref /
+        rho_ref + ``volume_offset``; numeric or symbolic ``p`` and data.
         """
         Vg = self.m_ref / self.rho_ref + p.volume_offset
-        return statics.net_buoyancy(rho, statics.hull_volume(Vg, p.hull_compressibility, P) + dV,
-                                    p.mass, p.g)
+        V = statics.displaced_volume(Vg, dV, P, p.hull_compressibility,
+                                     p.hull_thermal_expansion, dT, self.law)
+        return statics.net_buoyancy(rho, V, p.mass, p.g)
 
-    def balance(self, p: SimpleNamespace, V, alpha, theta, rho, P, dV):
+    def balance(self, p: SimpleNamespace, V, alpha, theta, rho, P, dV, dT=0.0):
         """Steady residuals (r1, r2) [N] scaled by 1/g, depth rate w [m/s] and F [N]."""
         p = SimpleNamespace(**vars(p))
         p.rho = rho
-        F = self.net_buoyancy(p, rho, P, dV)
+        F = self.net_buoyancy(p, rho, P, dV, dT)
         L, D = self.hydro.lift_drag(p, V, alpha)
         xi = theta - alpha
         r1, r2 = force_balance(L, D, xi, -F / p.g, p.g)  # the steady glide's own balance
@@ -401,12 +502,13 @@ class FlightModel:
         return kern
 
     def steady_newton(self, names: Sequence[str], pvals, theta, rho, P, dV, z0=None,
-                      iters: int = 30, mask=None, data: np.ndarray | None = None
+                      iters: int = 30, mask=None, data: np.ndarray | None = None, dT=None
                       ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Vectorised damped Newton on every sample's steady balance at parameters ``pvals``.
 
         ``z0`` is (V, alpha) or an n x 2 array (default: :meth:`initial_guess`); ``data``
-        optionally the n x 4 array (theta, rho, P, dV) already stacked. Returns the
+        optionally the n x 5 array (:func:`data_columns`) already stacked, ``dT`` the
+        temperature change T - T0 [K] (default 0). Returns the
         evaluation points Z (n x 2: V, alpha), the kernel outputs at Z (rows of
         :class:`SteadyKernel`) and the converged flags (max |r| < 1e-11). Only the samples in
         ``mask`` (default: those whose buoyancy and pitch agree in sign) are waited for; once
@@ -416,10 +518,10 @@ class FlightModel:
         n = theta.size
         kern = self.kernel(names)
         pv = np.asarray(pvals, float).ravel()
-        D = np.column_stack([theta, rho, P, dV]) if data is None else data
+        D = data_columns(theta, rho, P, dV, dT) if data is None else data
         if z0 is None:
             p_num = self.namespace(dict(zip(names, pv, strict=True)))
-            F = np.asarray(self.net_buoyancy(p_num, rho, P, dV), float).ravel()
+            F = np.asarray(self.net_buoyancy(p_num, rho, P, dV, D[:, 4]), float).ravel()
             V, a = self.initial_guess(theta, F, rho)
             Z = np.column_stack([V, a])
             if mask is None:
@@ -460,7 +562,7 @@ class FlightModel:
         return Z, R, conv
 
     def solve_steady(self, theta, rho, P, dV, names: Sequence[str] = (), pvals=(),
-                     z0=None, iters: int = 30):
+                     z0=None, iters: int = 30, dT=None):
         """Steady (V, alpha, w, F) per sample by a vectorised damped Newton iteration.
 
         Samples with no steady glide (F and theta of opposite sign, or no convergence) are NaN.
@@ -469,7 +571,7 @@ class FlightModel:
         n = theta.size
         Z, R, _conv = self.steady_newton(names, pvals, theta, np.asarray(rho, float).ravel(),
                                          np.asarray(P, float).ravel(),
-                                         np.asarray(dV, float).ravel(), z0, iters)
+                                         np.asarray(dV, float).ravel(), z0, iters, dT=dT)
         V, a, r, w, F = Z[:, 0], Z[:, 1], R[:, 2], R[:, 3], R[:, 4]
         ok = (r < 1e-8) & (np.sign(F) == np.sign(theta)) & (V > 1e-3)
         nan = np.full(n, np.nan)
@@ -516,9 +618,12 @@ def usage_mask(rec: FlightRecord, rules: UsageRules | None = None
             right = np.abs(tm[np.clip(pos, 0, tm.size - 1)] - rec.time)
             moving = np.minimum(left, right) <= rules.inflection_s
     tests["inflection"] = moving
-    dvmax = np.nanmax(np.abs(rec.buoyancy_change[rec.valid])) if rec.n_valid else 0.0
-    tests["stall"] = ~((np.sign(rec.pitch) == np.sign(rec.buoyancy_change))
-                       & (np.abs(rec.buoyancy_change) >= rules.min_buoyancy_fraction * dvmax))
+    # the buoyancy relative to the record's own neutral, estimated before any exclusion
+    flown = rec.valid & ~tests["surface"] & ~tests["low_pitch"] & ~moving
+    dv = rec.buoyancy_change - engine_neutral(rec, flown, rules.min_buoyancy_fraction)
+    dvmax = np.nanmax(np.abs(dv[rec.valid])) if rec.n_valid else 0.0
+    tests["stall"] = ~((np.sign(rec.pitch) == np.sign(dv))
+                       & (np.abs(dv) >= rules.min_buoyancy_fraction * dvmax))
     used = np.ones(n, bool)
     counts = {}
     for k in EXCLUSION_RULES:
@@ -570,6 +675,11 @@ class FitResult:
     iterations: int = 0
     solve_time_s: float = 0.0
     message: str = ""
+    #: what the record is (:meth:`FlightRecord.summary`: format, dives, density and
+    #: reference-speed sources, unit notes), its density [kg/m^3] and dive number per sample
+    record: dict = field(default_factory=dict)
+    density: np.ndarray | None = None
+    dive: np.ndarray | None = None
 
     @property
     def ok(self) -> bool:
@@ -589,8 +699,12 @@ class FitResult:
                                   "parameters": self.parameters, "rms_w_mps": self.rms_w}
         if self.rms_speed is not None:
             out["rms_speed_mps"] = self.rms_speed
+            # the speed the RMS is against: a DVL, or the file's own flight model
+            out["reference_speed"] = self.record.get("speed_source", "measured")
         out["dive"] = self.per_direction["dive"]
         out["climb"] = self.per_direction["climb"]
+        if self.record:
+            out["record"] = self.record
         return out
 
     def columns(self) -> dict[str, np.ndarray]:
@@ -601,6 +715,10 @@ class FitResult:
                 "aoa_deg": self.aoa * 180.0 / math.pi, "used": self.used.astype(int)}
         if self.speed_measured is not None:
             cols["speed_measured_mps"] = self.speed_measured
+        if self.density is not None:
+            cols["density_kgm3"] = self.density
+        if self.dive is not None:
+            cols["dive"] = self.dive
         return cols
 
 
@@ -654,8 +772,9 @@ def calibrate(rec: FlightRecord, model: GliderModel, fit: Sequence[str] | str | 
         raise InputError(f"data {rec.source}: only {idx.size} samples pass the exclusion rules "
                          f"({', '.join(f'{k} {v}' for k, v in excluded.items())}); need at "
                          f"least {max(10, 3 * len(names))}", field="data")
-    th, rho, P, dV = (a[idx] for a in (rec.pitch, rec.density, rec.pressure,
-                                       rec.buoyancy_change))
+    dT_all = temperature_change(rec, fmod)
+    th, rho, P, dV, dT = (a[idx] for a in (rec.pitch, rec.density, rec.pressure,
+                                           rec.buoyancy_change, dT_all))
     wm = w_all[idx]
     n = idx.size
     scale = np.array([FIT_VARS[k].scale if fmod.values[k] == 0 else abs(fmod.values[k])
@@ -668,9 +787,14 @@ def calibrate(rec: FlightRecord, model: GliderModel, fit: Sequence[str] | str | 
         j = names.index("volume_offset")
         scale[j] = max(scale[j], 1e-3 * vg)
         lo[j], hi[j] = -0.1 * vg, 0.1 * vg
+        # the record's own trim, before any sample is excluded (a vehicle file trimmed
+        # otherwise would leave a whole direction without a steady glide)
+        trim = trim_start(fmod, names, p0, th, rho, P, dV, dT)
+        if trim is not None:
+            p0[j] = float(np.clip(trim["volume_offset_m3"], lo[j], hi[j]))
 
     t0 = time.perf_counter()
-    D = np.column_stack([th, rho, P, dV])
+    D = data_columns(th, rho, P, dV, dT)
     Z, R, conv = fmod.steady_newton(names, p0, th, rho, P, dV, data=D)
     good = conv & (np.sign(R[:, 4]) == np.sign(th)) & (Z[:, 0] > 1e-3)
     if good.sum() < max(10, 3 * len(names)):
@@ -681,7 +805,8 @@ def calibrate(rec: FlightRecord, model: GliderModel, fit: Sequence[str] | str | 
     if not good.all():
         excluded["stall"] += int((~good).sum())
         used[idx[~good]] = False
-        idx, th, rho, P, dV, wm, D, Z = (a[good] for a in (idx, th, rho, P, dV, wm, D, Z))
+        idx, th, rho, P, dV, dT, wm, D, Z = (a[good] for a in (idx, th, rho, P, dV, dT, wm, D,
+                                                               Z))
         n = idx.size
         Z, R, conv = fmod.steady_newton(names, p0, th, rho, P, dV, Z, data=D)
     um = None
@@ -802,7 +927,7 @@ def calibrate(rec: FlightRecord, model: GliderModel, fit: Sequence[str] | str | 
     if rest.size:
         ths = rec.pitch[rest]
         Zr, Rr, _ = fmod.steady_newton(names, pv, ths, rec.density[rest], rec.pressure[rest],
-                                        rec.buoyancy_change[rest])
+                                        rec.buoyancy_change[rest], dT=dT_all[rest])
         ok = (Rr[:, 2] < 1e-8) & (np.sign(Rr[:, 4]) == np.sign(ths)) & (Zr[:, 0] > 1e-3)
         Vall[rest] = np.where(ok, Zr[:, 0], np.nan)
         Aall[rest] = np.where(ok, Zr[:, 1], np.nan)
@@ -833,7 +958,8 @@ def calibrate(rec: FlightRecord, model: GliderModel, fit: Sequence[str] | str | 
                    + " (is the vehicle the record's, and its trim near the file's?)")
     return FitResult("undetermined" if issues else "ok", fmod.family, names, pv, se, corr,
                      tot["rms_w_mps"], tot.get("rms_speed_mps"), per, rec.time, w_all, Wall,
-                     Vall, Aall, used, speed_meas, excluded, it, elapsed, message)
+                     Vall, Aall, used, speed_meas, excluded, it, elapsed, message,
+                     rec.summary(), rec.density, rec.dive)
 
 
 def _fit_issues(rec: FlightRecord, names, values, std_errors, per: dict,

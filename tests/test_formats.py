@@ -1,0 +1,227 @@
+"""Readers of real glider files (OG1, Seaglider basestation, Slocum dbd), TEOS-10 density and
+the unit checks, against the files' own independent numbers (tests/data/real/README.md)."""
+
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from glider_ocp import seawater
+from glider_ocp.calibration.formats import read_record, sniff
+from glider_ocp.errors import InputError
+
+xr = pytest.importorskip("xarray")
+pytest.importorskip("netCDF4")
+
+REAL = Path(__file__).parent / "data" / "real"
+SG = REAL / "seaglider_sg005"
+SG_FILES = sorted(SG.glob("p*.nc"))
+OG1 = REAL / "og1" / "og1_seaglider_demo.nc"
+DBD = REAL / "slocum_comet_2019" / "comet-2019-218-00-034.dbd"
+
+
+@pytest.fixture(scope="module")
+def sg_record():
+    return read_record(str(SG / "p*.nc"))
+
+
+def _file_var(name):
+    out = []
+    for f in SG_FILES:
+        with xr.open_dataset(f, decode_times=False) as ds:
+            out.append(np.asarray(ds[name].values, float))
+    return np.concatenate(out)
+
+
+def test_basestation_dives_make_one_record_with_a_dive_number_per_sample(sg_record):
+    rec = sg_record
+    assert sorted(np.unique(rec.dive)) == [1, 2, 3, 4, 5]  # each file's dive_number
+    assert np.all(np.diff(rec.time[rec.valid]) > 0)
+    # depth from the CTD pressure against the basestation's own depth (its latitude's g and
+    # a density profile): within 1 % at 800 m
+    depth = _file_var("depth")
+    ok = rec.valid & np.isfinite(depth) & (depth > 100)
+    assert np.max(np.abs(rec.depth[ok] / depth[ok] - 1.0)) < 0.01
+    assert 800 < np.max(rec.depth) < 870
+
+
+def test_basestation_units_are_read_from_the_file_and_its_traps_corrected(sg_record):
+    rec = sg_record
+    # speed in cm/s in the file: the record holds m/s, exactly the file's values / 100
+    sp = _file_var("speed") / 100.0
+    both = np.isfinite(rec.speed) & np.isfinite(sp)
+    assert both.sum() > 1000
+    assert np.allclose(rec.speed[both], sp[both], rtol=0, atol=1e-12)
+    assert rec.speed_source.startswith("Seaglider basestation")
+    # sg_cal_volmax is labelled m^3 but holds 51459 cc; sg_cal_mass in kg
+    assert rec.constants["volmax_m3"] == pytest.approx(0.051459)
+    assert rec.constants["mass_kg"] == pytest.approx(52.277)
+    assert any("sg_cal_volmax" in n for n in rec.notes)
+    # pitch in degrees in the file, radians in the record
+    pitch = _file_var("eng_pitchAng")
+    assert np.allclose(rec.pitch, np.radians(pitch), equal_nan=True)
+
+
+def test_teos10_density_reproduces_the_basestation_potential_density(sg_record):
+    """The basestation's ``density`` is a potential density (its comment says so, ref 0 dbar):
+    our TEOS-10 pipeline at p_ref = 0 reproduces it to 0.02 kg/m^3 (EOS-80 vs TEOS-10), and
+    the in-situ density the record uses is heavier by the compression (about 4 kg/m^3 at
+    800 dbar), which is why the reader does not take the file's density as in-situ."""
+    rec = sg_record
+    pot_file = _file_var("density")
+    pot = seawater.insitu_density(rec.temperature, rec.salinity, rec.pressure,
+                                  reference_pressure_pa=0.0)
+    ok = rec.valid & np.isfinite(pot_file) & np.isfinite(pot)
+    assert ok.sum() > 1000
+    assert np.max(np.abs(pot[ok] - pot_file[ok])) < 0.02
+    deep = ok & (rec.depth > 700)
+    assert 3.0 < np.median(rec.density[deep] - pot_file[deep]) < 4.5
+    assert rec.density_source.startswith("TEOS-10")
+
+
+def test_og1_without_vbd_is_named_and_refused(tmp_path):
+    with pytest.raises(InputError, match=r"og1_seaglider_demo.nc has no VBD_CC: it cannot be "
+                                         r"calibrated; speed reconstruction by eq. \(15\) only"):
+        read_record(OG1)
+
+
+def _og1_file(path: Path, speed_units="m s-1", speed_scale=1.0, pres_units="dbar",
+              density=None, density_units="kg m-3"):
+    """A small OG1.0 file (from the real one's first dive) with VBD_CC and chosen labels."""
+    with xr.open_dataset(OG1, decode_times=False) as src:
+        ds = src[["TIME", "PRES", "PITCH", "TEMP", "PSAL", "GLIDE_SPEED", "LATITUDE",
+                  "LONGITUDE", "divenum"]].load()
+    ds.attrs["Conventions"] = "CF-1.10,OG-1.0"
+    n = ds.sizes["N_MEASUREMENTS"]
+    ds["VBD_CC"] = ("N_MEASUREMENTS", np.where(np.gradient(ds.PRES.values) > 0, -200.0, 200.0),
+                    {"units": "cm^3"})
+    ds["GLIDE_SPEED"] = ds.GLIDE_SPEED * speed_scale
+    ds["GLIDE_SPEED"].attrs["units"] = speed_units
+    ds["PRES"].attrs["units"] = pres_units
+    if density is not None:
+        ds["DENSITY"] = ("N_MEASUREMENTS", np.full(n, density), {"units": density_units})
+        ds = ds.drop_vars(["TEMP", "PSAL"])
+    ds.to_netcdf(path)
+    return path
+
+
+def test_og1_speed_in_cm_s_labelled_m_s_is_corrected_with_a_note(tmp_path):
+    good = read_record(_og1_file(tmp_path / "a.nc"))
+    bad = read_record(_og1_file(tmp_path / "b.nc", speed_units="m s-1", speed_scale=100.0))
+    both = np.isfinite(good.speed)
+    assert both.sum() > 100
+    assert np.allclose(bad.speed[both], good.speed[both])
+    assert any("GLIDE_SPEED" in n and "cm/s" in n for n in bad.notes)
+    assert not any("GLIDE_SPEED" in n for n in good.notes)
+    # the file's TIME is in nanoseconds since a date: the record is in unix seconds
+    assert good.time[0] == pytest.approx(1280410264.0, abs=3600 * 24)
+    assert good.format == "og1" and good.dive.min() >= 1
+
+
+def test_density_labels_that_contradict_the_values(tmp_path):
+    r = read_record(_og1_file(tmp_path / "d.nc", density=1.0265, density_units="kg m-3"))
+    assert np.allclose(r.density, 1026.5)
+    assert any("DENSITY" in n for n in r.notes)
+    with pytest.raises(InputError, match="DENSITY"):
+        read_record(_og1_file(tmp_path / "e.nc", density=55.0, density_units="kg m-3"))
+    with pytest.raises(InputError, match=r"PRES has units 'furlongs'"):
+        read_record(_og1_file(tmp_path / "f.nc", pres_units="furlongs"))
+
+
+def test_format_is_chosen_by_content_not_name(tmp_path):
+    disguised = tmp_path / "record.csv"
+    shutil.copy(SG_FILES[0], disguised)
+    assert sniff(disguised) == "netcdf"
+    assert read_record(disguised).format == "seaglider_basestation"
+    csv = tmp_path / "record.nc"
+    csv.write_text("time_s,depth_m,pitch_deg,buoyancy_change_cc,density_kgm3\n"
+                   + "".join(f"{i},{min(i, 40 - i) * 0.2:.3f},{-20 if i < 20 else 20},"
+                             f"{-100 if i < 20 else 100},1025\n" for i in range(40)))
+    assert sniff(csv) == "csv"
+    assert read_record(csv).format == "csv"
+
+
+def test_slocum_dbd_with_its_science_file_and_cache():
+    pytest.importorskip("dbdreader")
+    rec = read_record(DBD)
+    assert rec.format == "slocum_dbd"
+    # m_pressure in bar, m_pitch in rad (dbdreader's units): the depth reaches the glider's
+    # own m_depth (36.8 m) and the pitch stays within +-41 deg
+    assert 35.5 < np.max(rec.depth) < 38.0
+    assert 30 < np.degrees(np.max(np.abs(rec.pitch))) < 45
+    # TEOS-10 from the science CTD (15.8-18.1 deg C, Baltic-like salinity)
+    assert 1015 < np.min(rec.density) <= np.max(rec.density) < 1030
+    assert rec.density_source.startswith("TEOS-10")
+    assert np.unique(rec.dive).size > 5  # yos numbered from the surfacings
+    with pytest.raises(InputError, match="cac"):
+        read_record(DBD, cac="/nonexistent/cac")
+
+
+def test_one_buoyancy_law_reproduces_the_basestation_buoyancy():
+    """The exponential law with the file's constants (volmax, C_VBD, the VBD counts, mass)
+    and the basestation's defaults (abs_compress 4.4e-6 /dbar, therm_expan 70.5e-6 /K,
+    temp_ref 15 C) gives the basestation's own ``buoyancy`` column [g] to about a gram (our
+    TEOS-10 density against its own); without compressibility and expansion it is 100 g off."""
+    from glider_ocp import statics
+
+    f = SG_FILES[2]
+    rec = read_record(f)
+    with xr.open_dataset(f, decode_times=False) as ds:
+        b_file = np.asarray(ds["buoyancy"].values, float)
+    c = rec.constants
+    V0 = c["mass_kg"] / c["rho0_kgm3"]  # the record's buoyancy change is relative to neutral
+    dT = rec.temperature - c["temp_ref_c"]
+    ok = np.isfinite(b_file) & np.isfinite(dT)
+    assert ok.sum() > 500
+    for eps, a, tol in ((c["abs_compress_per_pa"], c["therm_expan_per_c"], 2.0), (0, 0, None)):
+        V = statics.displaced_volume(V0, rec.buoyancy_change, rec.pressure, eps, a, dT,
+                                     "exponential")
+        b = 1e3 * (rec.density * V - c["mass_kg"])
+        err = np.abs(b[ok] - b_file[ok])
+        if tol is None:
+            assert np.median(err) > 50.0
+        else:
+            assert np.percentile(err, 95) < tol
+
+
+def test_linear_law_is_gliderflights():
+    """gliderflight (Merckelbach et al. 2019): F = g (rho (V (1 - eps P) + dV) - m), written
+    here independently; the exponential law agrees with it to first order in eps P."""
+    from glider_ocp import statics
+
+    V, dV, P, eps = 0.0513, 2.0e-4, np.array([0.0, 1e6, 1e7]), 5e-10
+    ours = statics.displaced_volume(V, dV, P, eps)
+    assert np.allclose(ours, V * (1 - eps * P) + dV, rtol=0, atol=1e-15)
+    expo = statics.displaced_volume(V, dV, P, eps, law="exponential")
+    assert np.allclose(expo, ours, rtol=0, atol=(eps * 1e7) ** 2 * V + eps * 1e7 * dV)
+
+
+def test_fit_on_basestation_dives_without_a_vehicle_uses_the_files_glider(tmp_path):
+    """The issue's figure with default flags: on the 5 basestation dives (to 829 dbar), the
+    glider of the files' own constants, TEOS-10 density and the exponential law fit within
+    0.03 m/s RMS of the basestation's own flight-model speed, dives and climbs each."""
+    from glider_ocp.app.cli import main
+    from glider_ocp.calibration import calibrate
+    from glider_ocp.calibration.vehicles import vehicle_from_record
+    from glider_ocp.model import GliderModel
+    from glider_ocp.vehicle import parse_vehicle
+
+    out = tmp_path / "fit"
+    assert main(["--json", "fit", "--data", str(SG / "p*.nc"), "--out", str(out)]) == 0
+    rec = read_record(SG_FILES)
+    text, veh = vehicle_from_record(rec)
+    assert veh.family == "seaglider" and veh.buoyancy_law == "exponential"
+    assert veh.si["mass"] == pytest.approx(52.277)
+    assert "# data: sg_cal_hd_b" in text
+    assert parse_vehicle(text).values == veh.values  # the TOML round-trips
+    res = calibrate(rec, GliderModel(veh))
+    d = res.to_dict()
+    assert d["status"] == "ok"
+    assert d["reference_speed"].startswith("Seaglider basestation")
+    for side in ("dive", "climb"):
+        assert d[side]["rms_speed_mps"] < 0.03
+    header = (out / "fit.csv").read_text().splitlines()[0].split(",")
+    assert {"density_kgm3", "dive"} <= set(header)
