@@ -7,7 +7,7 @@ import math
 from ...ocp import solve_cycle
 from ...steady import SteadyGlide
 from ...units import m3_to_l, mps_to_kn
-from ..plots import new_axes, plot_schedule
+from ..plots import new_axes, plot_pitch_schedule, plot_schedule
 from .context import ReportContext
 
 
@@ -35,6 +35,14 @@ def section_cycle(ctx: ReportContext) -> str:
                      f"{sim.get('mean_horizontal_speed_kn', math.nan):.2f} kn in "
                      f"{sim.get('cycle_time_s', math.nan):.0f} s")
         text += f".\n\n![optimal cycle]({img})\n\n"
+        fig, axes = new_axes(2, 1, size=(8, 2.4))
+        plot_pitch_schedule(axes, res, rate_limit=m.values["moving_mass_speed"])
+        pitch = ctx.figure("optimal_cycle_pitch.png", fig)
+        text += ("The pitch node by node, with the moving-mass rate of each interval: the "
+                 "objective carries small moving-mass-rate and pitch-rate terms (and the pump "
+                 "energy as a second objective), which keep the pitch from zig-zagging "
+                 "between neighbouring nodes at the inflections for a change of the objective "
+                 f"below 0.1 %.\n\n![optimal cycle pitch]({pitch})\n\n")
     else:
         text += f"No optimal cycle: {res.message}\n\n"
     # the paper's design question with the dynamics: the least bladder for the design speed
