@@ -422,5 +422,6 @@ def _least(least: float) -> str:
     """The range diagnosis's note of the least energy estimate (none when unknown)."""
     if not math.isfinite(least):
         return ""
-    return (f"; the cheapest cycle within the time budget needs about {least:.0f} J "
-            f"(a quick solve on {LEAST_ENERGY_INTERVALS} intervals)")
+    return (f"; but the cheapest cycle within the time budget needs only about {least:.0f} J "
+            f"(a quick solve on {LEAST_ENERGY_INTERVALS} intervals): try --energy-budget-j "
+            f"{math.ceil(LEAST_ENERGY_MARGIN * least)}")
