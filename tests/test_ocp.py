@@ -16,6 +16,7 @@ from glider_ocp.ocp import (
     CycleOptimizer,
     CycleProblem,
     RefinementPolicy,
+    Regularisation,
     make_optimizer,
     refinement_steps,
     solve_cycle,
@@ -29,6 +30,19 @@ N = 100
 def speed_cycle(kiost):
     opt = make_optimizer(kiost, "speed", intervals=N)
     return opt, opt.solve(None, opt.problem_values(depth=250.0))
+
+
+@pytest.fixture
+def legacy_regularisation(monkeypatch):
+    """The cycles of the refinement tests as they were measured, without the energy,
+    moving-mass-rate and pitch-rate terms of :class:`Regularisation` (which smooth some
+    coarse schedules enough to pass the re-simulation check these tests need them to fail)."""
+    import functools
+
+    import glider_ocp.ocp.strategy as strategy
+
+    monkeypatch.setattr(strategy, "CycleProblem", functools.partial(
+        CycleProblem, regularisation=Regularisation.legacy()))
 
 
 @pytest.fixture(scope="module")
@@ -104,7 +118,9 @@ def test_straight_legs_follow_from_steady_glide(fast_vehicle):
     mid = int(np.argmin(np.abs(c["depth_m"][:n1] - 200.0)))
     assert c["horizontal_speed_mps"][mid] == pytest.approx(best.horizontal_speed, rel=2e-3)
     assert math.radians(c["pitch_deg"][mid]) == pytest.approx(best.x["theta"], abs=2e-3)
-    assert c["ballast_volume_l"][mid] == pytest.approx(-1000 * best.x["m0"] / 1025.0, rel=1e-3)
+    # the convention: ballast positive heavy (the dive's), the bladder's volume positive light
+    assert c["ballast_volume_l"][mid] == pytest.approx(1000 * best.x["m0"] / 1025.0, rel=1e-3)
+    assert c["bladder_volume_l"][mid] == pytest.approx(-c["ballast_volume_l"][mid])
     # and the cycle's mean approaches the steady speed (turns are short)
     assert r.mean_horizontal_speed > 0.95 * best.horizontal_speed
 
@@ -118,7 +134,7 @@ def test_energy_cycle_holds_its_speed(speed_cycle, kiost):
     assert res.energy / res.distance < fastest.energy / fastest.distance
 
 
-def test_failed_check_is_solved_again_at_a_higher_degree():
+def test_failed_check_is_solved_again_at_a_higher_degree(legacy_regularisation):
     """A cycle that fails the re-simulation check at the default degree is solved once more
     at FALLBACK_DEGREE from it. With degree 1 as the policy's default, Seaglider's 1000 m cycle
     at 100 intervals misses by about 11 m; the returned cycle is degree 3's, and it passes."""
@@ -146,7 +162,7 @@ def test_failed_check_is_solved_again_at_a_higher_degree():
     assert mps_to_kn(e.mean_horizontal_speed) == pytest.approx(0.8, abs=1e-4)
 
 
-def test_failed_check_is_solved_again_on_a_finer_grid(kiost):
+def test_failed_check_is_solved_again_on_a_finer_grid(kiost, legacy_regularisation):
     """KIOST's 400 m cycle on 10 intervals at degree 2 misses the CVODES re-simulation by
     about 6 m. With the grid left free it is solved again on GRID_REFINEMENT x 10 intervals,
     from the coarse cycle, and gives the cycle a cold solve on that grid finds; a grid the
@@ -182,7 +198,8 @@ def test_failed_check_is_solved_again_on_a_finer_grid(kiost):
     assert out["intervals"] == 10 and out["status"] == "verification_failed"
 
 
-def test_a_failed_refinement_step_does_not_end_the_chain(kiost, monkeypatch):
+def test_a_failed_refinement_step_does_not_end_the_chain(kiost, monkeypatch,
+                                                       legacy_regularisation):
     """When the fall-back degree's solve fails outright (forced here), the finer grid still
     starts from the last cycle that flew, and the attempts' iterations add up."""
     import glider_ocp.ocp as ocp
@@ -203,7 +220,7 @@ def test_a_failed_refinement_step_does_not_end_the_chain(kiost, monkeypatch):
     assert opt.method.intervals == 20 and res.iterations > coarse.iterations
 
 
-def test_time_budget_no_cycle_keeps_is_diagnosed(kiost):
+def test_time_budget_no_cycle_keeps_is_diagnosed(kiost, legacy_regularisation):
     """A range (or speed) request whose time budget no cycle keeps gives the fastest cycle
     without the budget as the schedule known to fly, with the budgets it needs; within a
     budget the fastest cycle keeps, the answer is that cycle."""

@@ -196,7 +196,7 @@ def plot_schedule(axes, res: CycleResult):
     c = res.columns()
     t = c["time_s"]
     panels = (("depth_m", "depth [m]", True), ("pitch_deg", "pitch [deg]", False),
-              ("ballast_volume_l", "ballast volume [L]", False),
+              ("ballast_volume_l", "ballast [L, + heavy]", False),
               ("horizontal_speed_kn", "horizontal speed [kn]", False))
     for ax, (key, label, invert) in zip(axes, panels, strict=True):
         ax.plot(t, c[key])
@@ -207,11 +207,42 @@ def plot_schedule(axes, res: CycleResult):
     axes[-1].set_xlabel("time [s]")
     axes[0].set_title(f"Optimal cycle ({res.objective}): {res.cycle_time:.0f} s, "
                       f"{res.mean_horizontal_speed / KNOT:.2f} kn mean")
-    axes[2].lines[0].set_label("ballast volume (left)")
+    axes[2].lines[0].set_label("ballast volume, + heavy (left)")
     ax2 = axes[2].twinx()
     ax2.plot(t, c["moving_mass_m"], color="C1", label="moving mass (right)")
     ax2.set_ylabel("moving mass [m]", color="C1")
     axes[2].legend(handles=[axes[2].lines[0], ax2.lines[0]], loc="best", fontsize="small")
+    return axes
+
+
+def plot_pitch_schedule(axes, res: CycleResult, before: CycleResult | None = None,
+                        rate_limit: float | None = None):
+    """The pitch at every node (top) and the moving-mass rate of every interval (bottom)
+    against time, to show the schedule's smoothness at the inflections (2 axes).
+
+    ``before``: another schedule of the same cycle drawn beside it (e.g. without the
+    regularisation, :meth:`glider_ocp.ocp.Regularisation.legacy`); ``rate_limit`` [m/s]: the
+    moving mass's speed limit, drawn dashed.
+    """
+    c = res.columns()
+    runs = [("", c)] if before is None else [("before: ", before.columns()), ("", c)]
+    for tag, col in runs:
+        style = {"color": "0.6", "lw": 1.0} if tag else {"color": "C0"}
+        label = f"{tag}{'without' if tag else 'with'} regularisation" if before else None
+        axes[0].plot(col["time_s"], col["pitch_deg"], ".-", ms=3, label=label, **style)
+        axes[1].step(col["time_s"], 1000 * col["moving_mass_rate_mps"], where="post",
+                     label=label, **style)
+    if rate_limit is not None:
+        for sign in (1, -1):
+            axes[1].axhline(sign * 1000 * rate_limit, ls="--", color="k", lw=0.8)
+    axes[0].set_ylabel("pitch [deg]")
+    axes[1].set_ylabel("moving-mass rate [mm/s]")
+    axes[1].set_xlabel("time [s]")
+    axes[0].set_title(f"Pitch schedule ({res.objective}): node by node")
+    for ax in axes:
+        ax.grid(alpha=0.3)
+    if before is not None:
+        axes[0].legend(loc="best", fontsize="small")
     return axes
 
 

@@ -7,7 +7,7 @@ import math
 from ...ocp import solve_cycle
 from ...steady import SteadyGlide
 from ...units import m3_to_l, mps_to_kn
-from ..plots import new_axes, plot_schedule
+from ..plots import new_axes, plot_pitch_schedule, plot_schedule
 from .context import ReportContext
 
 
@@ -35,6 +35,14 @@ def section_cycle(ctx: ReportContext) -> str:
                      f"{sim.get('mean_horizontal_speed_kn', math.nan):.2f} kn in "
                      f"{sim.get('cycle_time_s', math.nan):.0f} s")
         text += f".\n\n![optimal cycle]({img})\n\n"
+        fig, axes = new_axes(2, 1, size=(8, 2.4))
+        plot_pitch_schedule(axes, res, rate_limit=m.values["moving_mass_speed"])
+        pitch = ctx.figure("optimal_cycle_pitch.png", fig)
+        text += ("The pitch node by node, with the moving-mass rate of each interval: the "
+                 "objective carries small moving-mass-rate and pitch-rate terms (and the pump "
+                 "energy as a second objective), which keep the pitch from zig-zagging "
+                 "between neighbouring nodes at the inflections for a change of the objective "
+                 f"below 0.1 %.\n\n![optimal cycle pitch]({pitch})\n\n")
     else:
         text += f"No optimal cycle: {res.message}\n\n"
     # the paper's design question with the dynamics: the least bladder for the design speed
@@ -49,11 +57,14 @@ def section_cycle(ctx: ReportContext) -> str:
                  f"for that speed: {2 * m3_to_l(steady.x['m0'] / m.values['rho']):.2f} L)"
                  if steady.ok else "")
         have = m3_to_l(m.values["ballast_capacity"])
+        sd = siz.to_dict()
         text += (f"The smallest bladder with which the cycle holds {mps_to_kn(tgt):.1f} kn "
-                 f"horizontal on its straight legs (the middle half of the depth band), within "
-                 f"the pitch, angle-of-attack, moving-mass and pump limits and verified by "
-                 f"CVODES: **{siz.to_dict()['bladder_capacity_l']:.2f} L**{twice}, with at "
-                 f"most {siz.to_dict()['pump_flow_ccs']:.1f} cc/s of pump flow (the capacity "
+                 f"horizontal at every node of its straight legs (the middle half of the depth "
+                 f"band), within the pitch, angle-of-attack, moving-mass and pump limits and "
+                 f"verified by CVODES: **{sd['bladder_capacity_l']:.2f} L**{twice}; on the "
+                 f"legs the horizontal speed is at least {sd['min_leg_speed_kn']:.3f} kn "
+                 f"(mean {sd['mean_leg_speed_kn']:.3f} kn), with at "
+                 f"most {sd['pump_flow_ccs']:.1f} cc/s of pump flow (the capacity "
                  f"is the bladder's whole swing, heavy to light); this vehicle's spans "
                  f"{have:.2f} L. The sized cycle takes {siz.cycle_time:.0f} s "
                  f"(`glider-ocp optimize --problem sizing --depth {depth:g} "
