@@ -339,7 +339,7 @@ class SteadyGlide:
         hi = STEADY_VARS.upper if ubx is None else ubx
         if x0 is None:
             d = prob["direction"]
-            m0g = 0.5 * d * self.model.vehicle.ballast_capacity_kg
+            m0g = 0.25 * d * self.model.vehicle.ballast_capacity_kg
             z = self.guess(m0g, -d * math.radians(35), p)
             x0 = np.array([z[0], z[1], -d * math.radians(35), z[2], m0g, 0.0])
         n_lim = len(self.limit_names)

@@ -227,8 +227,9 @@ class Vehicle:
 
     @property
     def ballast_capacity_kg(self) -> float:
-        """Net buoyancy mass on each side of neutral for a centred engine [kg]: rho * swing/2."""
-        return 0.5 * self.rho * self.si["ballast_capacity"]
+        """The engine's whole swing as net buoyancy mass [kg]: rho C (heavy end to light end,
+        as ``vehicle --json``'s key of the same name)."""
+        return self.rho * self.si["ballast_capacity"]
 
     def with_values(self, **changes: float) -> Vehicle:
         """A re-validated copy with some file values changed (keys as in the file)."""

@@ -41,7 +41,7 @@ def test_units_converted_once():
     k = load_vehicle("kiost_ug400")
     assert k.si["pump_flow"] == pytest.approx(10e-6)
     assert k.si["ballast_capacity"] == pytest.approx(4e-3)
-    assert k.ballast_capacity_kg == pytest.approx(0.5 * 1025 * 4e-3)
+    assert k.ballast_capacity_kg == pytest.approx(1025 * 4e-3)  # the whole swing
 
 
 def _edit(text: str, old: str, new: str) -> str:

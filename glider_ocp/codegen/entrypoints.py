@@ -210,7 +210,7 @@ class VehicleExport:
         sg = SteadyGlide(self.model)
         g = sg.min_ballast(self.model.design_speed, diagnose=False)
         if not g.ok:
-            g = sg.best_angle(0.25 * self.model.vehicle.ballast_capacity_kg)
+            g = sg.best_angle(0.125 * self.model.vehicle.ballast_capacity_kg)
         if not g.ok:
             raise InfeasibleError(f"no steady glide to take as the design point: {g.message}")
         return g

@@ -159,7 +159,7 @@ class GlideProblem:
         p = pfull[: len(self.model.params)]
         d = self.direction
         m0g = (self.lbx[self.vars.index("m0")] * self.scale[self.vars.index("m0")]
-               if self.mode == "best_angle" else 0.5 * d * self.model.vehicle.ballast_capacity_kg)
+               if self.mode == "best_angle" else 0.25 * d * self.model.vehicle.ballast_capacity_kg)
         z = self.sg.guess(m0g, -d * math.radians(35), p)
         return np.array([z[0], z[1], -d * math.radians(35), z[2], m0g, 0.0]) / self.scale
 
