@@ -45,7 +45,7 @@ def test_report_sizes_the_bladder_for_2_kn(report):
     assert siz["status"] == "ok"
     steady_l = res["differences"]["ballast_for_target_kg"][0] / 1.025  # kg -> L at ~1025
     assert siz["bladder_capacity_l"] == pytest.approx(2 * steady_l, rel=0.1)
-    assert "### Sizing for 2.0 kn" in (report / "report.md").read_text()
+    assert "### Sizing for 2.00 kn" in (report / "report.md").read_text()
 
 
 def test_results_keys_are_identifiers(report):

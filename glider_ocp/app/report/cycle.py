@@ -50,7 +50,7 @@ def section_cycle(ctx: ReportContext) -> str:
     siz, _ = solve_cycle(m, "sizing", {"depth": depth, "target_speed": tgt}, intervals=100,
                          speed_result=res)
     out["sizing"] = siz.to_dict()
-    text += f"### Sizing for {mps_to_kn(tgt):.1f} kn\n\n"
+    text += f"### Sizing for {mps_to_kn(tgt):.2f} kn\n\n"
     if siz.ok:
         steady = SteadyGlide(m).min_ballast(tgt, diagnose=False)
         twice = (f" (twice the steady glide's {m3_to_l(steady.x['m0'] / m.values['rho']):.2f} L "
@@ -58,17 +58,18 @@ def section_cycle(ctx: ReportContext) -> str:
                  if steady.ok else "")
         have = m3_to_l(m.values["ballast_capacity"])
         sd = siz.to_dict()
-        text += (f"The smallest bladder with which the cycle holds {mps_to_kn(tgt):.1f} kn "
+        text += (f"The smallest bladder with which the cycle holds {mps_to_kn(tgt):.2f} kn "
                  f"horizontal at every node of its straight legs (the middle half of the depth "
                  f"band), within the pitch, angle-of-attack, moving-mass and pump limits and "
-                 f"verified by CVODES: **{sd['bladder_capacity_l']:.2f} L**{twice}; on the "
+                 f"verified by CVODES: **{sd['bladder_capacity_l']:.3f} L**{twice}; on the "
                  f"legs the horizontal speed is at least {sd['min_leg_speed_kn']:.3f} kn "
                  f"(mean {sd['mean_leg_speed_kn']:.3f} kn), with at "
                  f"most {sd['pump_flow_ccs']:.1f} cc/s of pump flow (the capacity "
                  f"is the bladder's whole swing, heavy to light); this vehicle's spans "
-                 f"{have:.2f} L. The sized cycle takes {siz.cycle_time:.0f} s "
+                 f"{have:.3f} L ({have - sd['bladder_capacity_l']:+.3f} L). The sized cycle "
+                 f"takes {siz.cycle_time:.0f} s "
                  f"(`glider-ocp optimize --problem sizing --depth {depth:g} "
-                 f"--target-speed-kn {mps_to_kn(tgt):.1f}`).\n\n")
+                 f"--target-speed-kn {mps_to_kn(tgt):.2f}`).\n\n")
     else:
         text += f"No sizing: {siz.message}\n\n"
     ctx.results["cycle"] = out
