@@ -225,3 +225,17 @@ def test_fit_on_basestation_dives_without_a_vehicle_uses_the_files_glider(tmp_pa
         assert d[side]["rms_speed_mps"] < 0.03
     header = (out / "fit.csv").read_text().splitlines()[0].split(",")
     assert {"density_kgm3", "dive"} <= set(header)
+
+
+def test_a_file_without_the_engine_volume_gives_the_eq15_speed_only(tmp_path):
+    """og1_seaglider_demo.nc has no VBD_CC: `speed --method eq15` works on it (against the
+    file's own GLIDE_SPEED, its flight model), the steady methods are refused naming why."""
+    from glider_ocp.app.cli import main
+
+    rec = read_record(OG1, require_engine=False)
+    assert not rec.has_engine and any("VBD_CC" in n for n in rec.notes)
+    out = tmp_path / "s"
+    assert main(["speed", "--data", str(OG1), "--method", "eq15", "--json", "--out",
+                 str(out)]) == 0
+    assert (out / "speed.csv").exists()
+    assert main(["speed", "--data", str(OG1), "--method", "steady", "--json"]) == 2

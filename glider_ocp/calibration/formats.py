@@ -101,7 +101,8 @@ def expand_paths(paths: str | Path | Sequence[str | Path]) -> list[str]:
 
 
 def read_record(paths: str | Path | Sequence[str | Path], columns=None,
-                density: float | None = None, cac: str | Path | None = None) -> FlightRecord:
+                density: float | None = None, cac: str | Path | None = None,
+                require_engine: bool = True) -> FlightRecord:
     """One :class:`FlightRecord` from one or several files of any supported format.
 
     Parameters
@@ -115,6 +116,9 @@ def read_record(paths: str | Path | Sequence[str | Path], columns=None,
         Constant density [kg/m^3] for a file with neither a CTD nor a density.
     cac : str or Path, optional
         Slocum header-cache folder (default ``cac/`` beside the files).
+    require_engine : bool
+        Refuse a file without the buoyancy engine's volume (True, for a calibration); with
+        False it reads with ``has_engine`` False (for the eq. (15) speed).
     """
     files = expand_paths(paths)
     kinds = {f: sniff(f) for f in files}
@@ -124,14 +128,14 @@ def read_record(paths: str | Path | Sequence[str | Path], columns=None,
         if any(k != "dbd" for k in kinds.values()):
             raise InputError("data: Slocum dbd files cannot be mixed with other formats in one "
                              "record", field="data")
-        return _assemble(_read_dbd(files, cac), density)
+        return _assemble(_read_dbd(files, cac), density, require_engine)
     parts = []
     for f in files:
         if kinds[f] == "csv":
             raise InputError(f"data {f}: several files make one record only for netCDF or dbd "
                              "files; give one CSV", field="data")
         parts.append(_read_netcdf(f))
-    return _assemble(_concatenate(parts), density)
+    return _assemble(_concatenate(parts), density, require_engine)
 
 
 # --------------------------------------------------------------------------- units
@@ -660,13 +664,17 @@ def _concatenate(parts: list[dict]) -> dict:
     return out
 
 
-def _assemble(raw: dict, density: float | None) -> FlightRecord:
+def _assemble(raw: dict, density: float | None, require_engine: bool = True) -> FlightRecord:
     src = raw["source"]
-    if "missing" in raw:
-        var, why = raw["missing"]
-        raise InputError(f"data {src} has no {var}: {why}", field="data")
     t, p = raw["time"], raw["pressure"]
     notes = list(raw["notes"])
+    has_engine = "missing" not in raw
+    if not has_engine:
+        var, why = raw["missing"]
+        if require_engine:
+            raise InputError(f"data {src} has no {var}: {why}", field="data")
+        notes.append(f"no {var}: {why}")
+        raw["dv"] = np.zeros(t.size)
     if "temperature" in raw and "salinity" in raw:
         lat, lon = raw.get("latitude"), raw.get("longitude")
         if lat is not None:
@@ -702,7 +710,8 @@ def _assemble(raw: dict, density: float | None) -> FlightRecord:
                            dive=None if dive is None else np.asarray(dive, int),
                            speed_source=raw.get("speed_source", ""), density_source=how,
                            format=raw["format"], constants=raw.get("constants", {}),
-                           constant_sources=raw.get("constant_sources", {}), notes=notes)
+                           constant_sources=raw.get("constant_sources", {}), notes=notes,
+                           has_engine=has_engine)
 
 
 def _fill(a):

@@ -136,6 +136,9 @@ class FlightRecord:
     constant_sources: dict[str, str] = field(default_factory=dict)
     #: unit corrections and defaults applied while reading, one sentence each
     notes: list[str] = field(default_factory=list)
+    #: False for a record without the buoyancy engine's volume (``buoyancy_change`` is then
+    #: zero and means nothing): no calibration, eq. (15) only
+    has_engine: bool = True
 
     def __len__(self) -> int:
         return int(self.time.size)

@@ -193,13 +193,21 @@ def reconstruct_speed(rec: FlightRecord, model: GliderModel, family: str | None 
     """
     if method not in METHODS:
         raise InputError(f"method {method}: must be one of {', '.join(METHODS)}", field="method")
-    if method != "eq15":  # the steady and dynamic estimates read the buoyancy change
-        check_engine_units(rec, model)
-    fm = FlightModel(model, family, values)
     n = len(rec)
     v = rec.valid
     w = rec.depth_rate
     U15 = np.where(v, eq15_speed(w, rec.pitch), np.nan)
+    meas = rec.speed if rec.has_speed else None
+    if not rec.has_engine:  # no buoyancy engine volume: the pitch-only estimate alone
+        if method != "eq15":
+            raise InputError(f"method {method}: {rec.source} has no buoyancy-engine volume, "
+                             "so only eq15 can be reconstructed; give --method eq15",
+                             field="method")
+        nan = np.full(n, np.nan)
+        return SpeedResult(rec.time, U15, nan, nan.copy(), nan.copy(), meas, method)
+    if method != "eq15":  # the steady and dynamic estimates read the buoyancy change
+        check_engine_units(rec, model)
+    fm = FlightModel(model, family, values)
     Vs, As = np.full(n, np.nan), np.full(n, np.nan)
     Vv, Av, _, F = fm.solve_steady(rec.pitch[v], rec.density[v], rec.pressure[v],
                                    rec.buoyancy_change[v],
@@ -217,5 +225,4 @@ def reconstruct_speed(rec: FlightRecord, model: GliderModel, family: str | None 
     # at the surface and not flying: the surface holds the glider, the integration does not
     # know it (module notes)
     Vd[(rec.depth < surface_depth) & ~np.isfinite(Vs)] = np.nan
-    meas = rec.speed if rec.has_speed else None
     return SpeedResult(rec.time, U15, Vs, Vd, As, meas, method)

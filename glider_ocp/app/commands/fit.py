@@ -45,10 +45,12 @@ def add_data_arguments(parser: argparse.ArgumentParser) -> None:
                         help="hydrodynamic family (default: the vehicle's)")
 
 
-def load_inputs(args: argparse.Namespace) -> tuple[GliderModel, FlightRecord]:
+def load_inputs(args: argparse.Namespace, require_engine: bool = True
+                ) -> tuple[GliderModel, FlightRecord]:
     """The vehicle's model and the flight record. Without ``--vehicle``: the glider of the
     record's constants (a Seaglider basestation file), else slocum_g2."""
-    rec = read_record(args.data, args.columns, args.density, getattr(args, "cac", None))
+    rec = read_record(args.data, args.columns, args.density, getattr(args, "cac", None),
+                      require_engine)
     name = getattr(args, "vehicle", None)
     if name is None and rec.constants:  # a basestation file: its own glider
         return GliderModel(vehicle_from_record(rec)[1]), rec

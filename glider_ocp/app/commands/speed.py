@@ -28,9 +28,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> dict:
     """``glider-ocp speed``: summary dict; CSV and a PNG into ``args.out`` if given."""
-    model, rec = load_inputs(args)
+    model, rec = load_inputs(args, require_engine=args.method != "eq15")
     sp = reconstruct_speed(rec, model, getattr(args, "family", None), args.method)
-    return deliver(sp, args, write_outputs)
+    out = deliver(sp, args, write_outputs)
+    out["record"] = rec.summary()  # what the "measured" speed is, the density, unit notes
+    return out
 
 
 def write_outputs(sp: SpeedResult, out: Path) -> list[Path]:
