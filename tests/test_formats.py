@@ -3,6 +3,7 @@ the unit checks, against the files' own independent numbers (tests/data/real/REA
 
 from __future__ import annotations
 
+import json
 import shutil
 from pathlib import Path
 
@@ -239,3 +240,21 @@ def test_a_file_without_the_engine_volume_gives_the_eq15_speed_only(tmp_path):
                  str(out)]) == 0
     assert (out / "speed.csv").exists()
     assert main(["speed", "--data", str(OG1), "--method", "steady", "--json"]) == 2
+
+
+def test_vehicle_from_data_writes_a_vehicle_file_every_command_takes(tmp_path, capsys):
+    """`vehicle --from-data p*.nc --out D` writes vehicle.toml; fitting the same dives with
+    it as --vehicle gives what fit gives without --vehicle (the same glider)."""
+    from glider_ocp.app.cli import main
+
+    out = tmp_path / "v"
+    assert main(["vehicle", "--from-data", str(SG / "p*.nc"), "--out", str(out),
+                 "--json"]) == 0
+    toml = out / "vehicle.toml"
+    assert toml.exists()
+    capsys.readouterr()
+    runs = []
+    for extra in (["--vehicle", str(toml)], []):
+        assert main([*extra, "--json", "fit", "--data", str(SG / "p*.nc")]) == 0
+        runs.append(json.loads(capsys.readouterr().out))
+    assert runs[0]["parameters"] == runs[1]["parameters"]
