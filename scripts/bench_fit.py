@@ -20,7 +20,12 @@ What is timed is the fit call a user makes, after the record is loaded:
 Figures are medians over ``--repeat`` runs (default 5); the machine's load matters, so the
 two packages are timed in the same process, interleaved.
 
-Run: ``python scripts/bench_fit.py [--repeat N]``
+Any record the package reads can stand in for the comet one (``--data FILE ...``: e.g. the
+2019 Slocum dbd record in ``tests/data/real/slocum_comet_2019``, which has no DVL: the
+comparison is then on the depth rate alone, over the same samples and the same TEOS-10
+density).
+
+Run: ``python scripts/bench_fit.py [--repeat N] [--data FILE ...]``
 """
 
 from __future__ import annotations
@@ -33,6 +38,7 @@ import numpy as np
 
 from glider_ocp import GliderModel, load_vehicle
 from glider_ocp.calibration import calibrate, clear_solver_cache, load_comet_dvl, usage_mask
+from glider_ocp.calibration.formats import read_record
 
 FIT = "Cd0,volume_offset"
 
@@ -69,8 +75,9 @@ def _gliderflight(rec, model):
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=5)
+    ap.add_argument("--data", nargs="+", default=None, help="a record of any readable format")
     args = ap.parse_args()
-    rec = load_comet_dvl()
+    rec = read_record(args.data) if args.data else load_comet_dvl()
     rec2 = _head(rec)
     model = GliderModel(load_vehicle("slocum_g2"))
     try:
@@ -98,22 +105,29 @@ def main() -> None:
     print(f"glider_ocp   warm (re-fit, same record): {med['warm']:7.1f} ms")
     print(f"glider_ocp   warm (second record, {len(rec2)} rows, "
           f"{int(usage_mask(rec2)[0].sum())} used): {med['warm2']:7.1f} ms")
+    spd = "none" if res.rms_speed is None else f"{res.rms_speed:.4f} m/s"
     print(f"             Cd0 = {res.values[0]:.4f}  volume_offset = {res.values[1] * 1e6:.1f} "
-          f"cc  RMS w = {res.rms_w:.4f} m/s  RMS speed vs DVL = {res.rms_speed:.4f} m/s  "
+          f"cc  RMS w = {res.rms_w:.4f} m/s  RMS speed vs DVL = {spd}  "
           f"({int(res.used.sum())} samples, {res.iterations} LM iterations)")
     if not have_gf:
         print("gliderflight: not installed (pip install gliderflight); comparison skipped")
         return
     m = gm.solve()
-    ok = used & np.isfinite(rec.speed)
-    rms_u = float(np.sqrt(np.mean((m.U - rec.speed)[ok] ** 2)))
     rms_w = float(np.sqrt(np.mean((m.w - (-rec.depth_rate))[used] ** 2)))
+    ours_w = float(np.sqrt(np.nanmean((res.w_model - res.w_measured)[used] ** 2)))
+    if rec.has_speed:
+        ok = used & np.isfinite(rec.speed)
+        rms_u = float(np.sqrt(np.mean((m.U - rec.speed)[ok] ** 2)))
+        speed_line = f"RMS speed vs DVL = {rms_u:.4f} m/s"
+        diff = f"RMS speed difference {res.rms_speed - rms_u:+.4f} m/s (target <= 0)"
+    else:
+        speed_line = "no speed sensor"
+        diff = f"RMS w on the same samples {ours_w - rms_w:+.4f} m/s (target <= 0)"
     print(f"gliderflight calibrate                : {med['gf']:7.1f} ms  (first call "
           f"{gf_first[0] * 1e3:.1f} ms)  Cd0 = {r['Cd0']:.4f}  mg = {r['mg']:.3f} kg  "
-          f"RMS w = {rms_w:.4f} m/s  RMS speed vs DVL = {rms_u:.4f} m/s")
+          f"RMS w = {rms_w:.4f} m/s  {speed_line}")
     print(f"speed-up     cold {med['gf'] / med['cold']:.1f}x, warm {med['gf'] / med['warm']:.1f}x,"
-          f" second record {med['gf'] / med['warm2']:.1f}x (target >= 10x); RMS speed "
-          f"difference {res.rms_speed - rms_u:+.4f} m/s (target <= 0)")
+          f" second record {med['gf'] / med['warm2']:.1f}x (target >= 10x); {diff}")
 
 
 if __name__ == "__main__":

@@ -258,3 +258,23 @@ def test_vehicle_from_data_writes_a_vehicle_file_every_command_takes(tmp_path, c
         assert main([*extra, "--json", "fit", "--data", str(SG / "p*.nc")]) == 0
         runs.append(json.loads(capsys.readouterr().out))
     assert runs[0]["parameters"] == runs[1]["parameters"]
+
+
+def test_per_dive_calibration_tracks_each_dive(tmp_path, capsys):
+    """`fit --per-dive`: one fit per basestation dive, each within 4 standard errors of the
+    whole record's drag (the same glider on consecutive days), the table and a plot per
+    parameter written; the per-dive times are the dives' own."""
+    from glider_ocp.app.cli import main
+
+    out = tmp_path / "f"
+    assert main(["--json", "fit", "--data", str(SG / "p*.nc"), "--per-dive", "--out",
+                 str(out)]) == 0
+    d = json.loads(capsys.readouterr().out)
+    rows = d["per_dive"]["dives"]
+    assert [r["dive"] for r in rows] == [1, 2, 3, 4, 5]
+    b = d["parameters"]["b"]["value"]
+    for r in rows:
+        assert r["status"] == "ok"
+        assert abs(r["b"] - b) < 4 * r["b_std"] + 1e-4 * b
+    assert all(rows[i]["end_time_s"] < rows[i + 1]["start_time_s"] for i in range(4))
+    assert (out / "fit_per_dive.csv").exists() and (out / "fit_per_dive_b.png").exists()

@@ -370,3 +370,23 @@ def plot_validation_speed(axes, time_s: np.ndarray, dvl: np.ndarray, eq15: np.nd
     ax2.set_ylabel("estimated speed [m/s]")
     ax2.legend(loc="upper left", fontsize="small", markerscale=5)
     return axes
+
+
+def plot_per_dive(ax, res, name: str):
+    """One fitted parameter against the dive number with its standard error (the per-dive
+    calibration's trend); dives whose fit is not ok are hollow. Returns ``ax``."""
+    rows = [r for r in res.rows if name in r]
+    d = np.array([r["dive"] for r in rows], float)
+    v = np.array([r[name] for r in rows], float)
+    e = np.array([r[name + "_std"] for r in rows], float)
+    ok = np.array([r["status"] == "ok" for r in rows], bool)
+    ax.errorbar(d[ok], v[ok], yerr=np.where(np.isfinite(e[ok]), e[ok], 0.0), fmt="o",
+                ms=4, capsize=2, label="fit ok (+- 1 std error)")
+    if (~ok).any():
+        ax.plot(d[~ok], v[~ok], "o", mfc="none", color="C3", label="fit not ok")
+    from matplotlib.ticker import MaxNLocator
+
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
+    unit = res.to_dict()["units"].get(name, "-")
+    return _dress(ax, "dive", f"{name} [{unit}]", f"{name} per dive", legend=True,
+                  fontsize="small")

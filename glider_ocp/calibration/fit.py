@@ -52,6 +52,7 @@ Exclusion rules (``used`` flag); a sample is used when all hold:
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from collections.abc import Mapping, Sequence
@@ -680,6 +681,8 @@ class FitResult:
     record: dict = field(default_factory=dict)
     density: np.ndarray | None = None
     dive: np.ndarray | None = None
+    #: the per-dive calibrations, when asked (:func:`calibrate_per_dive`)
+    per_dive: PerDiveResult | None = None
 
     @property
     def ok(self) -> bool:
@@ -1006,3 +1009,71 @@ def check_engine_units(rec: FlightRecord, model: GliderModel) -> None:
                          f"{model.vehicle.name}: it looks like {likely}, or the record is of "
                          "another vehicle", field="data")
 
+
+
+@dataclass
+class PerDiveResult:
+    """One calibration per dive (:func:`calibrate_per_dive`): the trend of the drag and the
+    trim over a deployment, as pilots track biofouling and ballast changes.
+
+    ``rows``: per dive, ``dive``, ``start_time_s``, ``end_time_s``, ``status``, ``message``,
+    ``n_samples_used``, each fitted parameter's value and ``<name>_std`` (SI, the units of
+    :data:`FIT_VARS`), ``rms_w_mps`` and ``rms_speed_mps``.
+    """
+
+    names: list[str]
+    rows: list[dict]
+
+    @property
+    def ok(self) -> bool:
+        return any(r["status"] == "ok" for r in self.rows)
+
+    @property
+    def status(self) -> str:
+        return "ok" if self.ok else "undetermined"
+
+    def to_dict(self) -> dict[str, object]:
+        return {"parameters": self.names,
+                "units": {n: FIT_VARS[n].unit for n in self.names}, "dives": self.rows}
+
+    def columns(self) -> dict[str, list]:
+        keys = ["dive", "start_time_s", "end_time_s", "status", "n_samples_used",
+                *[k for n in self.names for k in (n, n + "_std")], "rms_w_mps", "rms_speed_mps"]
+        return {k: [r.get(k, math.nan) for r in self.rows] for k in keys}
+
+
+#: Most dives one per-dive calibration takes.
+MAX_DIVES = 10000
+
+
+def calibrate_per_dive(rec: FlightRecord, model: GliderModel, fit=None, family=None,
+                       use_speed: bool = True, rules: UsageRules | None = None
+                       ) -> PerDiveResult:
+    """:func:`calibrate` on each dive of the record alone (its samples only; the kernel is
+    built once). A dive the fit cannot use is a row with its status and message, not an
+    error."""
+    dives = np.unique(rec.dive[rec.valid]) if rec.dive is not None else np.array([1])
+    if dives.size > MAX_DIVES:
+        raise InputError(f"data {rec.source}: {dives.size} dives; a per-dive calibration "
+                         f"takes at most {MAX_DIVES}", field="data")
+    names = parse_fit_names(fit, FlightModel(model, family).family)
+    rows = []
+    for d in dives:
+        sel = rec.valid & (rec.dive == d)
+        t = rec.time[sel]
+        row: dict[str, object] = {"dive": int(d), "start_time_s": float(t[0]),
+                                  "end_time_s": float(t[-1])}
+        try:
+            res = calibrate(dataclasses.replace(rec, valid=sel), model, names, family,
+                            use_speed, rules=rules)
+        except (InputError, InfeasibleError) as exc:
+            row.update(status="undetermined", message=str(exc), n_samples_used=0)
+            rows.append(row)
+            continue
+        row.update(status=res.status, message="" if res.ok else res.message,
+                   n_samples_used=int(res.used.sum()), rms_w_mps=res.rms_w,
+                   rms_speed_mps=res.rms_speed)
+        for n, v, s in zip(res.names, res.values, res.std_errors, strict=True):
+            row[n], row[n + "_std"] = float(v), float(s)
+        rows.append(row)
+    return PerDiveResult(names, rows)

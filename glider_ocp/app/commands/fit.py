@@ -11,13 +11,13 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from ...calibration import FitResult, FlightRecord, calibrate
+from ...calibration import FitResult, FlightRecord, calibrate, calibrate_per_dive
 from ...calibration.formats import read_record
 from ...calibration.vehicles import vehicle_from_record
 from ...model import GliderModel
 from ...vehicle import FAMILIES, load_vehicle
 from ..files import prepare_out, save_figure, write_csv
-from ..plots import new_axes, plot_depth_rate, plot_fit_speed, plot_speed_scatter
+from ..plots import new_axes, plot_depth_rate, plot_fit_speed, plot_per_dive, plot_speed_scatter
 from .common import deliver, finite
 
 NAME = "fit"
@@ -66,14 +66,24 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "mass [kg] (default: parasitic drag and volume_offset)")
     parser.add_argument("--depth-rate-only", action="store_true",
                         help="fit the depth rate only, even when a measured speed is present")
+    parser.add_argument("--per-dive", action="store_true",
+                        help="also calibrate each dive alone: JSON per_dive, and with --out "
+                             "fit_per_dive.csv and one fit_per_dive_NAME.png per parameter "
+                             "(the drag and trim trend over a deployment; default off)")
 
 
 def run(args: argparse.Namespace) -> dict:
     """``glider-ocp fit``: the FitResult's dict; CSV and PNGs into ``args.out`` if given."""
     model, rec = load_inputs(args)
-    res = calibrate(rec, model, args.fit, getattr(args, "family", None),
-                    use_speed=not getattr(args, "depth_rate_only", False))
-    return deliver(res, args, write_outputs)  # an undetermined fit: exit 3, its reasons
+    family, use_speed = getattr(args, "family", None), not getattr(args, "depth_rate_only",
+                                                                   False)
+    res = calibrate(rec, model, args.fit, family, use_speed=use_speed)
+    if not getattr(args, "per_dive", False):
+        return deliver(res, args, write_outputs)  # an undetermined fit: exit 3, its reasons
+    res.per_dive = calibrate_per_dive(rec, model, args.fit, family, use_speed)
+    out = deliver(res, args, write_outputs)
+    out["per_dive"] = res.per_dive.to_dict()
+    return out
 
 
 def write_outputs(res: FitResult, out: Path) -> list[Path]:
@@ -87,4 +97,13 @@ def write_outputs(res: FitResult, out: Path) -> list[Path]:
         fn(ax, res)
         files.append(out / name)
         save_figure(fig, files[-1], dpi=100)
+    per = getattr(res, "per_dive", None)
+    if per is not None:
+        files.append(out / "fit_per_dive.csv")
+        write_csv(files[-1], per.columns())
+        for name in per.names:
+            fig, ax = new_axes(size=(8, 3.5))
+            plot_per_dive(ax, per, name)
+            files.append(out / f"fit_per_dive_{name}.png")
+            save_figure(fig, files[-1], dpi=100)
     return files
