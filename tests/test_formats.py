@@ -278,3 +278,29 @@ def test_per_dive_calibration_tracks_each_dive(tmp_path, capsys):
         assert abs(r["b"] - b) < 4 * r["b_std"] + 1e-4 * b
     assert all(rows[i]["end_time_s"] < rows[i + 1]["start_time_s"] for i in range(4))
     assert (out / "fit_per_dive.csv").exists() and (out / "fit_per_dive_b.png").exists()
+
+
+def test_speed_in_og1_names_and_the_dynamic_estimate_on_sparse_samples(tmp_path, capsys):
+    """`speed --format og1` writes speed.nc with GLIDE_SPEED, GLIDE_ANGLE,
+    GLIDER_VERT_VELO_MODEL and VERT_CURR_MODEL, units and the calibration in the attributes.
+    On the SG005 dives the vertical water velocity it implies is centimetres per second (as
+    the ocean's is), and the dynamic estimate, integrated over the basestation's 5-20 s
+    samples, stays within 0.03 m/s of the basestation's own speed (its RK4 steps diverged to
+    11 m/s before they were sized to the sampling)."""
+    from glider_ocp.app.cli import main
+
+    out = tmp_path / "s"
+    assert main(["--json", "speed", "--data", str(SG / "p*.nc"), "--method", "dynamic",
+                 "--format", "og1", "--out", str(out)]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert d["rms_vs_measured_mps"]["dynamic"] < 0.03
+    with xr.open_dataset(out / "speed.nc", decode_times=False) as ds:
+        for name, unit in (("GLIDE_SPEED", "m s-1"), ("GLIDE_ANGLE", "degrees"),
+                           ("GLIDER_VERT_VELO_MODEL", "m s-1"), ("VERT_CURR_MODEL", "m s-1")):
+            assert ds[name].attrs["units"] == unit
+        assert ds.attrs["calibration_family"] == "seaglider"
+        angle, w = ds["GLIDE_ANGLE"].values, ds["GLIDER_VERT_VELO_MODEL"].values
+        vc = ds["VERT_CURR_MODEL"].values
+    fly = np.isfinite(angle) & np.isfinite(w) & (np.abs(angle) > 10)
+    assert np.all(np.sign(w[fly]) == np.sign(angle[fly]))  # positive up, like the angle
+    assert np.nanmedian(np.abs(vc[fly])) < 0.02

@@ -250,6 +250,24 @@ def write_csv(path: Path, columns: Mapping[str, Sequence]) -> None:
     write_text(path, text + "\n")
 
 
+def write_netcdf(path: Path, variables: Mapping[str, tuple], attrs: Mapping[str, object],
+                 dim: str = "N_MEASUREMENTS") -> None:
+    """A netCDF file of 1-D variables (name -> (values, attributes)) on one dimension, with
+    global attributes (strings, numbers), written atomically (xarray + netCDF4: the data
+    extra)."""
+    try:
+        import xarray as xr
+    except ImportError:
+        from ..errors import InputError
+
+        raise InputError("format og1: writing netCDF needs the data extra: "
+                         "pip install 'glider-ocp[data]'", field="format") from None
+    ds = xr.Dataset({k: (dim, np.asarray(v, float), dict(a)) for k, (v, a) in variables.items()},
+                    attrs={k: (v if isinstance(v, int | float) else str(v))
+                           for k, v in attrs.items()})
+    atomic_write(Path(path), lambda tmp: ds.to_netcdf(tmp, format="NETCDF4"))
+
+
 def save_figure(fig, path: Path, dpi: int = 110) -> None:
     """A matplotlib figure as PNG (laid out tight), written atomically, then closed."""
     import matplotlib.pyplot as plt

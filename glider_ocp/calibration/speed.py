@@ -27,6 +27,7 @@ through those samples, so that the flying samples keep their values.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -39,7 +40,7 @@ from ..errors import InputError
 from ..integrators import rk4_step, run, simulator
 from ..model import GliderModel
 from ..units import deg_to_rad, rad_to_deg
-from .fit import FlightModel, check_engine_units, temperature_change
+from .fit import FAMILY_PARAMS, FlightModel, check_engine_units, temperature_change
 from .records import FlightRecord
 
 #: The speed estimates, in the order of the module notes.
@@ -78,6 +79,13 @@ class SpeedResult:
     aoa_steady: np.ndarray
     measured: np.ndarray | None
     method: str = "steady"
+    #: the record's pitch [rad], depth rate [m/s, down +], pressure [Pa] and source, and the
+    #: model (vehicle, family, coefficients) the estimates used, for the OG1 output
+    pitch: np.ndarray | None = None
+    depth_rate: np.ndarray | None = None
+    pressure: np.ndarray | None = None
+    source: str = ""
+    calibration: dict = dataclasses.field(default_factory=dict)
 
     @property
     def message(self) -> str:
@@ -121,6 +129,40 @@ class SpeedResult:
             out["rms_vs_measured_mps"] = {k: rms(v, self.measured) for k, v in est.items()}
         return out
 
+    def og1_variables(self) -> dict[str, tuple[np.ndarray, dict]]:
+        """The estimates in the OceanGliders OG1.0 names: variable -> (values, attributes).
+
+        ``GLIDE_SPEED`` the chosen estimate [m/s]; ``GLIDE_ANGLE`` [degrees] the path angle
+        pitch - alpha (alpha of the steady balance; 0 for eq15, which assumes it);
+        ``GLIDER_VERT_VELO_MODEL`` = GLIDE_SPEED sin(GLIDE_ANGLE) [m/s, positive up];
+        ``VERT_CURR_MODEL`` the measured vertical velocity (minus the depth rate) less the
+        model's [m/s, positive up]; ``TIME`` [s since 1970] and ``PRES`` [dbar] of the record.
+        """
+        est = {"eq15": self.eq15, "steady": self.steady, "dynamic": self.dynamic}[self.method]
+        alpha = np.zeros_like(est) if self.method == "eq15" else self.aoa_steady
+        angle = self.pitch - alpha
+        w_model = est * np.sin(angle)
+        w_meas = -self.depth_rate
+        how = f"glider_ocp speed --method {self.method}"
+        return {
+            "TIME": (self.time, {"units": "seconds since 1970-01-01T00:00:00Z",
+                                 "standard_name": "time", "long_name": "time of measurement"}),
+            "PRES": (self.pressure / 1e4, {"units": "dbar", "standard_name":
+                                           "sea_water_pressure"}),
+            "GLIDE_SPEED": (est, {"units": "m s-1", "long_name": "glider speed through water",
+                                  "comment": how}),
+            "GLIDE_ANGLE": (np.degrees(angle), {"units": "degrees", "long_name":
+                                                "glide path angle, pitch less angle of attack "
+                                                "(negative diving)", "comment": how}),
+            "GLIDER_VERT_VELO_MODEL": (w_model, {"units": "m s-1", "positive": "up",
+                                                 "long_name": "vertical velocity of the glider "
+                                                 "from the flight model", "comment": how}),
+            "VERT_CURR_MODEL": (w_meas - w_model, {"units": "m s-1", "positive": "up",
+                                                   "long_name": "vertical water velocity: "
+                                                   "measured less modelled vertical velocity",
+                                                   "comment": how}),
+        }
+
     def columns(self) -> dict[str, np.ndarray]:
         """The CSV columns (speed.csv): time_s, each estimate, their differences and the
         measured speed [m/s], the steady angle of attack [deg]."""
@@ -138,13 +180,22 @@ class SpeedResult:
 MAX_PLAUSIBLE_SPEED = 5.0
 
 
-def dynamic_speed(fm: FlightModel, time_s, theta, F, rho, v0=(0.0, 0.0), substeps: int = 2
-                  ) -> tuple[np.ndarray, np.ndarray]:
+#: Longest RK4 step [s] of the dynamic estimate: the speed's time constant m / (2 K_D0 V)
+#: is about 10 s for a 50 kg glider at 0.3 m/s, and RK4 is stable and accurate well below.
+MAX_RK4_STEP = 0.5
+#: Longest sample interval integrated [s]; a longer gap is held as this long.
+MAX_INTERVAL = 10.0
+
+
+def dynamic_speed(fm: FlightModel, time_s, theta, F, rho, v0=(0.0, 0.0),
+                  substeps: int | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Earth-frame velocity (u, w_up) [m/s] at the samples, by RK4 over the record.
 
     ``time_s`` [s], ``theta`` [rad], the net buoyancy ``F`` [N] and ``rho`` [kg/m^3] per
-    sample, held from each sample to the next (steps of at most 10 s); ``v0`` the velocity
-    at the first sample; ``substeps`` RK4 steps per sample interval (module notes). The
+    sample, held from each sample to the next (intervals of at most :data:`MAX_INTERVAL`);
+    ``v0`` the velocity at the first sample; ``substeps`` RK4 steps per sample interval
+    (default: enough for steps of at most :data:`MAX_RK4_STEP` over 95 % of the intervals:
+    2 on a 1 Hz record, about 40 on a basestation file's 5-20 s samples, where 2 diverged). The
     step h of each interval is a control, entering as a time scale (RK4 over unit time of
     h f is RK4 over h of f), so that one :func:`~glider_ocp.integrators.rk4_step` serves
     every interval; the parameters are m, m_f1, m_f3 [kg] and the stall angle [rad].
@@ -174,10 +225,13 @@ def dynamic_speed(fm: FlightModel, time_s, theta, F, rho, v0=(0.0, 0.0), substep
         return ca.solve(M, f)
 
     scaled = ca.Function("dyn_rhs", [x, u, c], [h * rhs(x)])
-    step = rk4_step(scaled, 1.0, substeps)
     n = time_s.size
     dts = np.diff(time_s, append=time_s[-1])
-    dts = np.clip(dts, 0.0, 10.0)
+    dts = np.clip(dts, 0.0, MAX_INTERVAL)
+    if substeps is None:  # RK4 steps of at most MAX_RK4_STEP over the usual interval
+        usual = float(np.percentile(dts[dts > 0], 95)) if np.any(dts > 0) else 1.0
+        substeps = max(2, math.ceil(usual / MAX_RK4_STEP - 1e-9))
+    step = rk4_step(scaled, 1.0, substeps)
     traj = run(simulator(step, n), np.asarray(v0, float), np.vstack([theta, F, rho, dts]),
                np.array(consts))
     return traj[0, :-1], traj[1, :-1]
@@ -204,7 +258,9 @@ def reconstruct_speed(rec: FlightRecord, model: GliderModel, family: str | None 
                              "so only eq15 can be reconstructed; give --method eq15",
                              field="method")
         nan = np.full(n, np.nan)
-        return SpeedResult(rec.time, U15, nan, nan.copy(), nan.copy(), meas, method)
+        return SpeedResult(rec.time, U15, nan, nan.copy(), nan.copy(), meas, method,
+                           rec.pitch, w, rec.pressure, rec.source,
+                           {"vehicle": model.vehicle.name})
     if method != "eq15":  # the steady and dynamic estimates read the buoyancy change
         check_engine_units(rec, model)
     fm = FlightModel(model, family, values)
@@ -225,4 +281,8 @@ def reconstruct_speed(rec: FlightRecord, model: GliderModel, family: str | None 
     # at the surface and not flying: the surface holds the glider, the integration does not
     # know it (module notes)
     Vd[(rec.depth < surface_depth) & ~np.isfinite(Vs)] = np.nan
-    return SpeedResult(rec.time, U15, Vs, Vd, As, meas, method)
+    cal = {"vehicle": model.vehicle.name, "family": fm.family,
+           **{k: float(fm.values[k]) for k in FAMILY_PARAMS[fm.family]},
+           "volume_offset_m3": float(fm.values.get("volume_offset", 0.0))}
+    return SpeedResult(rec.time, U15, Vs, Vd, As, meas, method, rec.pitch, w, rec.pressure,
+                       rec.source, cal)
