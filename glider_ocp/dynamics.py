@@ -91,7 +91,9 @@ RIGID_6DOF = VarSet([
 #: Outputs of :attr:`GliderDynamics.outputs`, in order, SI.
 OUTPUTS = VarSet([
     Var("speed", "m/s"), Var("horizontal_speed", "m/s"), Var("depth_rate", "m/s"),
-    Var("alpha", "rad"), Var("beta", "rad"), Var("m0", "kg"), Var("pump_flow", "m^3/s"),
+    Var("alpha", "rad"), Var("beta", "rad"),
+    Var("m0", "kg", description="the vehicle's weight in water m - rho(z) V, positive heavy"),
+    Var("pump_flow", "m^3/s"),
     Var("pump_power", "W"), Var("sat_rp1", "-"), Var("sat_ballast", "-"),
     Var("sat_rudder", "-"), Var("sat_rp1_rate", "-"), Var("sat_ballast_rate", "-"),
     Var("sat_rudder_rate", "-"), Var("lift", "N"), Var("drag", "N"),
@@ -206,6 +208,16 @@ class GliderDynamics:
         self.params = model.params
 
     # -- rigid body ------------------------------------------------------------------------
+    def _in_water(self, p, depth):
+        """The parameters with ``rho`` the water's density at the depth
+        (:meth:`GliderModel.water_density`: the profile's, else the file's); the hull's
+        trim volume m / rho keeps the reference density."""
+        if self.model.density is None:
+            return p
+        pw = SimpleNamespace(**vars(p))
+        pw.rho = self.model.water_density(p, depth)
+        return pw
+
     def _hydro(self, p, u, v, w, q):
         vxz = ca.sqrt(u**2 + w**2 + EPS_V**2)
         V = ca.sqrt(u**2 + v**2 + w**2 + EPS_V**2)
@@ -218,18 +230,19 @@ class GliderDynamics:
         """Scalar Leonard-Graver form in the vertical plane (see the module docstring)."""
         mp = mass_properties(p, a.rp1, a.dV, s.z, self.model.vehicle.buoyancy_law)
         lat = lateral_coefficients(p)
-        h = self._hydro(p, s.u, 0.0, s.w, s.q)
+        pw = self._in_water(p, s.z)
+        h = self._hydro(pw, s.u, 0.0, s.w, s.q)
         m, g = mp.m, p.g
         m1, m3 = m + p.added_mass_x, m + p.added_mass_z
         j2 = mp.iyy + p.added_inertia_yy
         ct, st = ca.cos(s.theta), ca.sin(s.theta)
         sig = submerged_fraction(p, s.z)
-        wnet = -net_buoyancy(sig * p.rho, mp.volume, m, g)  # net weight [N], = m0 g below 5 d
+        wnet = -net_buoyancy(sig * pw.rho, mp.volume, m, g)  # net weight [N], = m0 g below 5 d
         f1 = -h.D * s.u / h.V + h.L * h.sa - wnet * st
         f3 = -h.D * s.w / h.V - h.L * h.ca + wnet * ct
         t2 = (h.M + lat.M_qq * ca.fabs(s.q) * s.q
               + m * g * (-mp.zg * st - mp.xg * ct)
-              + sig * p.rho * g * a.dV * p.bladder_x * ct)
+              + sig * pw.rho * g * a.dV * p.bladder_x * ct)
         P1 = m1 * s.u + m * mp.zg * s.q
         P3 = m3 * s.w - m * mp.xg * s.q
         rhs = ca.vertcat(-P3 * s.q + f1, P1 * s.q + f3, P3 * s.u - P1 * s.w + t2)
@@ -244,7 +257,8 @@ class GliderDynamics:
         """Kirchhoff form with the full 6x6 mass matrix (see the module docstring)."""
         mp = mass_properties(p, a.rp1, a.dV, s.z, self.model.vehicle.buoyancy_law)
         lat = lateral_coefficients(p)
-        h = self._hydro(p, s.u, s.v, s.w, s.q)
+        pw = self._in_water(p, s.z)
+        h = self._hydro(pw, s.u, s.v, s.w, s.q)
         m, g = mp.m, p.g
         vel = ca.vertcat(s.u, s.v, s.w)
         om = ca.vertcat(s.p, s.q, s.r)
@@ -254,9 +268,9 @@ class GliderDynamics:
         kb = ca.vertcat(-sth, cth * sph, cth * cph)
         sig = submerged_fraction(p, s.z)
         # gravity and buoyancy
-        f_gb = -net_buoyancy(sig * p.rho, mp.volume, m, g) * kb
+        f_gb = -net_buoyancy(sig * pw.rho, mp.volume, m, g) * kb
         rb = ca.vertcat(p.bladder_x, 0, 0)
-        t_gb = ca.cross(mp.rg, m * g * kb) + ca.cross(rb, -sig * p.rho * g * a.dV * kb)
+        t_gb = ca.cross(mp.rg, m * g * kb) + ca.cross(rb, -sig * pw.rho * g * a.dV * kb)
         # wind-frame forces of the shared model, plus the derived lateral terms
         f_h = -h.D * vel / h.V + h.L * ca.vertcat(h.sa, 0, -h.ca)
         v_fin = s.v + lat.x_fin * s.r
@@ -306,8 +320,12 @@ class GliderDynamics:
         else:
             hs = ca.sqrt(rates["x"] ** 2 + rates["y"] ** 2)
         out = dict(aout)
+        # the whole vehicle's weight in water [kg], positive heavy: m - rho(z) V(z, dV)
+        # (= -rho dV for a rigid hull in water of the reference density)
+        mp = mass_properties(p, x.rp1, x.dV, x.z, self.model.vehicle.buoyancy_law)
+        m0 = mp.m - self.model.water_density(p, x.z) * mp.volume
         out.update({"speed": h.V, "horizontal_speed": hs, "depth_rate": rates["z"],
-                    "alpha": h.alpha, "beta": h.beta, "m0": -p.rho * x.dV,
+                    "alpha": h.alpha, "beta": h.beta, "m0": m0,
                     "lift": h.L, "drag": h.D})
         return xdot, OUTPUTS.stack(out)
 

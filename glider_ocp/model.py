@@ -17,6 +17,7 @@ import numpy as np
 
 from .errors import InputError
 from .hydro import QUADRATIC_NAMES, HydroModel, estimate_added_mass, quadratic_equivalent
+from .seawater import DensityProfile
 from .variables import Var, VarSet
 from .vehicle import FIELDS, Vehicle
 
@@ -79,10 +80,14 @@ class GliderModel:
         Their values, in the order of ``params``.
     sources : dict
         ``"file"`` or ``"derived"`` for each parameter.
+    density : DensityProfile or None
+        The ocean's in-situ density against depth (:class:`glider_ocp.seawater.DensityProfile`);
+        None for the vehicle file's constant ``rho`` (:meth:`water_density`).
     """
 
-    def __init__(self, vehicle: Vehicle):
+    def __init__(self, vehicle: Vehicle, density: DensityProfile | None = None):
         self.vehicle = vehicle
+        self.density = density
         self.hydro = HydroModel(vehicle.family)
         values = dict(vehicle.si)
         self.sources = {k: "file" for k in values}
@@ -100,6 +105,19 @@ class GliderModel:
         self.params = VarSet(Var(k, units.get(k, "-"), scale=abs(v) if v else 1.0)
                              for k, v in values.items())
         self.p0 = self.params.pack(values)
+
+    def water_density(self, p, depth):
+        """In-situ density [kg/m^3] at depth [m]: the profile's rho(z) when the model has
+        one, else the parameter ``rho`` (the trim's reference density either way: the hull
+        is neutral at dV = 0 in water of ``rho``)."""
+        return p.rho if self.density is None else self.density(depth)
+
+    @property
+    def structure_key(self) -> tuple:
+        """What, besides the parameter values, a built Function of this model depends on:
+        the family, the buoyancy law and the density profile (for caches)."""
+        return (self.vehicle.family, self.vehicle.buoyancy_law,
+                None if self.density is None else self.density.key)
 
     @property
     def values(self) -> dict[str, float]:

@@ -16,6 +16,7 @@ pressure in Pa, conductivity in S/m); the dbar and mS/cm of gsw stay inside this
 
 from __future__ import annotations
 
+import casadi as ca
 import numpy as np
 
 from .units import pa_to_dbar
@@ -68,3 +69,58 @@ def insitu_density(temperature_c, salinity_psu, pressure_pa, longitude_deg=None,
     ct = gsw.CT_from_t(sa, t, p)
     p_eval = p if reference_pressure_pa is None else pa_to_dbar(reference_pressure_pa)
     return np.asarray(gsw.rho(sa, ct, p_eval), dtype=float)
+
+
+#: Most depth levels a density profile keeps (a CTD cast binned to 1 m over 11 km is 11000).
+MAX_LEVELS = 20000
+
+
+class DensityProfile:
+    """In-situ density against depth, rho(z) [kg/m^3], for the model.
+
+    Linear between the levels, held constant above the first and below the last; as a
+    CasADi expression of a symbolic or numeric depth (:meth:`__call__`), so that the steady
+    glide at a depth, both dynamics, the simulation and the cycle OCP (and generated C) see
+    the same profile.
+
+    Parameters
+    ----------
+    depth_m, density_kgm3 : array
+        Levels [m] (any order, repeated depths averaged) and their densities [kg/m^3].
+    source : str
+        Where it comes from, for the JSON.
+    """
+
+    def __init__(self, depth_m, density_kgm3, source: str = ""):
+        z = np.asarray(depth_m, dtype=float).ravel()
+        r = np.asarray(density_kgm3, dtype=float).ravel()
+        ok = np.isfinite(z) & np.isfinite(r)
+        z, r = z[ok], r[ok]
+        if z.size < 2 or np.ptp(z) <= 0:
+            raise ValueError("a density profile needs at least two distinct depths")
+        if np.any((r < 900.0) | (r > 1100.0)):
+            raise ValueError(f"density {r[(r < 900) | (r > 1100)][0]:g} kg/m^3 outside "
+                             "[900, 1100]")
+        zs, inv = np.unique(z, return_inverse=True)
+        rs = np.bincount(inv, weights=r) / np.bincount(inv)
+        if zs.size > MAX_LEVELS:
+            raise ValueError(f"{zs.size} depth levels; at most {MAX_LEVELS}")
+        self.depth, self.density, self.source = zs, rs, source
+        self._f = ca.interpolant("rho_of_z", "linear", [zs.tolist()], rs.tolist())
+
+    @property
+    def key(self) -> tuple:
+        """Identity of the profile's data (for caches of functions built on it)."""
+        return ("profile", hash(self.depth.tobytes()), hash(self.density.tobytes()))
+
+    def __call__(self, depth):
+        """rho(z) [kg/m^3] at depth z [m] (CasADi expression, or a float for a number)."""
+        z = ca.fmin(ca.fmax(depth, float(self.depth[0])), float(self.depth[-1]))
+        out = self._f(z)
+        return float(out) if isinstance(depth, int | float) else out
+
+    def summary(self) -> dict[str, object]:
+        """The profile for the JSON: source, depth range [m], density range [kg/m^3]."""
+        return {"source": self.source, "levels": int(self.depth.size),
+                "depth_range_m": [float(self.depth[0]), float(self.depth[-1])],
+                "density_range_kgm3": [float(self.density.min()), float(self.density.max())]}

@@ -267,7 +267,7 @@ _CACHE: dict[tuple, tuple[ca.Function, ca.Function, ca.Function]] = {}
 
 def _functions(dyn: GliderDynamics, dt: float, chunk: int, jit: bool):
     """(chunk simulator, commands Function, outputs Function), cached by structure."""
-    key = (dyn.model.hydro.family, tuple(dyn.params.names), dyn.dof, dt, chunk,
+    key = (dyn.model.structure_key, tuple(dyn.params.names), dyn.dof, dt, chunk,
            dyn.actuators, jit)
     if key not in _CACHE:
         step = closed_loop_step(dyn, dt)

@@ -338,3 +338,29 @@ def stability_margins(model: GliderModel, steady, p: np.ndarray | None = None
         "authority": {"dive": pitch_authority(model, steady, 1.0, pv),
                       "climb": pitch_authority(model, steady, -1.0, pv)},
     }
+
+
+def at_depth(model: GliderModel, p: np.ndarray, depth: float) -> tuple[np.ndarray, float]:
+    """The steady glide's parameters at a depth [m] of the model's ocean, and the hull's
+    weight in water there [kg, positive heavy].
+
+    In water of rho(z) (:meth:`GliderModel.water_density`) at the hydrostatic pressure, the
+    hull trimmed neutral at dV = 0 in water of ``rho`` weighs dm = m - rho(z) V_h(z)
+    (:func:`displaced_volume`, the vehicle's law, the engine at neutral): the net weight is
+    the engine's ballast plus dm, and the engine's neutral moves by -dm / rho(z) in its
+    swing. Returns the parameter vector with ``rho`` = rho(z) and ``neutral_offset`` moved
+    by that, so that the steady glide's net-buoyancy bounds are the engine's at that depth,
+    and dm (the glide's ``m0`` is then the engine's ballast + dm; dm acts at the centre of
+    buoyancy, not at the bladder: a stated simplification of the pitch moment).
+    """
+    pv = np.asarray(p, dtype=float)
+    pn = model.numeric(pv)
+    rho_z = float(model.water_density(pn, float(depth)))
+    P = float(hydrostatic_pressure(pn.rho, pn.g, float(depth)))
+    vh = float(displaced_volume(pn.mass / pn.rho, 0.0, P, pn.hull_compressibility,
+                                law=model.vehicle.buoyancy_law))
+    dm = pn.mass - rho_z * vh
+    q = pv.copy()
+    q[model.params.index("rho")] = rho_z
+    q[model.params.index("neutral_offset")] = pn.neutral_offset - dm / rho_z
+    return q, dm

@@ -65,5 +65,28 @@ def deliver(result, args: argparse.Namespace,
 
 
 def model_of(args: argparse.Namespace) -> GliderModel:
-    """The model of ``--vehicle`` (the default vehicle when it is not given)."""
-    return GliderModel(load_vehicle(getattr(args, "vehicle", None) or DEFAULT_VEHICLE))
+    """The model of ``--vehicle`` (the default vehicle when it is not given), in the
+    stratified ocean of ``--ctd`` where the command has that option."""
+    density = None
+    if getattr(args, "ctd", None):
+        from ...calibration.formats import read_ctd
+
+        density = read_ctd(args.ctd)
+    return GliderModel(load_vehicle(getattr(args, "vehicle", None) or DEFAULT_VEHICLE),
+                       density=density)
+
+
+def add_ctd(p: argparse.ArgumentParser) -> None:
+    """``--ctd FILE``: the ocean's density profile for the model."""
+    p.add_argument("--ctd", default=None, metavar="FILE",
+                   help="density profile rho(z): a CSV with pressure_dbar or depth_m and "
+                        "density_kgm3 or temperature_c + salinity_psu (TEOS-10), or any "
+                        "flight-data file (its CTD, median per 1 m); default: the vehicle "
+                        "file's constant rho")
+
+
+def with_profile(out: dict, model: GliderModel) -> dict:
+    """A command's JSON with the density profile it used (``density_profile``)."""
+    if model.density is not None:
+        out["density_profile"] = model.density.summary()
+    return out

@@ -24,7 +24,7 @@ from ...ocp.strategy import ENERGY_BUDGET, ENERGY_SPEED_FRACTION, RANGE_REFUSAL
 from ...units import kn_to_mps
 from ..files import prepare_out, save_figure, write_csv
 from ..plots import new_axes, plot_pitch_schedule, plot_schedule
-from .common import finite, model_of
+from .common import add_ctd, finite, model_of, with_profile
 
 NAME = "optimize"
 HELP = "optimal ballast and pitch schedules over cycles"
@@ -51,6 +51,7 @@ def add_optimize_arguments(parser: argparse.ArgumentParser,
                             help="sizing: hold the target speed at every node of the straight "
                                  "legs (the middle half of the depth band), or only on their "
                                  "mean (default legs)")
+        add_ctd(parser)
     parser.add_argument("--objective", choices=("speed", "energy", "range"), default="speed",
                         help="for --problem cycle (default speed)")
     parser.add_argument("--depth", type=finite("--depth"), default=250.0,
@@ -148,4 +149,4 @@ def run(args: argparse.Namespace, policy: RefinementPolicy | None = None) -> dic
         save_figure(fig, args.out / "schedule_pitch.png")
         out["files"] = [str(args.out / n) for n in ("schedule.csv", "schedule.png",
                                                     "schedule_pitch.png")]
-    return out
+    return with_profile(out, model)

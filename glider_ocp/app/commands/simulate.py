@@ -9,10 +9,9 @@ from pathlib import Path
 
 from ...errors import InfeasibleError
 from ...simulation import ControllerConfig, SimulationResult, simulate
-from ...vehicle import load_vehicle
 from ..files import prepare_out, save_figure, write_csv
 from ..plots import new_axes, plot_depth, plot_engine, plot_pitch, plot_speed
-from .common import deliver, finite
+from .common import add_ctd, deliver, finite, model_of, with_profile
 
 NAME = "simulate"
 HELP = "simulate dive-climb cycles"
@@ -44,6 +43,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         default=d.abort_margin,
                         help="emergency climb this far above the depth rating [m] (default "
                              f"{d.abort_margin:g})")
+    add_ctd(parser)
 
 
 def run(args: argparse.Namespace) -> dict:
@@ -56,16 +56,19 @@ def run(args: argparse.Namespace) -> dict:
                    ki_pitch=getattr(args, "ki_pitch", d.ki_pitch),
                    lead_factor=getattr(args, "lead_factor", d.lead_factor),
                    abort_margin=getattr(args, "abort_margin", d.abort_margin))
-    veh = load_vehicle(args.vehicle)
-    res = simulate(veh, depth=args.depth, pitch_deg=args.pitch_deg, model=args.model,
+    model = model_of(args)
+    res = simulate(model, depth=args.depth, pitch_deg=args.pitch_deg, model=args.model,
                    cycles=args.cycles, dt=getattr(args, "dt", 0.1), controller=ctrl)
+    if model.density is not None:
+        res.info["density_profile"] = model.density.summary()
     if res.status == "limits_exceeded":
         # exit 3, but the series and plots are written: they show where the limit went
-        out = res.to_dict()
+        out = with_profile(res.to_dict(), model)
         if getattr(args, "out", None) is not None:
             out["files"] = [str(f) for f in write_outputs(res, Path(args.out))]
         raise InfeasibleError(res.message, out, keep_outputs=True)
-    return deliver(res, args, write_outputs)  # "incomplete" (diverged, out of time): exit 3
+    # "incomplete" (diverged, out of time): exit 3
+    return with_profile(deliver(res, args, write_outputs), model)
 
 
 def write_outputs(result: SimulationResult, out: Path) -> list[Path]:
