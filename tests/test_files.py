@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from glider_ocp.app.cli import main
-from glider_ocp.app.files import output_transaction, write_csv, write_json, write_text
+from glider_ocp.app.files import RECORD, output_transaction, write_csv, write_json, write_text
 from glider_ocp.errors import InputError
 
 
@@ -41,7 +41,8 @@ def test_unequal_columns_are_refused(tmp_path):
 def test_a_failed_run_leaves_earlier_outputs_byte_identical(tmp_path):
     out = tmp_path / "out"
     out.mkdir()
-    (out / "a.csv").write_text("old a\n")
+    with output_transaction(out):  # an earlier run's output
+        write_text(out / "a.csv", "old a\n")
     (out / "user.txt").write_text("mine\n")
     before = {p.name: p.read_bytes() for p in out.iterdir()}
     for exc in (InputError("bad"), KeyboardInterrupt(), RuntimeError("boom")):
@@ -56,7 +57,24 @@ def test_a_failed_run_leaves_earlier_outputs_byte_identical(tmp_path):
         assert (out / "a.csv").read_text() == "old a\n"  # not before the run ends
     assert (out / "a.csv").read_text() == "x\n1\n" and (out / "sub" / "c.txt").exists()
     assert (out / "user.txt").read_text() == "mine\n"
-    assert sorted(p.name for p in out.iterdir()) == ["a.csv", "sub", "user.txt"]
+    assert sorted(p.name for p in out.iterdir()) == [RECORD, "a.csv", "sub", "user.txt"]
+
+
+def test_a_file_glider_ocp_did_not_write_is_never_replaced(tmp_path):
+    """A user's file of an output's name: the run is refused (exit 2 naming it) and nothing
+    moves; files an earlier run wrote are replaced (the folder's record says which)."""
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "fit.csv").write_text("my own\n")
+    with pytest.raises(InputError, match=r"fit\.csv exists and was not written by glider-ocp"):
+        with output_transaction(out):
+            write_text(out / "fit.csv", "new\n")
+            write_text(out / "other.csv", "new\n")
+    assert (out / "fit.csv").read_text() == "my own\n" and not (out / "other.csv").exists()
+    for text in ("first\n", "second\n"):
+        with output_transaction(out):
+            write_text(out / "other.csv", text)
+        assert (out / "other.csv").read_text() == text
 
 
 def test_a_failed_run_removes_the_folder_it_created(tmp_path):

@@ -176,7 +176,7 @@ def test_a_failed_run_keeps_the_earlier_outputs_byte_identical(tmp_path, capfd):
     assert main(["polar", "--out", str(out), "--points", "20"]) == 0
     capfd.readouterr()
     first = _snapshot(out)
-    assert len(first) == 4
+    assert len(first) == 5  # the four files and the folder's record of them
     for argv in (["polar", "--out", str(out), "--points", "5"],
                  ["polar", "--out", str(out), "--vehicle", str(tmp_path / "none.toml")],
                  ["report", "--out", str(out), "--vehicle",

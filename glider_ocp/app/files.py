@@ -119,9 +119,34 @@ def output_transaction(out: Path | None, option: str = "--out") -> Iterator[None
         os.close(lock)
 
 
+#: The record, in each output folder, of the files glider-ocp runs wrote there: only those
+#: (and an export's own, :func:`glider_ocp.codegen.owned_files`) are ever replaced.
+RECORD = ".glider-ocp-outputs.json"
+
+
+def _owned(target: Path) -> set[str]:
+    """Files in ``target`` that glider-ocp wrote (its record and an export's manifest)."""
+    from ..codegen import owned_files
+
+    try:
+        names = json.loads((target / RECORD).read_text())
+        names = {n for n in names if isinstance(n, str)} if isinstance(names, list) else set()
+    except (OSError, ValueError):
+        names = set()
+    return names | owned_files(target)
+
+
 def _commit(stage: _Stage, option: str, out: Path) -> None:
-    """Move the staged files into place; nothing moves unless everything can."""
+    """Move the staged files into place; nothing moves unless everything can, and no file
+    glider-ocp did not write is replaced (:data:`RECORD`)."""
     target, tmp = stage.target, stage.tmp
+    owned = _owned(target)
+    for rel in stage.files:
+        dest = target / rel
+        if (dest.exists() or dest.is_symlink()) and not dest.is_dir() \
+                and rel.as_posix() not in owned:
+            raise InputError(f"{option} {out}: {rel.as_posix()} exists and was not written by "
+                             "glider-ocp; move it away or choose another folder")
     # nothing moves unless everything can: a folder where a file goes is refused
     # before the first file lands
     for rel in stage.files:
@@ -131,10 +156,13 @@ def _commit(stage: _Stage, option: str, out: Path) -> None:
             if d.exists() and (d.is_dir() if d == target / rel else not d.is_dir()):
                 raise InputError(f"{option} {out}: {d.relative_to(target)} is in the "
                                  "way of an output; move it away")
+    record = sorted((owned | {rel.as_posix() for rel in stage.files}) - {RECORD})
+    (tmp / RECORD).write_text(json.dumps(record, indent=0))
     for rel in stage.files:
         dest = target / rel
         dest.parent.mkdir(parents=True, exist_ok=True)
         os.replace(tmp / rel, dest)
+    os.replace(tmp / RECORD, target / RECORD)
 
 
 def prepare_out(out: Path | None, option: str = "--out") -> Path | None:
