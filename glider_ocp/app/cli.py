@@ -10,6 +10,7 @@ temporary name (:mod:`glider_ocp.app.files`), so a failed run leaves nothing hal
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import re
 import signal
@@ -23,7 +24,7 @@ from pathlib import Path
 from ..errors import INTERRUPT, GliderError, InfeasibleError, InputError, check_interrupt
 from .commands import command_modules
 from .commands.common import add_common
-from .files import dumps, output_transaction
+from .files import committed, dumps, output_transaction, reset_committed
 
 
 class _Parser(argparse.ArgumentParser):
@@ -115,6 +116,8 @@ _RUNNING = threading.Event()
 
 
 def _on_interrupt(signum, frame) -> None:
+    if committed():  # the run's files are in place: nothing left to interrupt
+        return
     first = not INTERRUPT.is_set()
     INTERRUPT.set()
     if first and _RUNNING.is_set():  # a second Ctrl-C during the unwinding is ignored
@@ -126,10 +129,24 @@ def _interrupted() -> int:
     return 130
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of the ``glider-ocp`` console script; returns the exit status (130 after
-    Ctrl-C, with nothing written)."""
+def console_main() -> int:
+    """The ``glider-ocp`` console script: :func:`main`, then the process ends at once with
+    its status. A Ctrl-C after the run has finished changes nothing: its handler stays to
+    the end, and the interpreter's shutdown (where the default handler would come back and
+    turn a late Ctrl-C into exit 130 after the outputs were written) is skipped."""
+    code = main(restore_signals=False)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    for stream in (sys.stdout, sys.stderr):
+        with contextlib.suppress(Exception):
+            stream.flush()
+    os._exit(code)
+
+
+def main(argv: Sequence[str] | None = None, restore_signals: bool = True) -> int:
+    """The command line; returns the exit status (130 after Ctrl-C, with nothing written;
+    a Ctrl-C once the run's files are in place does not interrupt it)."""
     INTERRUPT.clear()
+    reset_committed()
     main_thread = threading.current_thread() is threading.main_thread()
     old = signal.signal(signal.SIGINT, _on_interrupt) if main_thread else None
     try:
@@ -140,7 +157,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             return _main(argv)
     finally:
         _RUNNING.clear()
-        if main_thread:
+        if main_thread and restore_signals:
             signal.signal(signal.SIGINT, old)
         INTERRUPT.clear()  # the request was this run's
 
@@ -207,7 +224,9 @@ def _main(argv: Sequence[str] | None) -> int:
         return exc.exit_code
     except KeyboardInterrupt:
         _RUNNING.clear()
-        return _interrupted()
+        if not committed():
+            return _interrupted()
+        # a Ctrl-C as the run ended, its files already in place: report the run
     except Exception as exc:
         _RUNNING.clear()
         if INTERRUPT.is_set():  # e.g. CVODES fails when Ctrl-C reaches its right-hand side

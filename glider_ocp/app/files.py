@@ -18,7 +18,9 @@ import json
 import math
 import os
 import shutil
+import signal
 import tempfile
+import threading
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -104,9 +106,9 @@ def output_transaction(out: Path | None, option: str = "--out") -> Iterator[None
             except InfeasibleError as exc:  # exit 3 with its files (keep_outputs)
                 if not exc.keep_outputs:
                     raise
-                _commit(stage, option, out)
+                _commit_whole(stage, option, out)
                 raise
-            _commit(stage, option, out)
+            _commit_whole(stage, option, out)
         finally:
             _STAGE.reset(token)
             shutil.rmtree(tmp, ignore_errors=True)
@@ -117,6 +119,34 @@ def output_transaction(out: Path | None, option: str = "--out") -> Iterator[None
         raise
     finally:
         os.close(lock)
+
+
+#: Set once a run's files are in place (:func:`committed`): a Ctrl-C after that changes
+#: nothing and is not an interruption of the run.
+_COMMITTED = threading.Event()
+
+
+def committed() -> bool:
+    """Whether this run's outputs have been moved into place (the CLI's Ctrl-C handling)."""
+    return _COMMITTED.is_set()
+
+
+def reset_committed() -> None:
+    _COMMITTED.clear()
+
+
+def _commit_whole(stage: _Stage, option: str, out: Path) -> None:
+    """:func:`_commit` with Ctrl-C held back until every file is in place (in the main
+    thread): a run's files move all or none."""
+    main = threading.current_thread() is threading.main_thread()
+    if main:
+        signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    try:
+        _commit(stage, option, out)
+        _COMMITTED.set()
+    finally:
+        if main:
+            signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
 
 
 #: The record, in each output folder, of the files glider-ocp runs wrote there: only those
