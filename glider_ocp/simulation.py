@@ -136,6 +136,19 @@ class ControllerConfig:
         if not (0 < self.ballast_fraction <= 1):
             raise InputError.of("ballast_fraction", repr(self.ballast_fraction),
                                 "must be in (0, 1]")
+        # the lead is a share of the time to neutral (0.29 measured; 2: inflect at once
+        # wherever the swing back takes longer than half the remaining descent)
+        if self.lead_factor > MAX_LEAD_FACTOR:
+            raise InputError.of("lead_factor", f"{self.lead_factor:g}",
+                                f"must be in [0, {MAX_LEAD_FACTOR:g}]")
+        if self.lead_time > MAX_LEAD_TIME:
+            raise InputError.of("lead_time", f"{self.lead_time:g}",
+                                f"must be in [0, {MAX_LEAD_TIME:g}] s")
+
+
+#: Largest inflection lead factor and lead time [s] a controller may use.
+MAX_LEAD_FACTOR = 2.0
+MAX_LEAD_TIME = 600.0
 
 
 def _as_model(vehicle: Vehicle | GliderModel | str) -> GliderModel:
@@ -394,13 +407,17 @@ class SimulationResult:
 
 
 def check_scenario(model: GliderModel, depth: float, pitch_deg: float, dof: str, cycles: int,
-                   dt: float, output_dt: float) -> None:
+                   dt: float, output_dt: float, margin: float | None = None) -> None:
     """Raise InputError (one line naming option, value and allowed range) for bad input."""
     v = model.values
     rating = v["depth_rating"]
     if not (isinstance(depth, int | float) and math.isfinite(depth) and 0 < depth <= rating):
         raise InputError.of("depth", repr(depth), f"must be in (0, {rating:g}] m (the vehicle's "
                             "depth_rating)")
+    if margin is not None and margin > 0 and not margin < rating - depth:
+        raise InputError.of("abort_margin", f"{margin:g}", f"must be 0 or less than "
+                            f"{rating - depth:g} m: the emergency climb starts at the depth "
+                            "rating less it, which must lie below the commanded depth")
     lim = rad_to_deg(v["pitch_limit"])
     if not (isinstance(pitch_deg, int | float) and math.isfinite(pitch_deg)
             and 10.0 <= pitch_deg <= lim + 1e-9):
@@ -521,8 +538,8 @@ def simulate(vehicle: Vehicle | GliderModel | str, depth: float = 250.0,
     SimulationResult
     """
     gm = _as_model(vehicle)
-    check_scenario(gm, depth, pitch_deg, model, cycles, dt, output_dt)
     ctrl = controller or ControllerConfig()
+    check_scenario(gm, depth, pitch_deg, model, cycles, dt, output_dt, ctrl.abort_margin)
     ctrl.check()
     act = actuators or ActuatorConfig()
     act.check(dt)

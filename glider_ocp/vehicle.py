@@ -287,6 +287,15 @@ def _check_consistency(v: Vehicle) -> None:
     if val["moving_mass_kg"] >= val["mass_kg"]:
         raise InputError(f"[moving_mass] moving_mass_kg = {val['moving_mass_kg']:g}: must be "
                          f"< mass_kg = {val['mass_kg']:g}")
+    # bottom-heavy: the centre of gravity below the centre of buoyancy (BG > 0), or the
+    # glider has no pitch at rest for the moving mass to set (and no restoring moment)
+    mp, mf = val["moving_mass_kg"], val["mass_kg"] - val["moving_mass_kg"]
+    bg = (mf * val["fixed_cg_z_m"] + mp * val["moving_mass_z_m"]) / val["mass_kg"]
+    if not bg > 0:
+        raise InputError(f"[mass] fixed_cg_z_m = {val['fixed_cg_z_m']:g}: puts the centre of "
+                         f"gravity {bg:+.3g} m below the centre of buoyancy (with "
+                         f"moving_mass_z_m = {val['moving_mass_z_m']:g}); it must be below "
+                         "(> 0 m): a glider is bottom-heavy")
     lo, hi = val["moving_mass_travel_min_m"], val["moving_mass_travel_max_m"]
     if not lo < hi:
         raise InputError(f"[moving_mass] moving_mass_travel_max_m = {hi:g}: must be > "

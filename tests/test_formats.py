@@ -304,3 +304,37 @@ def test_speed_in_og1_names_and_the_dynamic_estimate_on_sparse_samples(tmp_path,
     fly = np.isfinite(angle) & np.isfinite(w) & (np.abs(angle) > 10)
     assert np.all(np.sign(w[fly]) == np.sign(angle[fly]))  # positive up, like the angle
     assert np.nanmedian(np.abs(vc[fly])) < 0.02
+
+
+def _mutated_basestation(tmp_path, name, change):
+    with xr.open_dataset(SG_FILES[2], decode_times=False) as src:
+        ds = src.load()
+    change(ds)
+    f = tmp_path / f"{name}.nc"
+    ds.to_netcdf(f)
+    return f
+
+
+BAD_FILES = [  # (name, change, exit code, words in the one line or a note)
+    ("cnts0", lambda ds: ds.__setitem__("sg_cal_vbd_cnts_per_cc", 0.0), 0, None),
+    ("rho0", lambda ds: ds.__setitem__("log_RHO", 0.0), 0, None),
+    ("dive_str", lambda ds: ds.attrs.__setitem__("dive_number", "abc"), 0, None),
+    ("month13", lambda ds: ds["time"].attrs.__setitem__("units",
+                                                        "seconds since 2000-13-01"), 2,
+     "is not a date"),
+    ("pitch_str", lambda ds: ds.__setitem__("eng_pitchAng", (
+        ds["eng_pitchAng"].dims, np.full(ds["eng_pitchAng"].size, "level"))), 2, "cannot read"),
+]
+
+
+@pytest.mark.parametrize("name, change, code, words", BAD_FILES, ids=[b[0] for b in BAD_FILES])
+def test_hostile_basestation_files_get_one_line_not_an_internal_error(name, change, code, words,
+                                                                      tmp_path, capfd):
+    from glider_ocp.app.cli import main
+
+    f = _mutated_basestation(tmp_path, name, change)
+    got = main(["fit", "--data", str(f), "--json"])
+    err = [ln for ln in capfd.readouterr().err.splitlines() if ln.strip()]
+    assert got == code, err
+    if code == 2:
+        assert len(err) == 1 and words in err[0], err

@@ -303,3 +303,17 @@ def test_a_fit_that_misses_the_depth_rate_is_undetermined(tmp_path, capfd):
     res = json.loads(capfd.readouterr().out)
     assert code == 3 and res["status"] == "undetermined"
     assert "misses the depth rate" in res["message"]
+
+
+def test_a_top_heavy_vehicle_and_out_of_range_controller_options_are_refused(tmp_path, capfd):
+    """A centre of gravity at or above the centre of buoyancy is no glider (the stability
+    figures divided by BG = 0); an abort margin above the commanded depth or a lead factor
+    of 1e9 (which kept the glider at the surface with status ok) are refused."""
+    path = _vehicle(tmp_path, "top", "fixed_cg_z_m = 0.012", "fixed_cg_z_m = -0.05")
+    cases = [(["vehicle", "--vehicle", path], "bottom-heavy"),
+             (["simulate", "--abort-margin", "500"], "--abort-margin 500"),
+             (["simulate", "--lead-factor", "1e9"], "--lead-factor 1e+09")]
+    for argv, words in cases:
+        got, err, before, after = _run(argv, tmp_path, capfd)
+        assert got == 2 and len(err) == 1 and words in err[0], err
+        assert after == before

@@ -121,6 +121,10 @@ def read_record(paths: str | Path | Sequence[str | Path], columns=None,
         Refuse a file without the buoyancy engine's volume (True, for a calibration); with
         False it reads with ``has_engine`` False (for the eq. (15) speed).
     """
+    if density is not None and not (isinstance(density, int | float)
+                                    and 900.0 <= density <= 1100.0):
+        raise InputError(f"density {density!r}: must be a number in [900, 1100] kg/m^3",
+                         field="density")
     files = expand_paths(paths)
     kinds = {f: sniff(f) for f in files}
     if all(k == "csv" for k in kinds.values()) and len(files) == 1:
@@ -239,7 +243,14 @@ def _epoch(text: str, name: str, src: str) -> float:
     y, mo, d = int(m.group(1)), int(m.group(2)), int(m.group(3))
     hh, mm = int(m.group(4) or 0), int(m.group(5) or 0)
     ss = float(m.group(6) or 0.0)
-    day = np.datetime64(f"{y:04d}-{mo:02d}-{d:02d}", "D").astype("int64")
+    try:
+        day = np.datetime64(f"{y:04d}-{mo:02d}-{d:02d}", "D").astype("int64")
+    except ValueError:
+        raise InputError(f"data {src}: {name}: the reference date {text!r} is not a date",
+                         field="data") from None
+    if not (hh < 24 and mm < 60 and ss < 61):
+        raise InputError(f"data {src}: {name}: the reference time in {text!r} is not a time",
+                         field="data")
     return float(day) * 86400.0 + hh * 3600.0 + mm * 60.0 + ss
 
 
@@ -265,19 +276,30 @@ def _open(path: str):
 
 def _read_netcdf(path: str) -> dict:
     ds = _open(path)
+    name = Path(path).name
     try:
-        name = Path(path).name
-        conv = str(ds.attrs.get("Conventions", ""))
-        if "eng_pitchAng" in ds.variables and ("sg_cal_mass" in ds.variables
-                                               or "log_MASS" in ds.variables):
-            return _basestation(ds, name)
-        if "OG-1" in conv or {"TIME", "PRES", "PITCH"} <= set(ds.variables):
-            return _og1(ds, name)
-        raise InputError(f"data {name}: a netCDF file that is neither OG1.0 (TIME, PRES, "
-                         "PITCH) nor a Seaglider basestation file (eng_pitchAng, sg_cal_mass)",
-                         field="data")
+        return _classify(ds, name)
+    except InputError:
+        raise
+    except (ValueError, TypeError, KeyError, IndexError, ZeroDivisionError,
+            OverflowError) as exc:  # a variable of the wrong type or shape
+        raise InputError(f"data {name}: cannot read it ({type(exc).__name__}: "
+                         f"{' '.join(str(exc).split())[:200]})", field="data") from None
     finally:
         ds.close()
+
+
+def _classify(ds, name: str) -> dict:
+    """The reader of the file's kind (OG1 or basestation), by its variables."""
+    conv = str(ds.attrs.get("Conventions", ""))
+    if "eng_pitchAng" in ds.variables and ("sg_cal_mass" in ds.variables
+                                           or "log_MASS" in ds.variables):
+        return _basestation(ds, name)
+    if "OG-1" in conv or {"TIME", "PRES", "PITCH"} <= set(ds.variables):
+        return _og1(ds, name)
+    raise InputError(f"data {name}: a netCDF file that is neither OG1.0 (TIME, PRES, "
+                     "PITCH) nor a Seaglider basestation file (eng_pitchAng, sg_cal_mass)",
+                     field="data")
 
 
 class _Grid:
@@ -365,6 +387,10 @@ def _potential(var) -> bool:
 
 
 def _og1(ds, src: str) -> dict:
+    missing = [v for v in ("TIME", "PRES", "PITCH") if v not in ds.variables]
+    if missing:
+        raise InputError(f"data {src}: an OG1.0 file without {', '.join(missing)}: no flight "
+                         "record", field="data")
     notes: list[str] = []
     g = _Grid(ds, "TIME", src)
     t = g.t
@@ -435,7 +461,9 @@ def _constants(ds, src: str, notes: list[str]) -> tuple[dict, dict]:
         if var is None:
             continue
         v = _scalar(ds, var)
-        if not math.isfinite(v):
+        if not math.isfinite(v) or (dim is not None and v <= 0):
+            notes.append(f"{var} = {v:g} is not a {dim or 'value'} a glider can have: "
+                         "not used")
             continue
         if dim == "mass":  # kg; log_MASS is in grams, and some files label grams as kg
             if v > 500.0:
@@ -450,6 +478,9 @@ def _constants(ds, src: str, notes: list[str]) -> tuple[dict, dict]:
             v *= 1e-6
         elif dim == "density":
             v = round(v * 1e3, 9) if v < 2.0 else v  # log_RHO in g/cc (1.027) or kg/m^3
+            if not 900.0 <= v <= 1100.0:
+                notes.append(f"{var} = {v:g} kg/m^3 is not a seawater density: not used")
+                continue
         if key == "abs_compress_per_pa":
             v *= 1e-4  # the basestation's 1/dbar
         values[key], sources[key] = v, var
@@ -469,11 +500,29 @@ def _constants(ds, src: str, notes: list[str]) -> tuple[dict, dict]:
     vmin = _first(ds, ("sg_cal_vbd_min_cnts", "log_VBD_MIN"))
     per = _first(ds, ("sg_cal_vbd_cnts_per_cc",))
     if vmax and vmin and per:
-        span = abs(_scalar(ds, vmax) - _scalar(ds, vmin)) / abs(_scalar(ds, per)) * 1e-6
+        per_v = abs(_scalar(ds, per))
+        span = (abs(_scalar(ds, vmax) - _scalar(ds, vmin)) / per_v * 1e-6 if per_v > 0
+                else math.nan)
         if math.isfinite(span) and span > 0:
             values["vbd_swing_m3"] = span
             sources["vbd_swing_m3"] = f"|{vmax} - {vmin}| / |{per}|"
     return values, sources
+
+
+#: Largest dive number taken from a file (a Seaglider mission counts a few thousand).
+MAX_DIVE_NUMBER = 1_000_000
+
+
+def _dive_number(value) -> int | None:
+    """A file's dive number, when it is one: a whole number in [0, MAX_DIVE_NUMBER]."""
+    try:
+        v = float(np.asarray(value, dtype=float).reshape(-1)[0]) if np.size(value) == 1 \
+            else math.nan
+    except (TypeError, ValueError):
+        return None
+    if not (math.isfinite(v) and 0 <= v <= MAX_DIVE_NUMBER and v == int(v)):
+        return None
+    return int(v)
 
 
 def _basestation(ds, src: str) -> dict:
@@ -515,9 +564,12 @@ def _basestation(ds, src: str) -> dict:
         good = _qc_good(ds, "speed")
         rec["speed"] = np.where(good, sp, np.nan) if good is not None else sp
         rec["speed_source"] = "Seaglider basestation flight model (speed)"
-    dive = ds.attrs.get("dive_number", _scalar(ds, "log_DIVE") if "log_DIVE" in ds else None)
-    if dive is not None and math.isfinite(float(dive)):
-        rec["dive"] = np.full(t.size, int(dive))
+    dive = _dive_number(ds.attrs.get("dive_number", _scalar(ds, "log_DIVE")
+                                     if "log_DIVE" in ds else None))
+    if dive is None:
+        notes.append("no usable dive_number: the dive is numbered from the files' order")
+    else:
+        rec["dive"] = np.full(t.size, dive)
     return rec
 
 

@@ -479,6 +479,9 @@ def check_plausible(rec: FlightRecord) -> None:
         raise InputError(f"data {rec.source}: the depth spans only {span:.3g} m: no glide to "
                          "learn from (a glider record dives and climbs)", field="data")
     pitch_deg = np.degrees(np.abs(rec.pitch[v]))
+    if pitch_deg.size and float(pitch_deg.max()) == 0.0:
+        raise InputError(f"data {rec.source}: the pitch is 0 in every row (an empty or "
+                         "truncated file?)", field="data")
     if span > 5.0 and pitch_deg.size and float(pitch_deg.max()) < 2.0:
         raise InputError(f"data {rec.source}: pitch looks like radians: max |pitch| "
                          f"{float(pitch_deg.max()):.2g} over a {span:.0f} m depth span; give "
