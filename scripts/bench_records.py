@@ -69,6 +69,19 @@ def main() -> None:
           f"basestation's {whole.rms_speed:.4f} m/s (dives "
           f"{whole.per_direction['dive']['rms_speed_mps']:.4f}, climbs "
           f"{whole.per_direction['climb']['rms_speed_mps']:.4f}; target <= 0.03)")
+    # the basestation's own flight model against the measured depth rate, on the same samples
+    import xarray as xr
+
+    files = sorted((REAL / "seaglider_sg005").glob("p*.nc"))
+    vs = np.concatenate([xr.open_dataset(f, decode_times=False)["vert_speed"].values
+                         for f in files]) / -100.0  # cm/s up -> m/s down
+    pitch = read_record(files).pitch
+    u = whole.used & np.isfinite(vs)
+    for name, s in (("all", u), ("dives", u & (pitch < 0)), ("climbs", u & (pitch > 0))):
+        ours = float(np.sqrt(np.mean((whole.w_model - whole.w_measured)[s] ** 2)))
+        base = float(np.sqrt(np.mean((vs - whole.w_measured)[s] ** 2)))
+        print(f"  RMS depth rate against the measured, {name}: this fit {ours:.4f} m/s, the "
+              f"basestation's own model {base:.4f} m/s")
     for d, r in dives.items():
         print(f"  dive {d}: {r.status:12s} b = {r.values[0]:.5f} +- {r.std_errors[0]:.5f}, "
               f"volume offset {r.values[1] * 1e6:+7.1f} cc, RMS speed {r.rms_speed:.4f} m/s")

@@ -31,7 +31,7 @@ from glider_ocp.errors import InputError
 from glider_ocp.units import G0
 
 JSON_KEYS = {"status", "n_samples_used", "parameters", "rms_w_mps", "rms_speed_mps", "dive",
-             "climb", "reference_speed", "record"}
+             "climb", "reference_speed", "record", "fit_choice"}
 
 
 @pytest.fixture(scope="module")

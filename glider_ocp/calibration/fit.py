@@ -135,6 +135,42 @@ def model_parameters(model: GliderModel, family: str | None = None) -> tuple[str
     return fam, vals
 
 
+#: Depth span [m] from which a record determines the hull's compressibility (the fit adds it
+#: to its default set): 200 m is 2 MPa, 0.1 % of the hull's volume at eps = 5e-10 / Pa,
+#: as much buoyancy as a few cc of the engine; the SG005 dives to 829 dbar fit
+#: 4.39e-10 +- 0.03e-10 against the basestation's 4.4e-10.
+COMPRESSIBILITY_SPAN = 200.0
+
+
+def default_fit(rec: FlightRecord, family: str) -> tuple[list[str], list[str]]:
+    """The parameters a record determines, chosen from what it holds, and why (sentences).
+
+    Always the family's parasitic drag and the volume trim (:data:`DEFAULT_FIT`); the hull
+    compressibility too when the record spans :data:`COMPRESSIBILITY_SPAN` of depth. Lift and
+    induced drag are left at the vehicle's: the pitch range of a record flown at a few
+    settings does not separate them from the parasitic drag (they go to their bounds).
+    """
+    names = list(DEFAULT_FIT[family])
+    why = [f"{names[0]} and volume_offset: every record determines the drag and the trim"]
+    v = rec.valid
+    span = float(np.ptp(rec.depth[v])) if v.any() else 0.0
+    if span >= COMPRESSIBILITY_SPAN:
+        names.append("hull_compressibility")
+        why.append(f"hull_compressibility: the record spans {span:.0f} m of depth "
+                   f"(>= {COMPRESSIBILITY_SPAN:g} m)")
+    else:
+        why.append(f"not hull_compressibility: the record spans only {span:.0f} m of depth "
+                   f"(it needs {COMPRESSIBILITY_SPAN:g} m)")
+    why.append("not the lift and induced drag: a record flown at a few pitch settings does "
+               "not separate them from the parasitic drag")
+    if rec.has_speed:
+        why.append("the record's measured speed is fitted with the depth rate"
+                   if rec.speed_is_measured else
+                   f"the record's speed ({rec.speed_source}) is another flight model's: it is "
+                   "compared with (rms_speed_mps), not fitted to")
+    return names, why
+
+
 def parse_fit_names(text: str | Sequence[str] | None, family: str) -> list[str]:
     """Fit parameter names (comma text or list), checked against the family.
 
@@ -683,6 +719,8 @@ class FitResult:
     dive: np.ndarray | None = None
     #: the per-dive calibrations, when asked (:func:`calibrate_per_dive`)
     per_dive: PerDiveResult | None = None
+    #: which parameters were fitted and why (:func:`default_fit`, or as given)
+    fit_choice: dict = field(default_factory=dict)
 
     @property
     def ok(self) -> bool:
@@ -706,6 +744,8 @@ class FitResult:
             out["reference_speed"] = self.record.get("speed_source", "measured")
         out["dive"] = self.per_direction["dive"]
         out["climb"] = self.per_direction["climb"]
+        if self.fit_choice:
+            out["fit_choice"] = self.fit_choice
         if self.record:
             out["record"] = self.record
         return out
@@ -766,7 +806,12 @@ def calibrate(rec: FlightRecord, model: GliderModel, fit: Sequence[str] | str | 
         No convergence (the message carries the reason and the iteration count).
     """
     fmod = FlightModel(model, family)
-    names = parse_fit_names(fit, fmod.family)
+    if fit is None or fit == "":
+        names, why = default_fit(rec, fmod.family)
+        choice = {"parameters": list(names), "chosen": "by the record", "why": why}
+    else:
+        names = parse_fit_names(fit, fmod.family)
+        choice = {"parameters": list(names), "chosen": "given (--fit)", "why": []}
     check_engine_units(rec, model)
     used, excluded = usage_mask(rec, rules)
     w_all = rec.depth_rate
@@ -813,7 +858,7 @@ def calibrate(rec: FlightRecord, model: GliderModel, fit: Sequence[str] | str | 
         n = idx.size
         Z, R, conv = fmod.steady_newton(names, p0, th, rho, P, dV, Z, data=D)
     um = None
-    if use_speed and rec.has_speed:
+    if use_speed and rec.has_speed and rec.speed_is_measured:  # not another model's speed
         um = rec.speed[idx]
     has_u = um is not None and np.isfinite(um).any()
     ku = np.flatnonzero(np.isfinite(um)) if has_u else np.zeros(0, int)
@@ -962,7 +1007,7 @@ def calibrate(rec: FlightRecord, model: GliderModel, fit: Sequence[str] | str | 
     return FitResult("undetermined" if issues else "ok", fmod.family, names, pv, se, corr,
                      tot["rms_w_mps"], tot.get("rms_speed_mps"), per, rec.time, w_all, Wall,
                      Vall, Aall, used, speed_meas, excluded, it, elapsed, message,
-                     rec.summary(), rec.density, rec.dive)
+                     rec.summary(), rec.density, rec.dive, fit_choice=choice)
 
 
 def _fit_issues(rec: FlightRecord, names, values, std_errors, per: dict,
@@ -1050,22 +1095,27 @@ def calibrate_per_dive(rec: FlightRecord, model: GliderModel, fit=None, family=N
                        use_speed: bool = True, rules: UsageRules | None = None
                        ) -> PerDiveResult:
     """:func:`calibrate` on each dive of the record alone (its samples only; the kernel is
-    built once). A dive the fit cannot use is a row with its status and message, not an
+    built once), with the parameters that dive determines (:func:`default_fit` of the dive,
+    or ``fit``). A dive the fit cannot use is a row with its status and message, not an
     error."""
     dives = np.unique(rec.dive[rec.valid]) if rec.dive is not None else np.array([1])
     if dives.size > MAX_DIVES:
         raise InputError(f"data {rec.source}: {dives.size} dives; a per-dive calibration "
                          f"takes at most {MAX_DIVES}", field="data")
-    names = parse_fit_names(fit, FlightModel(model, family).family)
+    fam = FlightModel(model, family).family
+    given = None if fit is None or fit == "" else parse_fit_names(fit, fam)
+    names: list[str] = []
     rows = []
     for d in dives:
         sel = rec.valid & (rec.dive == d)
         t = rec.time[sel]
         row: dict[str, object] = {"dive": int(d), "start_time_s": float(t[0]),
                                   "end_time_s": float(t[-1])}
+        sub = dataclasses.replace(rec, valid=sel)
+        these = given or default_fit(sub, fam)[0]  # what this dive determines
+        names += [n for n in these if n not in names]
         try:
-            res = calibrate(dataclasses.replace(rec, valid=sel), model, names, family,
-                            use_speed, rules=rules)
+            res = calibrate(sub, model, these, family, use_speed, rules=rules)
         except (InputError, InfeasibleError) as exc:
             row.update(status="undetermined", message=str(exc), n_samples_used=0)
             rows.append(row)

@@ -764,7 +764,8 @@ def _assemble(raw: dict, density: float | None, require_engine: bool = True) -> 
                            speed_source=raw.get("speed_source", ""), density_source=how,
                            format=raw["format"], constants=raw.get("constants", {}),
                            constant_sources=raw.get("constant_sources", {}), notes=notes,
-                           has_engine=has_engine)
+                           has_engine=has_engine,
+                           speed_is_measured=raw.get("speed_measured", False))
 
 
 def _fill(a):

@@ -139,6 +139,9 @@ class FlightRecord:
     #: False for a record without the buoyancy engine's volume (``buoyancy_change`` is then
     #: zero and means nothing): no calibration, eq. (15) only
     has_engine: bool = True
+    #: whether ``speed`` is measured (a DVL, a speed column) and so fitted to, or another
+    #: flight model's (a basestation's ``speed``, OG1 ``GLIDE_SPEED``) and only compared with
+    speed_is_measured: bool = True
 
     def __len__(self) -> int:
         return int(self.time.size)
