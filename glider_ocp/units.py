@@ -128,6 +128,14 @@ SUFFIX_TO_SI: dict[str, float] = {
 }
 
 
+def from_si(key: str, value: float) -> float:
+    """The inverse of :func:`to_si`: an SI value in the unit a key's name ends in."""
+    for suffix in sorted(SUFFIX_TO_SI, key=len, reverse=True):
+        if key.endswith(suffix):
+            return value / SUFFIX_TO_SI[suffix]
+    return value
+
+
 def to_si(key: str, value: float) -> float:
     """Convert ``value`` of a key whose name ends in a unit suffix to SI (radians for angles)."""
     for suffix in sorted(SUFFIX_TO_SI, key=len, reverse=True):

@@ -352,3 +352,22 @@ def test_a_record_trimmed_otherwise_than_the_vehicle_file_fits_both_directions(s
     j = res.names.index("volume_offset")
     assert res.values[res.names.index("Cd0")] == pytest.approx(ref.values[0], rel=1e-4)
     assert res.values[j] - ref.values[j] == pytest.approx(-shift_cc * 1e-6, abs=1e-6)
+
+
+def test_write_vehicle_writes_the_calibrated_vehicle(tmp_path, capsys):
+    """`fit --write-vehicle F.toml`: the fitted drag in its key and the volume trim as the
+    engine's neutral offset (the heavy side shrinks by exactly the trim: the analytic
+    answer); an existing file is never replaced."""
+    from glider_ocp.app.cli import main
+
+    f = tmp_path / "cal.toml"
+    assert main(["--vehicle", "slocum_g2", "--json", "fit", "--data",
+                 "slocum_comet_baltic2016_dvl", "--write-vehicle", str(f)]) == 0
+    d = json.loads(capsys.readouterr().out)
+    cal, base = load_vehicle(str(f)), load_vehicle("slocum_g2")
+    assert cal.values["Cd0"] == d["parameters"]["Cd0"]["value"]
+    o = d["parameters"]["volume_offset"]["value"]
+    heavy = cal.ballast_limits[1] / cal.rho - base.ballast_limits[1] / base.rho
+    assert heavy == pytest.approx(-o, abs=1e-12)
+    assert main(["--vehicle", "slocum_g2", "fit", "--data", "slocum_comet_baltic2016_dvl",
+                 "--write-vehicle", str(f)]) == 2

@@ -124,6 +124,15 @@ def _on_interrupt(signum, frame) -> None:
         raise KeyboardInterrupt
 
 
+def _stdout(text: str) -> None:
+    """A line on stdout; a reader that went away (piped into head) is not an error of ours."""
+    try:
+        print(text)
+        sys.stdout.flush()
+    except BrokenPipeError:
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+
+
 def _interrupted() -> int:
     print("glider-ocp: interrupted; nothing written", file=sys.stderr)
     return 130
@@ -212,7 +221,7 @@ def _main(argv: Sequence[str] | None) -> int:
             payload["status"] = "infeasible"
         print(f"glider-ocp: {exc}", file=sys.stderr)
         if want_json:
-            print(dumps(payload))
+            _stdout(dumps(payload))
         return exc.exit_code
     except GliderError as exc:
         _RUNNING.clear()
@@ -220,7 +229,7 @@ def _main(argv: Sequence[str] | None) -> int:
             return _interrupted()
         print(f"glider-ocp: {exc}", file=sys.stderr)
         if want_json:
-            print(dumps({"status": "bad_input", "message": str(exc)}))
+            _stdout(dumps({"status": "bad_input", "message": str(exc)}))
         return exc.exit_code
     except KeyboardInterrupt:
         _RUNNING.clear()
@@ -237,7 +246,7 @@ def _main(argv: Sequence[str] | None) -> int:
         print(f"glider-ocp: internal error ({type(exc).__name__}: {msg}); nothing written; "
               "GLIDER_OCP_DEBUG=1 shows the traceback; please report it", file=sys.stderr)
         if want_json:
-            print(dumps({"status": "failed", "message": f"{type(exc).__name__}: {msg}"}))
+            _stdout(dumps({"status": "failed", "message": f"{type(exc).__name__}: {msg}"}))
         return 1
     try:
         human = getattr(args, "human", None) or _human

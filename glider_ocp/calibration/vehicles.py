@@ -18,7 +18,7 @@ import re
 from pathlib import Path
 
 from ..errors import InputError
-from ..units import LITRE
+from ..units import LITRE, from_si
 from ..vehicle import FIELDS, SECTIONS, Vehicle, load_vehicle, parse_vehicle
 from .records import FlightRecord
 
@@ -82,7 +82,52 @@ def vehicle_from_record(rec: FlightRecord, template: str | Path = SEAGLIDER_TEMP
                          field="data") from None
 
 
-def _toml(name: str, description: str, values: dict, origin: dict) -> str:
+def calibrated_vehicle(vehicle: Vehicle, fitted: dict[str, float], source: str
+                       ) -> tuple[str, Vehicle]:
+    """(TOML text, Vehicle): ``vehicle`` with the fitted SI values (a fit's ``names`` ->
+    ``values``) in its file keys, each marked "calibrated on SOURCE".
+
+    The volume trim o [m^3] moves the engine's neutral: light by rho o at the record's zero
+    of the bladder, the glider is neutral at dV = -o of it, so the engine has o more to give
+    on the climb side: ``neutral_offset_l`` + o (the swing and its ends stay). The rest
+    (drag, lift, compressibility, expansion, mass) are the file's keys of the fitted
+    parameters.
+    """
+    values = dict(vehicle.values)
+    origin = {k: _origin_of(vehicle, k) for k in values}
+    by_si = {f.si_name: k for k, f in FIELDS.items() if k in values}
+    for name, v in fitted.items():
+        if name == "volume_offset":
+            continue
+        key = by_si.get(name)
+        if key is None:
+            raise InputError(f"write_vehicle: {name} has no key in the vehicle file",
+                             field="write_vehicle")
+        values[key] = from_si(key, float(v))
+        origin[key] = f"calibrated on {source}"
+    if "volume_offset" in fitted:
+        values["neutral_offset_l"] = from_si(
+            "neutral_offset_l", vehicle.si["neutral_offset"] + float(fitted["volume_offset"]))
+        origin["neutral_offset_l"] = (f"calibrated on {source}: the file's "
+                                      f"{vehicle.values['neutral_offset_l']:g} L plus the "
+                                      "fitted volume trim")
+    text = _toml(vehicle.name + "_calibrated", f"{vehicle.description} (calibrated on "
+                 f"{source})", values, origin, vehicle.family, vehicle.buoyancy_law)
+    try:
+        return text, parse_vehicle(text, source=f"{vehicle.name} calibrated")
+    except InputError as exc:
+        raise InputError(f"write_vehicle: the calibrated values make no valid vehicle: {exc}",
+                         field="write_vehicle") from None
+
+
+def _origin_of(vehicle: Vehicle, key: str) -> str:
+    """The source comment of a key in the vehicle's file text (or "vehicle file")."""
+    m = re.search(rf"^\s*{re.escape(key)}\s*=[^#\n]*#\s*(.+)$", vehicle.text or "", re.M)
+    return m.group(1).strip() if m else f"{vehicle.name} file"
+
+
+def _toml(name: str, description: str, values: dict, origin: dict,
+          family: str = "seaglider", law: str = "exponential") -> str:
     """The vehicle file: every key in its section with its unit (in the name) and source."""
     def q(s: str) -> str:
         return '"' + s.replace("\\", "\\\\").replace('"', '\\"') + '"'
@@ -98,9 +143,9 @@ def _toml(name: str, description: str, values: dict, origin: dict) -> str:
             continue
         lines.append(f"[{section}]")
         if section == "hydrodynamics":
-            lines.append('family = "seaglider"')
+            lines.append(f"family = {q(family)}")
         if section == "buoyancy_engine":
-            lines.append('buoyancy_law = "exponential"   # the basestation\'s')
-        lines += [f"{k} = {values[k]!r}   # {comment(origin[k])}" for k in keys]
+            lines.append(f"buoyancy_law = {q(law)}")
+        lines += [f"{k} = {float(values[k])!r}   # {comment(origin[k])}" for k in keys]
         lines.append("")
     return "\n".join(lines)

@@ -13,10 +13,11 @@ from pathlib import Path
 
 from ...calibration import FitResult, FlightRecord, calibrate, calibrate_per_dive
 from ...calibration.formats import read_record
-from ...calibration.vehicles import vehicle_from_record
+from ...calibration.vehicles import calibrated_vehicle, vehicle_from_record
+from ...errors import InputError
 from ...model import GliderModel
 from ...vehicle import FAMILIES, load_vehicle
-from ..files import prepare_out, save_figure, write_csv
+from ..files import prepare_out, save_figure, write_csv, write_text
 from ..plots import new_axes, plot_depth_rate, plot_fit_speed, plot_per_dive, plot_speed_scatter
 from .common import deliver, finite
 
@@ -66,6 +67,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "mass [kg] (default: parasitic drag and volume_offset)")
     parser.add_argument("--depth-rate-only", action="store_true",
                         help="fit the depth rate only, even when a measured speed is present")
+    parser.add_argument("--write-vehicle", default=None, metavar="FILE",
+                        help="write the calibrated vehicle as a vehicle file FILE.toml for "
+                             "every other command (--vehicle FILE): the fitted values in "
+                             "their keys, the volume trim as the engine's neutral_offset_l; "
+                             "refused if FILE exists (default: none)")
     parser.add_argument("--per-dive", action="store_true",
                         help="also calibrate each dive alone: JSON per_dive, and with --out "
                              "fit_per_dive.csv and one fit_per_dive_NAME.png per parameter "
@@ -77,12 +83,26 @@ def run(args: argparse.Namespace) -> dict:
     model, rec = load_inputs(args)
     family, use_speed = getattr(args, "family", None), not getattr(args, "depth_rate_only",
                                                                    False)
+    target = getattr(args, "write_vehicle", None)
+    if target is not None:
+        target = Path(target)
+        if target.suffix != ".toml" or target.exists() or not target.parent.is_dir():
+            raise InputError.of("write_vehicle", str(target), "must be a new .toml file in "
+                                "an existing folder (an existing file is never replaced)")
+        if family is not None and family != model.vehicle.family:
+            raise InputError.of("write_vehicle", str(target), "needs the vehicle's own family "
+                                f"({model.vehicle.family}), not --family {family}")
     res = calibrate(rec, model, args.fit, family, use_speed=use_speed)
-    if not getattr(args, "per_dive", False):
-        return deliver(res, args, write_outputs)  # an undetermined fit: exit 3, its reasons
-    res.per_dive = calibrate_per_dive(rec, model, args.fit, family, use_speed)
-    out = deliver(res, args, write_outputs)
-    out["per_dive"] = res.per_dive.to_dict()
+    if getattr(args, "per_dive", False):
+        res.per_dive = calibrate_per_dive(rec, model, args.fit, family, use_speed)
+    out = deliver(res, args, write_outputs)  # an undetermined fit: exit 3, its reasons
+    if res.per_dive is not None:
+        out["per_dive"] = res.per_dive.to_dict()
+    if target is not None:  # only an ok fit gets here
+        text, _ = calibrated_vehicle(model.vehicle, dict(zip(res.names, res.values,
+                                                             strict=True)), rec.source)
+        write_text(target, text)
+        out["vehicle_file"] = str(target)
     return out
 
 
