@@ -28,6 +28,24 @@ MASS_PER_CYLINDER = (0.2, 2.0)
 INF = math.inf
 
 
+#: A key's unit suffix -> (the unit it is written in, the SI unit it is read as), in the
+#: order the suffixes are tried (longest first where one ends another).
+KEY_UNITS: dict[str, tuple[str, str]] = {
+    "_kg_per_m_rad2": ("kg/(m rad^2)", "kg/m/rad^2"), "_kg_per_m_rad": ("kg/(m rad)",
+                                                                        "kg/m/rad"),
+    "_kg_per_m": ("kg/m", "kg/m"), "_kg_per_rad": ("kg/rad", "kg/rad"),
+    "_kg_m2_per_s": ("kg m^2/s", "kg m^2/s"), "_kg_per_m3": ("kg/m^3", "kg/m^3"),
+    "_m_per_s2": ("m/s^2", "m/s^2"), "_m_per_s": ("m/s", "m/s"), "_cc_per_s": ("cc/s", "m^3/s"),
+    "_deg_per_s": ("deg/s", "rad/s"), "_pa_quarter": ("Pa^(1/4)", "Pa^(1/4)"),
+    "_per_deg2": ("1/deg^2", "1/rad^2"), "_per_deg": ("1/deg", "1/rad"),
+    "_per_rad2": ("1/rad^2", "1/rad^2"), "_per_rad": ("1/rad", "1/rad"),
+    "_per_pa": ("1/Pa", "1/Pa"), "_per_k": ("1/K", "1/K"), "_kg_m2": ("kg m^2", "kg m^2"),
+    "_m2": ("m^2", "m^2"), "_m3": ("m^3", "m^3"), "_kg": ("kg", "kg"), "_deg": ("deg", "rad"),
+    "_m": ("m", "m"), "_l": ("L", "m^3"), "_w": ("W", "W"), "_kn": ("kn", "m/s"),
+    "_s": ("s", "s"), "_c": ("degC", "degC"),
+}
+
+
 @dataclass(frozen=True)
 class Field:
     """Schema entry of one numeric key: bounds apply to the value as written in the file."""
@@ -43,30 +61,23 @@ class Field:
 
     @property
     def si_name(self) -> str:
-        for suffix in ("_kg_per_m_rad2", "_kg_per_m_rad", "_kg_per_m", "_kg_per_rad",
-                       "_kg_m2_per_s", "_kg_per_m3", "_m_per_s2", "_m_per_s", "_cc_per_s",
-                       "_deg_per_s", "_pa_quarter", "_per_deg2", "_per_deg", "_per_rad2",
-                       "_per_rad", "_per_pa", "_per_k", "_kg_m2", "_m2", "_m3", "_kg", "_deg",
-                       "_m", "_l", "_w", "_kn", "_s", "_c"):
-            if self.key.endswith(suffix):
-                return self.key[: -len(suffix)]
-        return self.key
+        """The key without its unit suffix (``pitch_limit_deg`` -> ``pitch_limit``)."""
+        suffix = self._suffix
+        return self.key[: -len(suffix)] if suffix else self.key
 
     @property
     def si_unit(self) -> str:
         """SI unit of the converted value."""
-        units = {"_kg_per_m_rad2": "kg/m/rad^2", "_kg_per_m_rad": "kg/m/rad",
-                 "_kg_per_m3": "kg/m^3", "_kg_per_m": "kg/m", "_kg_per_rad": "kg/rad",
-                 "_kg_m2_per_s": "kg m^2/s", "_m_per_s2": "m/s^2", "_m_per_s": "m/s",
-                 "_cc_per_s": "m^3/s", "_deg_per_s": "rad/s", "_pa_quarter": "Pa^(1/4)",
-                 "_per_deg2": "1/rad^2", "_per_deg": "1/rad", "_per_rad2": "1/rad^2",
-                 "_per_rad": "1/rad", "_per_pa": "1/Pa", "_kg_m2": "kg m^2", "_m2": "m^2",
-                 "_m3": "m^3", "_kg": "kg", "_deg": "rad", "_m": "m", "_l": "m^3", "_w": "W",
-                 "_kn": "m/s", "_s": "s", "_per_k": "1/K", "_c": "degC"}
-        for suffix, unit in units.items():
-            if self.key.endswith(suffix):
-                return unit
-        return "-"
+        return KEY_UNITS[self._suffix][1] if self._suffix else "-"
+
+    @property
+    def file_unit(self) -> str:
+        """The unit the key's value is written in (``-`` for none)."""
+        return KEY_UNITS[self._suffix][0] if self._suffix else "-"
+
+    @property
+    def _suffix(self) -> str:
+        return next((sfx for sfx in KEY_UNITS if self.key.endswith(sfx)), "")
 
     def allowed(self) -> str:
         parts = []

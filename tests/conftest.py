@@ -29,3 +29,18 @@ def graver():
 @pytest.fixture(scope="session")
 def kiost_text() -> str:
     return load_vehicle("kiost_ug400").text
+
+
+@pytest.fixture(scope="session")
+def veh():
+    """The KIOST vehicle (the simulation tests' name for it)."""
+    return load_vehicle("kiost_ug400")
+
+
+@pytest.fixture(scope="session")
+def run3(veh):
+    """The default sea-trial simulation: 250 m, +-40 deg, 3-DOF (shared by the simulation
+    tests, run once)."""
+    from glider_ocp.simulation import simulate
+
+    return simulate(veh, depth=250, pitch_deg=40, model="3dof")

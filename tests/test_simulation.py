@@ -9,7 +9,7 @@ import math
 import numpy as np
 import pytest
 
-from glider_ocp import InputError, load_vehicle
+from glider_ocp import InputError
 from glider_ocp.actuators import ActuatorConfig
 from glider_ocp.app.commands.simulate import add_arguments as add_simulate_arguments
 from glider_ocp.app.commands.simulate import run as run_simulate
@@ -21,16 +21,6 @@ COLUMNS = ("time_s", "x_m", "y_m", "depth_m", "u_mps", "v_mps", "w_mps", "speed_
 KEYS = ("status", "cycle_time_s", "max_depth_m", "peak_speed_kn", "mean_horizontal_speed_kn",
         "mean_speed_kn_dive", "mean_speed_kn_climb", "energy_j", "eq15_peak_speed_kn",
         "eq15_mean_speed_kn", "eq15_bias_pct")
-
-
-@pytest.fixture(scope="module")
-def veh():
-    return load_vehicle("kiost_ug400")
-
-
-@pytest.fixture(scope="module")
-def run3(veh):
-    return simulate(veh, depth=250, pitch_deg=40, model="3dof")
 
 
 def test_scenario_columns_and_summary(run3, veh):

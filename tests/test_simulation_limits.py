@@ -20,16 +20,6 @@ from glider_ocp.results import STATUSES
 from glider_ocp.simulation import ControllerConfig, sea_trial, simulate
 
 
-@pytest.fixture(scope="module")
-def veh():
-    return load_vehicle("kiost_ug400")
-
-
-@pytest.fixture(scope="module")
-def run3(veh):
-    return simulate(veh, depth=250, pitch_deg=40, model="3dof")
-
-
 def test_default_run_reaches_the_paper_depth_within_limits(run3, veh):
     """The paper's trial: a 250 m command reached 250-260 m (it flew to 329 m before)."""
     s = run3.summary()

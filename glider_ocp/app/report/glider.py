@@ -17,15 +17,6 @@ from ...units import m3_to_l, mps_to_kn
 from ...vehicle import FIELDS
 from .context import ReportContext
 
-#: A vehicle-file key's unit suffix (as written in the file) -> the unit shown beside it.
-FILE_UNITS = {"_kg_per_m_rad2": "kg/(m rad^2)", "_kg_per_m_rad": "kg/(m rad)",
-              "_kg_per_m3": "kg/m^3", "_kg_per_m": "kg/m", "_kg_per_rad": "kg/rad",
-              "_kg_m2_per_s": "kg m^2/s", "_m_per_s2": "m/s^2", "_m_per_s": "m/s",
-              "_cc_per_s": "cc/s", "_deg_per_s": "deg/s", "_pa_quarter": "Pa^(1/4)",
-              "_per_deg2": "1/deg^2", "_per_deg": "1/deg", "_per_rad2": "1/rad^2",
-              "_per_rad": "1/rad", "_per_pa": "1/Pa", "_kg_m2": "kg m^2", "_m2": "m^2",
-              "_m3": "m^3", "_kg": "kg", "_deg": "deg", "_m": "m", "_l": "L", "_w": "W",
-              "_kn": "kn", "_s": "s"}
 #: The value that asks the model to estimate an added mass or inertia.
 ESTIMATE = -1.0
 _KEY_LINE = re.compile(r"^\s*([A-Za-z_][A-Za-z0-9_]*)\s*=\s*[^#]*?(?:#(.*))?$")
@@ -33,8 +24,7 @@ _KEY_LINE = re.compile(r"^\s*([A-Za-z_][A-Za-z0-9_]*)\s*=\s*[^#]*?(?:#(.*))?$")
 
 def file_unit(key: str) -> str:
     """The unit of a vehicle-file key as written in the file (``-`` for none)."""
-    suffix = key[len(FIELDS[key].si_name):] if key in FIELDS else ""
-    return FILE_UNITS.get(suffix, "-")
+    return FIELDS[key].file_unit if key in FIELDS else "-"
 
 
 def file_sources(text: str) -> dict[str, str]:
@@ -319,5 +309,5 @@ def _signed(x: float | None) -> str:
     return "n/a" if x is None or not math.isfinite(x) else f"{x:+.1f}"
 
 
-__all__ = ["FILE_UNITS", "file_sources", "file_unit", "section_vehicle", "summary",
+__all__ = ["file_sources", "file_unit", "section_vehicle", "summary",
            "vehicle_inputs"]
