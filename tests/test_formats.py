@@ -333,3 +333,27 @@ def test_hostile_basestation_files_get_one_line_not_an_internal_error(name, chan
     assert got == code, err
     if code == 2:
         assert len(err) == 1 and words in err[0], err
+
+
+def test_a_basestation_file_with_its_ctd_on_its_own_time_axis(tmp_path):
+    """Newer basestation files keep the CTD on its own dimension and clock (ctd_time,
+    ctd_pressure, ctd_temperature, ...): the reader places it on the engineering samples
+    by time; the record is the one of the same data on one axis (to the interpolation)."""
+    with xr.open_dataset(SG_FILES[2], decode_times=False) as src:
+        ds = src.load()
+    t = ds["time"].values
+    tc = t[:-1] + 0.5 * np.diff(t)
+    new = ds.drop_vars(["pressure", "temperature", "salinity", "conductivity",
+                        "temperature_raw", "salinity_raw"])
+    for v in ("pressure", "temperature", "salinity"):
+        new["ctd_" + v] = (("ctd_data_point",), np.interp(tc, t, ds[v].values),
+                           dict(ds[v].attrs))
+    new["ctd_time"] = (("ctd_data_point",), tc, dict(ds["time"].attrs))
+    f = tmp_path / "p_new.nc"
+    new.to_netcdf(f)
+    a, b = read_record(SG_FILES[2]), read_record(f)
+    both = a.valid & b.valid
+    assert both.sum() > 500
+    assert np.nanmedian(np.abs(a.depth[both] - b.depth[both])) < 0.5
+    assert np.nanmedian(np.abs(a.density[both] - b.density[both])) < 0.01
+    assert b.density_source.startswith("TEOS-10")

@@ -538,8 +538,9 @@ def _basestation(ds, src: str) -> dict:
         raise InputError(f"data {src}: no pressure or ctd_pressure: no depth to fly",
                          field="data")
     rec.update(_ctd(g, notes, {
-        "pressure": pres, "temperature": ("temperature", "temperature_raw"),
-        "salinity": ("salinity", "salinity_raw"), "conductivity": ("conductivity",),
+        "pressure": pres, "temperature": ("temperature", "ctd_temperature", "temperature_raw"),
+        "salinity": ("salinity", "ctd_salinity", "salinity_raw"),
+        "conductivity": ("conductivity", "ctd_conductivity"),
         "density": ("density", "density_insitu"),
         "latitude": ("latitude", "latitude_gsm"), "longitude": ("longitude", "longitude_gsm")}))
     rec["constants"], rec["constant_sources"] = _constants(ds, src, notes)
