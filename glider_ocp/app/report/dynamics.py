@@ -24,15 +24,17 @@ def section_dynamics(ctx: ReportContext) -> str:
     plot_speed(axes[2], res)
     img = ctx.figure("sea_trial_simulated.png", fig)
     w_mean = 2 * 255.0 / 1900.0
+    # the paper's eq. (15) is, for any other vehicle, the speed from the depth rate and pitch
+    eq15 = "eq. (15)" if ctx.paper else "the pitch-only estimate w / sin(pitch)"
     rows = [
         ("cycle time [s]", "about 1900", f"{s['cycle_time_s']:.0f}"),
         ("deepest point [m]", "250-260", f"{s['max_depth_m']:.0f}"),
         ("peak speed [kn]", "2.11 (eq. 15)", f"{s['peak_speed_kn']:.2f} true, "
-                                             f"{s['eq15_peak_speed_kn']:.2f} by eq. (15)"),
+                                             f"{s['eq15_peak_speed_kn']:.2f} by {eq15}"),
         ("mean speed dive / climb [kn]", "about 1.8 / 1.5",
          f"{s['mean_speed_kn_dive']:.2f} / {s['mean_speed_kn_climb']:.2f}"),
         ("pump energy [J]", "not given", f"{s['energy_j']:.0f}"),
-        ("eq. (15) bias [%]", "not given", f"{s['eq15_bias_pct']:+.1f}"),
+        (f"{eq15} bias [%]", "not given", f"{s['eq15_bias_pct']:+.1f}"),
     ]
     if not ctx.paper:  # the paper's sea trial is the KIOST glider's, not this vehicle's
         table = "\n".join(f"| {a} | {o} |" for a, _, o in rows)
