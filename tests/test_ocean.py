@@ -107,3 +107,22 @@ def test_a_flight_record_gives_its_ctd_as_the_profile():
     assert prof.depth[-1] > 800 and prof.density.max() > prof.density.min() + 4
     near = rec.valid & (np.abs(rec.depth - 500.0) < 1.0)
     assert prof(500.0) == pytest.approx(float(np.median(rec.density[near])), abs=0.1)
+
+
+@pytest.mark.parametrize("text, words", [
+    ("depth_m,density_kgm3\n0,1025\n", "at least two distinct depths"),
+    ("depth_m,density_kgm3\n0,1025\n-50,1026\n", "must be >= 0"),
+    ("foo\n1\n", "needs a pressure_dbar or depth_m column"),
+])
+def test_bad_ctd_files_get_one_line(text, words, tmp_path, capfd):
+    f = tmp_path / "c.csv"
+    f.write_text(text)
+    assert main(["glide", "--ballast-kg", "1", "--ctd", str(f), "--depth-m", "10"]) == 2
+    err = [ln for ln in capfd.readouterr().err.splitlines() if ln.strip()]
+    assert len(err) == 1 and words in err[0] and "--ctd" in err[0], err
+
+
+def test_a_ctd_that_never_ends_is_refused_at_once(capfd):
+    """/dev/zero as --ctd: refused within the first MiB (it filled the memory before)."""
+    assert main(["simulate", "--ctd", "/dev/zero"]) == 2
+    assert "no line break" in capfd.readouterr().err

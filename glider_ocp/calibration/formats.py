@@ -829,18 +829,14 @@ def _profile(z, r, source, src) -> DensityProfile:
 
 def _ctd_csv(path: str) -> DensityProfile | None:
     """A CTD cast CSV (None when its header is not one: a flight record, then)."""
-    import csv
-
     from ..units import dbar_to_pa
+    from .records import _read_table  # the flight records' capped CSV reader
 
     try:
-        with Path(path).open(newline="", encoding="utf-8-sig") as fh:
-            rows = list(csv.reader(fh))
-    except (OSError, UnicodeDecodeError, csv.Error) as exc:
-        raise InputError(f"ctd {path}: cannot read: {exc}", field="ctd") from None
-    if not rows:
-        raise InputError(f"ctd {path}: empty file", field="ctd")
-    head = [h.strip() for h in rows[0]]
+        head, body, _src = _read_table(path)
+    except InputError as exc:
+        raise InputError(f"ctd {str(exc).removeprefix('data ')}", field="ctd") from None
+    rows = [head, *body]
     if "buoyancy_change_cc" in head or "pitch_deg" in head:
         return None  # a flight record: read_record takes it
     have = set(head)
