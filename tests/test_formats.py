@@ -357,3 +357,17 @@ def test_a_basestation_file_with_its_ctd_on_its_own_time_axis(tmp_path):
     assert np.nanmedian(np.abs(a.depth[both] - b.depth[both])) < 0.5
     assert np.nanmedian(np.abs(a.density[both] - b.density[both])) < 0.01
     assert b.density_source.startswith("TEOS-10")
+
+
+def test_slocum_files_given_alone_are_named(tmp_path):
+    """A flight file without its science file beside it says so when it needs the CTD; a
+    science file alone is named as such."""
+    pytest.importorskip("dbdreader")
+    lone = tmp_path / "flight.dbd"
+    shutil.copy(DBD, lone)
+    cac = DBD.parent / "cac"
+    with pytest.raises(InputError, match=r"no science file \(.ebd/.tbd\) beside flight.dbd"):
+        read_record(lone, cac=cac)
+    assert read_record(lone, cac=cac, density=1024.0).n_valid > 1000
+    with pytest.raises(InputError, match="a Slocum science file"):
+        read_record(DBD.with_suffix(".ebd"), cac=cac)

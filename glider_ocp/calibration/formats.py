@@ -597,19 +597,31 @@ def _read_dbd(files: list[str], cac) -> dict:
         raise InputError("data: reading Slocum dbd files needs dbdreader (GPL-3.0, not in the "
                          "core install): pip install 'glider-ocp[data]'", field="data") from None
     names = list(files)
+    science = set(_SCIENCE.values())
+    if all(Path(f).suffix.lower() in science for f in files):
+        raise InputError(f"data {Path(files[0]).name}: a Slocum science file (the CTD only); "
+                         "give its flight file (.dbd, .sbd or .mbd), with the science file "
+                         "beside it", field="data")
+    missing_science = []
     for f in files:  # the science file beside each flight file
         p = Path(f)
         sci = _SCIENCE.get(p.suffix.lower())
-        if sci:
-            for cand in (p.with_suffix(sci), p.with_suffix(sci.upper())):
-                if cand.exists() and str(cand) not in names:
+        found = False
+        for cand in ((p.with_suffix(sci), p.with_suffix(sci.upper())) if sci else ()):
+            if cand.exists():
+                found = True
+                if str(cand) not in names:
                     names.append(str(cand))
+        if not found and not any(Path(n).suffix.lower() in science for n in files):
+            missing_science.append(p.name)
     cac = Path(cac) if cac else Path(files[0]).parent / "cac"
     if not cac.is_dir():
         raise InputError(f"cac {cac}: no such folder; give the Slocum header cache with --cac "
                          "DIR", field="cac")
     src = Path(files[0]).name + (f" (+{len(files) - 1} files)" if len(files) > 1 else "")
     notes: list[str] = []
+    if missing_science:
+        notes.append(f"no science file (.ebd/.tbd) beside {', '.join(missing_science)}: no CTD")
     try:
         dbd = dbdreader.MultiDBD(filenames=names, cacheDir=str(cac))
         have = set(dbd.parameterNames["eng"]) | set(dbd.parameterNames["sci"])
@@ -755,7 +767,8 @@ def _assemble(raw: dict, density: float | None, require_engine: bool = True) -> 
                              field="density")
         rho, how = np.full(t.size, float(density)), f"constant {density:g} kg/m^3 (--density)"
     else:
-        raise InputError(f"data {src}: no temperature and salinity and no density; give "
+        why = next((f" ({n})" for n in notes if n.startswith("no science file")), "")
+        raise InputError(f"data {src}: no temperature and salinity and no density{why}; give "
                          "--density RHO (kg/m^3, 900..1100)", field="data")
     dive = raw.get("dive")
     return assemble_record(src, t, raw["pitch"], raw["dv"], rho, pressure=p,
