@@ -371,3 +371,38 @@ def test_slocum_files_given_alone_are_named(tmp_path):
     assert read_record(lone, cac=cac, density=1024.0).n_valid > 1000
     with pytest.raises(InputError, match="a Slocum science file"):
         read_record(DBD.with_suffix(".ebd"), cac=cac)
+
+
+def test_depth_averaged_currents_against_the_basestations(tmp_path, capsys):
+    """Issue 18, item 3: per dive, the GPS displacement less the calibrated model's
+    dead-reckoned through-water displacement, over the dive. Against the basestation's own
+    depth_avg_curr_east/north on the SG005 dives: within 0.02 m/s RMS (the field's stated
+    accuracy); moving the end fix 100 m east moves the current by exactly 100 m / T."""
+    import dataclasses
+
+    from glider_ocp.app.cli import main
+    from glider_ocp.calibration import calibrate
+    from glider_ocp.calibration.currents import depth_averaged_currents
+    from glider_ocp.calibration.vehicles import vehicle_from_record
+    from glider_ocp.model import GliderModel
+
+    out = tmp_path / "c"
+    assert main(["--json", "currents", "--data", str(SG / "p*.nc"), "--out", str(out)]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert d["rms_difference_mps"] < 0.02
+    assert {"dive", "start_time_s", "end_time_s", "dac_east_mps", "dac_north_mps",
+            "dac_std_mps", "reference_east_mps", "reference_north_mps"} <= set(d["dives"][0])
+    assert all(r["dac_std_mps"] > 0 for r in d["dives"])
+    assert (out / "currents.csv").exists() and (out / "currents.png").exists()
+    rec = read_record(SG_FILES)
+    model = GliderModel(vehicle_from_record(rec)[1])
+    fit = calibrate(rec, model)
+    base = depth_averaged_currents(rec, model, fit).dives[2]
+    t0, la0, lo0, t1, la1, lo1 = rec.fixes[3]
+    dlon = np.degrees(100.0 / (6371e3 * np.cos(np.radians(0.5 * (la0 + la1)))))
+    moved = dataclasses.replace(rec, fixes={3: (t0, la0, lo0, t1, la1, lo1 + dlon)})
+    got = depth_averaged_currents(moved, model, fit).dives[0]
+    assert got["dac_east_mps"] - base["dac_east_mps"] == pytest.approx(100.0 / (t1 - t0),
+                                                                       rel=1e-3)
+    assert got["dac_north_mps"] == pytest.approx(base["dac_north_mps"], abs=1e-9)
+    assert main(["currents", "--data", "slocum_comet_baltic2016_dvl"]) == 2

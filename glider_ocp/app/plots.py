@@ -390,3 +390,22 @@ def plot_per_dive(ax, res, name: str):
     unit = res.to_dict()["units"].get(name, "-")
     return _dress(ax, "dive", f"{name} [{unit}]", f"{name} per dive", legend=True,
                   fontsize="small")
+
+
+def plot_currents(ax, res):
+    """Depth-averaged current east and north [m/s] per dive, ours with its standard
+    deviation and the file's own estimate where it has one; returns ``ax``."""
+    d = np.array([r["dive"] for r in res.dives], float)
+    for k, c, lab in (("east", "C0", "east"), ("north", "C1", "north")):
+        v = np.array([r[f"dac_{k}_mps"] for r in res.dives], float)
+        s = np.array([r["dac_std_mps"] for r in res.dives], float)
+        ref = np.array([r[f"reference_{k}_mps"] for r in res.dives], float)
+        ax.errorbar(d, v, yerr=np.nan_to_num(s), fmt="o", color=c, capsize=2,
+                    label=f"{lab}, GPS less the flight model (+- 1 std)")
+        if np.isfinite(ref).any():
+            ax.plot(d, ref, "x", color=c, ms=8, label=f"{lab}, the file's own estimate")
+    from matplotlib.ticker import MaxNLocator
+
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
+    return _dress(ax, "dive", "depth-averaged current [m/s]",
+                  "Depth-averaged current per dive", legend=True, fontsize="small")

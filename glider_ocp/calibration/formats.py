@@ -565,6 +565,21 @@ def _basestation(ds, src: str) -> dict:
         good = _qc_good(ds, "speed")
         rec["speed"] = np.where(good, sp, np.nan) if good is not None else sp
         rec["speed_source"] = "Seaglider basestation flight model (speed)"
+    if "eng_head" in ds.variables:  # magnetic; the file's variation makes it true
+        var = _scalar(ds, "magnetic_variation") if "magnetic_variation" in ds else 0.0
+        rec["heading"] = np.radians(g.on("eng_head") + (var if math.isfinite(var) else 0.0))
+    gps = [_first(ds, (n,)) for n in ("log_gps_time", "log_gps_lat", "log_gps_lon")]
+    if all(gps):
+        tg = time_seconds(ds[gps[0]], gps[0], src) if "since" in str(
+            ds[gps[0]].attrs.get("units", "")) else np.asarray(ds[gps[0]].values, float)
+        la, lo = (np.asarray(ds[v].values, float) for v in gps[1:])
+        if tg.size >= 3 and np.all(np.isfinite([tg[1], tg[2], la[1], la[2], lo[1], lo[2]])):
+            rec["fix"] = (float(tg[1]), float(la[1]), float(lo[1]), float(tg[2]),
+                          float(la[2]), float(lo[2]))  # GPS2 (dive start), GPS (end)
+    cur = [_scalar(ds, v) if v in ds.variables else math.nan
+           for v in ("depth_avg_curr_east", "depth_avg_curr_north")]
+    if all(map(math.isfinite, cur)):
+        rec["reference_current"] = (cur[0], cur[1])
     dive = _dive_number(ds.attrs.get("dive_number", _scalar(ds, "log_DIVE")
                                      if "log_DIVE" in ds else None))
     if dive is None:
@@ -699,7 +714,7 @@ def _concatenate(parts: list[dict]) -> dict:
     if len(parts) == 1:
         return parts[0]
     keys = ("time", "pitch", "pressure", "dv", "temperature", "salinity", "file_density",
-            "speed", "latitude", "longitude", "dive")
+            "speed", "latitude", "longitude", "heading", "dive")
     out = {"source": f"{parts[0]['source']} (+{len(parts) - 1} files)",
            "format": parts[0]["format"], "notes": []}
     formats = {p["format"] for p in parts}
@@ -715,6 +730,13 @@ def _concatenate(parts: list[dict]) -> dict:
         elif k == "dive":
             out[k] = np.concatenate([np.full(p["time"].size, i + 1) for i, p in
                                      enumerate(parts)])
+    out["fixes"], out["reference_currents"] = {}, {}
+    for i, p in enumerate(parts):
+        d = int(p["dive"][0]) if "dive" in p and len(p["dive"]) else i + 1
+        if "fix" in p:
+            out["fixes"][d] = p["fix"]
+        if "reference_current" in p:
+            out["reference_currents"][d] = p["reference_current"]
     for p in parts:
         out["notes"] += [n for n in p["notes"] if n not in out["notes"]]
         for k in ("missing", "speed_source", "file_density_name"):
@@ -771,7 +793,14 @@ def _assemble(raw: dict, density: float | None, require_engine: bool = True) -> 
         raise InputError(f"data {src}: no temperature and salinity and no density{why}; give "
                          "--density RHO (kg/m^3, 900..1100)", field="data")
     dive = raw.get("dive")
+    fixes = raw.get("fixes", {})
+    refs = raw.get("reference_currents", {})
+    if "fix" in raw and dive is not None and len(dive):  # one file, one dive
+        fixes = {int(dive[0]): raw["fix"]}
+    if "reference_current" in raw and dive is not None and len(dive):
+        refs = {int(dive[0]): raw["reference_current"]}
     return assemble_record(src, t, raw["pitch"], raw["dv"], rho, pressure=p,
+                           heading=raw.get("heading"), fixes=fixes, reference_currents=refs,
                            speed=raw.get("speed"), temperature=raw.get("temperature"),
                            salinity=raw.get("salinity"),
                            dive=None if dive is None else np.asarray(dive, int),

@@ -142,6 +142,13 @@ class FlightRecord:
     #: whether ``speed`` is measured (a DVL, a speed column) and so fitted to, or another
     #: flight model's (a basestation's ``speed``, OG1 ``GLIDE_SPEED``) and only compared with
     speed_is_measured: bool = True
+    #: true heading [rad, clockwise from north] per sample, where the file has a compass
+    heading: np.ndarray | None = None
+    #: the GPS fixes that bracket each dive: dive -> (t0 [s], lat0, lon0, t1, lat1, lon1)
+    #: [deg], the last fix before it submerges and the first after it surfaces
+    fixes: dict[int, tuple[float, ...]] = field(default_factory=dict)
+    #: the file's own depth-averaged current per dive: dive -> (east, north) [m/s]
+    reference_currents: dict[int, tuple[float, float]] = field(default_factory=dict)
 
     def __len__(self) -> int:
         return int(self.time.size)

@@ -1,0 +1,58 @@
+"""``glider-ocp currents``: depth-averaged currents per dive from GPS and the flight model.
+
+The record is calibrated first (as ``glider-ocp fit``, the same options); the calibrated
+model's through-water velocity, dead-reckoned with the heading, is taken from the GPS
+displacement between the fixes that bracket each dive
+(:func:`glider_ocp.calibration.currents.depth_averaged_currents`). With ``--out``, writes
+``currents.csv`` and ``currents.png``.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from ...calibration import calibrate
+from ...calibration.currents import GPS_ERROR_M, CurrentsResult, depth_averaged_currents
+from ...errors import InfeasibleError
+from ..files import prepare_out, save_figure, write_csv
+from ..plots import new_axes, plot_currents
+from .common import deliver, finite
+from .fit import add_data_arguments, load_inputs
+
+NAME = "currents"
+HELP = "depth-averaged currents per dive from GPS fixes and the calibrated flight model"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Arguments of ``glider-ocp currents`` (without --vehicle, --out, --json)."""
+    add_data_arguments(parser)
+    parser.add_argument("--fit", default=None,
+                        help="parameters to calibrate first (default: as fit chooses them)")
+    parser.add_argument("--gps-error-m", type=finite("--gps-error-m"), default=GPS_ERROR_M,
+                        help=f"error of one GPS fix [m] (default {GPS_ERROR_M:g})")
+
+
+def run(args: argparse.Namespace) -> dict:
+    """The currents' dict; CSV and PNG into ``args.out`` if given."""
+    model, rec = load_inputs(args)
+    fit = calibrate(rec, model, args.fit, getattr(args, "family", None))
+    if not fit.ok:
+        raise InfeasibleError(f"the calibration the currents need is not ok: {fit.message}",
+                              fit.to_dict())
+    res = depth_averaged_currents(rec, model, fit, args.gps_error_m,
+                                  getattr(args, "family", None))
+    out = deliver(res, args, write_outputs)
+    out["calibration"] = {k: fit.to_dict()[k] for k in ("status", "parameters", "rms_w_mps")}
+    return out
+
+
+def write_outputs(res: CurrentsResult, out: Path) -> list[Path]:
+    """``currents.csv`` and ``currents.png`` into ``out`` (created)."""
+    out = prepare_out(out)
+    files = [out / "currents.csv", out / "currents.png"]
+    write_csv(files[0], res.columns())
+    fig, ax = new_axes(size=(8, 4))
+    plot_currents(ax, res)
+    save_figure(fig, files[1], dpi=100)
+    return files
