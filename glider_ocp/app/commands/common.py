@@ -43,7 +43,7 @@ def add_common(p: argparse.ArgumentParser, out_default: str | None = None,
     keep = {} if top else {"default": argparse.SUPPRESS}
     p.add_argument("--vehicle", **({"default": None} if top else keep),
                    help=f"built-in vehicle name or .toml path (default {DEFAULT_VEHICLE}; for "
-                        "fit and speed, the vehicle of the data file's constants, else "
+                        "fit, speed and currents, the vehicle of the data file's constants, else "
                         "slocum_g2)")
     p.add_argument("--json", action="store_true", **keep,
                    help="print one JSON object on stdout")
