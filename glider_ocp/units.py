@@ -125,6 +125,7 @@ SUFFIX_TO_SI: dict[str, float] = {
     "_mm": 1.0e-3,
     "_bar": BAR,
     "_dbar": DBAR,
+    "_wh": 3600.0,
 }
 
 

@@ -42,7 +42,7 @@ KEY_UNITS: dict[str, tuple[str, str]] = {
     "_per_pa": ("1/Pa", "1/Pa"), "_per_k": ("1/K", "1/K"), "_kg_m2": ("kg m^2", "kg m^2"),
     "_m2": ("m^2", "m^2"), "_m3": ("m^3", "m^3"), "_kg": ("kg", "kg"), "_deg": ("deg", "rad"),
     "_m": ("m", "m"), "_l": ("L", "m^3"), "_w": ("W", "W"), "_kn": ("kn", "m/s"),
-    "_s": ("s", "s"), "_c": ("degC", "degC"),
+    "_s": ("s", "s"), "_c": ("degC", "degC"), "_wh": ("Wh", "J"), "_j": ("J", "J"),
 }
 
 
@@ -180,6 +180,20 @@ SCHEMA: tuple[Field, ...] = (
     _f("K_M_kg_per_rad", "hydrodynamics", doc="pitch stiffness (negative: stable)"),
     _f("K_q_kg_m2_per_s", "hydrodynamics", hi=0.0, doc="pitch damping (<= 0)"),
     _f("design_speed_kn", "design", hi=10.0, **POS, default=2.0, doc="design horizontal speed"),
+    _f("battery_energy_wh", "energy", hi=1e6, **POS, default=1000.0,
+       doc="energy the batteries hold when new"),
+    _f("battery_usable_fraction", "energy", 0.0, 1.0, lo_open=True, default=0.85,
+       doc="share of it a mission may use (reserve for recovery)"),
+    _f("hotel_power_w", "energy", hi=1000.0, **NONNEG, default=0.5,
+       doc="computers and sensors, all the time"),
+    _f("surface_time_s", "energy", hi=86400.0, **NONNEG, default=600.0,
+       doc="time at the surface per dive (GPS, telemetry)"),
+    _f("surface_power_w", "energy", hi=1000.0, **NONNEG, default=3.0,
+       doc="extra power at the surface (GPS, Iridium) above the hotel load"),
+    _f("moving_mass_power_w", "energy", hi=1000.0, **NONNEG, default=1.0,
+       doc="pitch motor power while the moving mass moves"),
+    _f("valve_energy_j", "energy", hi=1e5, **NONNEG, default=5.0,
+       doc="energy per valve operation (open and close)"),
 )
 FIELDS: dict[str, Field] = {f.key: f for f in SCHEMA}
 SECTIONS: tuple[str, ...] = tuple(dict.fromkeys(f.section for f in SCHEMA))

@@ -24,7 +24,7 @@ LAYERS = [
     {"steady", "actuators"},
     {"dynamics"},
     {"integrators"},
-    {"simulation"},
+    {"simulation", "endurance"},
     {"ocp"},
     {"calibration", "sensitivity"},
     {"codegen"},

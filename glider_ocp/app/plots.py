@@ -409,3 +409,16 @@ def plot_currents(ax, res):
     ax.xaxis.set_major_locator(MaxNLocator(integer=True))
     return _dress(ax, "dive", "depth-averaged current [m/s]",
                   "Depth-averaged current per dive", legend=True, fontsize="small")
+
+
+def plot_endurance(ax, res):
+    """Range [km] against horizontal speed [kn], one curve per hotel load, the best-range
+    speed of each marked; returns ``ax``."""
+    for h, c in sorted(res.curves.items()):
+        line, = ax.plot(c["speed_kn"], c["range_km"], "-", label=f"hotel {h:g} W")
+        i = int(np.nanargmax(c["range_km"]))
+        ax.plot(c["speed_kn"][i], c["range_km"][i], "o", color=line.get_color())
+    ax.plot([], [], "ko", label="speed of greatest range")
+    return _dress(ax, "horizontal speed [kn]", "range [km]",
+                  f"Range of steady yos to {res.depth_m:g} m, {res.battery_wh:g} Wh "
+                  f"({res.usable_fraction:.0%} usable)", legend=True, fontsize="small")

@@ -1,0 +1,46 @@
+"""``glider-ocp endurance``: range and endurance against speed from the energy model.
+
+With ``--out``, writes ``endurance.csv`` (one row per hotel load and speed level) and
+``endurance.png`` (range against speed, one curve per hotel load).
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from ...endurance import EnduranceResult, endurance
+from ..files import prepare_out, save_figure, write_csv
+from ..plots import new_axes, plot_endurance
+from .common import deliver, finite, model_of
+
+NAME = "endurance"
+HELP = "range and endurance against speed: steady yos and the vehicle's energy model"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--hotel-w", type=finite("--hotel-w"), default=None,
+                        help="hotel load [W] (default: the vehicle file's hotel_power_w)")
+    parser.add_argument("--battery-wh", type=finite("--battery-wh"), default=None,
+                        help="battery energy [Wh] (default: the vehicle file's "
+                             "battery_energy_wh)")
+    parser.add_argument("--depth", type=finite("--depth"), default=None,
+                        help="yo depth [m] (default: 90 %% of the depth rating, at most 1000)")
+
+
+def run(args: argparse.Namespace) -> dict:
+    model = model_of(args)
+    depth = args.depth if args.depth is not None else min(1000.0,
+                                                           0.9 * model.values["depth_rating"])
+    res = endurance(model, depth=depth, hotel_w=args.hotel_w, battery_wh=args.battery_wh)
+    return deliver(res, args, write_outputs)
+
+
+def write_outputs(res: EnduranceResult, out: Path) -> list[Path]:
+    out = prepare_out(out)
+    files = [out / "endurance.csv", out / "endurance.png"]
+    write_csv(files[0], res.columns())
+    fig, ax = new_axes(size=(8, 4.5))
+    plot_endurance(ax, res)
+    save_figure(fig, files[1], dpi=100)
+    return files

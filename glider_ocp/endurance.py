@@ -1,0 +1,169 @@
+"""Range and endurance of steady yos from the vehicle's energy model.
+
+A yo to depth D glides down and up at the best glide angle of the ballast m0 (heavy down,
+the same light up) and spends ``surface_time`` at the surface. Per yo (SI)::
+
+    T      = D / w_dive + D / w_climb + t_s                        [s]
+    X      = D / tan|xi_dive| + D / tan|xi_climb|                   [m], horizontal
+    E      = P_hotel T                                              hotel
+           + P_surface t_s                                          surface (GPS, telemetry)
+           + rho g D (2 m0 / rho) / eta                             pump: the swing at depth
+           + P_mm 2 |rp1_dive - rp1_climb| / v_mm + 2 E_valve       motors and valve
+    energy per km = E / (X / 1000);  range = E_battery f_usable / (E / X)
+    endurance = range / (X / T)
+
+The pump's hydraulic work rho g D dV is done at the bottom of the yo (the valve lets the
+oil back at the surface for free), at the engine's efficiency. Steady glides come from
+:class:`glider_ocp.steady.SteadyGlide`; the glides the engine cannot hold or that break a
+limit are left out. A stated simplification: no turn, no inflection transients (the cycle
+OCP has them; its energy objective does not yet include the hotel load).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .errors import InputError
+from .model import GliderModel
+from .results import jsonable
+from .steady import SteadyGlide
+from .units import KNOT
+
+#: Most speed levels and hotel loads an endurance study takes.
+MAX_LEVELS = 200
+MAX_HOTEL_LOADS = 20
+
+
+@dataclass
+class EnduranceResult:
+    """Range and endurance against speed, for one or more hotel loads.
+
+    ``curves``: hotel load [W] -> dict of arrays ``ballast_kg``, ``speed_kn`` (horizontal),
+    ``range_km``, ``endurance_days``, ``energy_per_km_j`` and the breakdown per consumer
+    ``hotel_j_per_km``, ``pump_j_per_km``, ``surface_j_per_km``, ``motors_j_per_km``.
+    """
+
+    status: str
+    message: str
+    depth_m: float
+    battery_wh: float
+    usable_fraction: float
+    hotel_w: float
+    curves: dict[float, dict[str, np.ndarray]] = field(default_factory=dict)
+
+    @property
+    def ok(self) -> bool:
+        return self.status == "ok"
+
+    def best(self, hotel: float | None = None) -> dict[str, float]:
+        """The speed of greatest range at a hotel load (default the study's) and its
+        figures."""
+        c = self.curves[self.hotel_w if hotel is None else hotel]
+        i = int(np.nanargmax(c["range_km"]))
+        return {k: float(v[i]) for k, v in c.items()}
+
+    def to_dict(self) -> dict[str, object]:
+        out: dict[str, object] = {"status": self.status, "message": self.message,
+                                  "depth_m": self.depth_m, "battery_wh": self.battery_wh,
+                                  "usable_fraction": self.usable_fraction,
+                                  "hotel_w": self.hotel_w}
+        if not self.ok:
+            return out
+        b = self.best()
+        out.update({"range_km": b["range_km"], "endurance_days": b["endurance_days"],
+                    "best_range_speed_kn": b["speed_kn"],
+                    "energy_per_km_j": b["energy_per_km_j"],
+                    "breakdown": {k[:-9]: b[k] for k in b if k.endswith("_j_per_km")},
+                    "best_range_speed_kn_by_hotel_w": {
+                        f"{h:g}": self.best(h)["speed_kn"] for h in self.curves}})
+        return jsonable(out)
+
+    def columns(self) -> dict[str, np.ndarray]:
+        """One row per (hotel load, speed level)."""
+        cols: dict[str, list] = {}
+        for h, c in self.curves.items():
+            cols.setdefault("hotel_w", []).extend([h] * len(c["speed_kn"]))
+            for k, v in c.items():
+                cols.setdefault(k, []).extend(list(v))
+        return {k: np.asarray(v, float) for k, v in cols.items()}
+
+
+def endurance(model: GliderModel, depth: float = 200.0, hotel_w: float | None = None,
+              battery_wh: float | None = None, hotel_loads=None, levels: int = 24,
+              p: np.ndarray | None = None) -> EnduranceResult:
+    """Range and endurance of steady yos to ``depth`` [m] against speed.
+
+    Parameters
+    ----------
+    model : GliderModel
+    depth : float
+        Yo depth [m], in (0, depth_rating].
+    hotel_w, battery_wh : float, optional
+        Hotel load [W] and battery energy [Wh] (default the vehicle file's ``[energy]``).
+    hotel_loads : sequence, optional
+        Further hotel loads [W] for the family of curves (default 0.5x, 2x and 4x).
+    levels : int
+        Ballast levels from 5 % to 100 % of the heavy side.
+    """
+    v = model.values
+    pv = model.p0 if p is None else np.asarray(p, float)
+    pn = model.numeric(pv)
+    if not (math.isfinite(depth) and 0 < depth <= v["depth_rating"]):
+        raise InputError.of("depth", f"{depth:g}", f"must be in (0, {v['depth_rating']:g}] m "
+                            "(the depth rating)")
+    hotel = float(v["hotel_power"] if hotel_w is None else hotel_w)
+    batt = float(v["battery_energy"] / 3600.0 if battery_wh is None else battery_wh)
+    if not (math.isfinite(hotel) and 0 <= hotel <= 1000):
+        raise InputError.of("hotel_w", f"{hotel:g}", "must be in [0, 1000] W")
+    if not (math.isfinite(batt) and 0 < batt <= 1e6):
+        raise InputError.of("battery_wh", f"{batt:g}", "must be in (0, 1e6] Wh")
+    if not (isinstance(levels, int) and 2 <= levels <= MAX_LEVELS):
+        raise InputError.of("levels", repr(levels), f"must be an integer in [2, {MAX_LEVELS}]")
+    loads = sorted({hotel, *(hotel_loads if hotel_loads is not None
+                             else (0.5 * hotel, 2 * hotel, 4 * hotel))})
+    if len(loads) > MAX_HOTEL_LOADS:
+        raise InputError.of("hotel_loads", str(len(loads)), f"at most {MAX_HOTEL_LOADS}")
+    sg = SteadyGlide(model)
+    heavy = model.vehicle.ballast_limits[1]
+    rows = []
+    for m0 in np.linspace(0.05, 1.0, levels) * heavy:
+        d, c = sg.best_angle(float(m0), pv), sg.best_angle(-float(m0), pv)
+        if not (d.ok and c.ok):
+            continue
+        wd, wc = abs(d.vertical_speed), abs(c.vertical_speed)
+        xd, xc = abs(d.x["xi"]), abs(c.x["xi"])
+        T_glide = depth / wd + depth / wc
+        X = depth / math.tan(xd) + depth / math.tan(xc)
+        pump = pn.rho * pn.g * depth * (2 * m0 / pn.rho) / pn.pump_efficiency
+        motors = (pn.moving_mass_power * 2 * abs(d.x["rp1"] - c.x["rp1"])
+                  / pn.moving_mass_speed + 2 * pn.valve_energy)
+        surface = pn.surface_power * pn.surface_time
+        rows.append((float(m0), T_glide, X, pump, motors, surface))
+    if not rows:
+        return EnduranceResult("infeasible", "no ballast level gives a steady glide within "
+                               "the vehicle's limits both ways", depth, batt,
+                               float(v["battery_usable_fraction"]), hotel)
+    curves = {}
+    usable = float(v["battery_usable_fraction"])
+    for h in loads:
+        c: dict[str, list] = {k: [] for k in (
+            "ballast_kg", "speed_kn", "range_km", "endurance_days", "energy_per_km_j",
+            "hotel_j_per_km", "pump_j_per_km", "surface_j_per_km", "motors_j_per_km")}
+        for m0, T_glide, X, pump, motors, surface in rows:
+            T = T_glide + pn.surface_time
+            km = X / 1000.0
+            parts = {"hotel": h * T, "pump": pump, "surface": surface, "motors": motors}
+            e_km = sum(parts.values()) / km
+            rng = batt * 3600.0 * usable / e_km
+            c["ballast_kg"].append(m0)
+            c["speed_kn"].append(X / T / KNOT)
+            c["range_km"].append(rng)
+            c["endurance_days"].append(rng * 1000.0 / (X / T) / 86400.0)
+            c["energy_per_km_j"].append(e_km)
+            for k, e in parts.items():
+                c[f"{k}_j_per_km"].append(e / km)
+        curves[h] = {k: np.asarray(val, float) for k, val in c.items()}
+    return EnduranceResult("ok", "", depth, batt, usable, hotel, curves)
