@@ -3,20 +3,21 @@
 A yo to depth D glides down and up at the best glide angle of the ballast m0 (heavy down,
 the same light up) and spends ``surface_time`` at the surface. Per yo (SI)::
 
-    T      = D / w_dive + D / w_climb + t_s                        [s]
+    T      = D / w_dive + D / w_climb + t_s / n                    [s]
     X      = D / tan|xi_dive| + D / tan|xi_climb|                   [m], horizontal
     E      = P_hotel T                                              hotel
-           + P_surface t_s                                          surface (GPS, telemetry)
+           + P_surface t_s / n                                      surface (GPS, telemetry)
            + rho g D (2 m0 / rho) / eta                             pump: the swing at depth
            + P_mm 2 |rp1_dive - rp1_climb| / v_mm + 2 E_valve       motors and valve
     energy per km = E / (X / 1000);  range = E_battery f_usable / (E / X)
     endurance = range / (X / T)
 
 The pump's hydraulic work rho g D dV is done at the bottom of the yo (the valve lets the
-oil back at the surface for free), at the engine's efficiency. Steady glides come from
-:class:`glider_ocp.steady.SteadyGlide`; the glides the engine cannot hold or that break a
-limit are left out. A stated simplification: no turn, no inflection transients (the cycle
-OCP has them; its energy objective does not yet include the hotel load).
+oil back at the surface for free), at the engine's efficiency; n yos share one surfacing.
+Steady glides come from :class:`glider_ocp.steady.SteadyGlide`; the glides the engine
+cannot hold or that break a limit are left out. A stated simplification: no turn, no
+inflection transients (the cycle OCP has them; its energy objective does not yet include
+the hotel load).
 """
 
 from __future__ import annotations
@@ -53,6 +54,7 @@ class EnduranceResult:
     usable_fraction: float
     hotel_w: float
     curves: dict[float, dict[str, np.ndarray]] = field(default_factory=dict)
+    yos: int = 1
 
     @property
     def ok(self) -> bool:
@@ -67,7 +69,8 @@ class EnduranceResult:
 
     def to_dict(self) -> dict[str, object]:
         out: dict[str, object] = {"status": self.status, "message": self.message,
-                                  "depth_m": self.depth_m, "battery_wh": self.battery_wh,
+                                  "depth_m": self.depth_m, "yos_per_surfacing": self.yos,
+                                  "battery_wh": self.battery_wh,
                                   "usable_fraction": self.usable_fraction,
                                   "hotel_w": self.hotel_w}
         if not self.ok:
@@ -91,9 +94,13 @@ class EnduranceResult:
         return {k: np.asarray(v, float) for k, v in cols.items()}
 
 
+#: Most yos between two surfacings.
+MAX_YOS_PER_SURFACING = 1000
+
+
 def endurance(model: GliderModel, depth: float = 200.0, hotel_w: float | None = None,
               battery_wh: float | None = None, hotel_loads=None, levels: int = 24,
-              p: np.ndarray | None = None) -> EnduranceResult:
+              p: np.ndarray | None = None, yos_per_surfacing: int = 1) -> EnduranceResult:
     """Range and endurance of steady yos to ``depth`` [m] against speed.
 
     Parameters
@@ -107,6 +114,9 @@ def endurance(model: GliderModel, depth: float = 200.0, hotel_w: float | None = 
         Further hotel loads [W] for the family of curves (default 0.5x, 2x and 4x).
     levels : int
         Ballast levels from 5 % to 100 % of the heavy side.
+    yos_per_surfacing : int
+        Yos flown between two surfacings (a Slocum on a shallow shelf flies several): the
+        surface time and its energy are shared among them.
     """
     v = model.values
     pv = model.p0 if p is None else np.asarray(p, float)
@@ -120,6 +130,11 @@ def endurance(model: GliderModel, depth: float = 200.0, hotel_w: float | None = 
         raise InputError.of("hotel_w", f"{hotel:g}", "must be in [0, 1000] W")
     if not (math.isfinite(batt) and 0 < batt <= 1e6):
         raise InputError.of("battery_wh", f"{batt:g}", "must be in (0, 1e6] Wh")
+    if isinstance(yos_per_surfacing, bool) or not (
+            isinstance(yos_per_surfacing, int) and 1 <= yos_per_surfacing
+            <= MAX_YOS_PER_SURFACING):
+        raise InputError.of("yos_per_surfacing", repr(yos_per_surfacing),
+                            f"must be an integer in [1, {MAX_YOS_PER_SURFACING}]")
     if not (isinstance(levels, int) and 2 <= levels <= MAX_LEVELS):
         raise InputError.of("levels", repr(levels), f"must be an integer in [2, {MAX_LEVELS}]")
     loads = sorted({hotel, *(hotel_loads if hotel_loads is not None
@@ -140,7 +155,7 @@ def endurance(model: GliderModel, depth: float = 200.0, hotel_w: float | None = 
         pump = pn.rho * pn.g * depth * (2 * m0 / pn.rho) / pn.pump_efficiency
         motors = (pn.moving_mass_power * 2 * abs(d.x["rp1"] - c.x["rp1"])
                   / pn.moving_mass_speed + 2 * pn.valve_energy)
-        surface = pn.surface_power * pn.surface_time
+        surface = pn.surface_power * pn.surface_time / yos_per_surfacing
         rows.append((float(m0), T_glide, X, pump, motors, surface))
     if not rows:
         return EnduranceResult("infeasible", "no ballast level gives a steady glide within "
@@ -153,7 +168,7 @@ def endurance(model: GliderModel, depth: float = 200.0, hotel_w: float | None = 
             "ballast_kg", "speed_kn", "range_km", "endurance_days", "energy_per_km_j",
             "hotel_j_per_km", "pump_j_per_km", "surface_j_per_km", "motors_j_per_km")}
         for m0, T_glide, X, pump, motors, surface in rows:
-            T = T_glide + pn.surface_time
+            T = T_glide + pn.surface_time / yos_per_surfacing
             km = X / 1000.0
             parts = {"hotel": h * T, "pump": pump, "surface": surface, "motors": motors}
             e_km = sum(parts.values()) / km
@@ -166,4 +181,4 @@ def endurance(model: GliderModel, depth: float = 200.0, hotel_w: float | None = 
             for k, e in parts.items():
                 c[f"{k}_j_per_km"].append(e / km)
         curves[h] = {k: np.asarray(val, float) for k, val in c.items()}
-    return EnduranceResult("ok", "", depth, batt, usable, hotel, curves)
+    return EnduranceResult("ok", "", depth, batt, usable, hotel, curves, yos_per_surfacing)

@@ -26,13 +26,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "battery_energy_wh)")
     parser.add_argument("--depth", type=finite("--depth"), default=None,
                         help="yo depth [m] (default: 90 %% of the depth rating, at most 1000)")
+    parser.add_argument("--yos-per-surfacing", type=int, default=1,
+                        help="yos flown between two surfacings (default 1)")
 
 
 def run(args: argparse.Namespace) -> dict:
     model = model_of(args)
     depth = args.depth if args.depth is not None else min(1000.0,
                                                            0.9 * model.values["depth_rating"])
-    res = endurance(model, depth=depth, hotel_w=args.hotel_w, battery_wh=args.battery_wh)
+    res = endurance(model, depth=depth, hotel_w=args.hotel_w, battery_wh=args.battery_wh,
+                    yos_per_surfacing=args.yos_per_surfacing)
     return deliver(res, args, write_outputs)
 
 
