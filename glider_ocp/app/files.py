@@ -326,6 +326,20 @@ def write_netcdf(path: Path, variables: Mapping[str, tuple], attrs: Mapping[str,
     atomic_write(Path(path), lambda tmp: ds.to_netcdf(tmp, format="NETCDF4"))
 
 
+def write_table_and_plot(out: Path, name: str, result, plot, size=(8, 4)) -> list[Path]:
+    """``NAME.csv`` (``result.columns()``) and ``NAME.png`` (``plot(ax, result)``) into the
+    folder ``out`` (created): the outputs of a command with one table and one figure."""
+    from .plots import new_axes
+
+    out = prepare_out(out)
+    files = [out / f"{name}.csv", out / f"{name}.png"]
+    write_csv(files[0], result.columns())
+    fig, ax = new_axes(size=size)
+    plot(ax, result)
+    save_figure(fig, files[1], dpi=100)
+    return files
+
+
 def save_figure(fig, path: Path, dpi: int = 110) -> None:
     """A matplotlib figure as PNG (laid out tight), written atomically, then closed."""
     import matplotlib.pyplot as plt

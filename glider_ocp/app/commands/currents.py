@@ -13,10 +13,10 @@ import argparse
 from pathlib import Path
 
 from ...calibration import calibrate
-from ...calibration.currents import GPS_ERROR_M, CurrentsResult, depth_averaged_currents
+from ...calibration.currents import GPS_ERROR_M, depth_averaged_currents
 from ...errors import InfeasibleError
-from ..files import prepare_out, save_figure, write_csv
-from ..plots import new_axes, plot_currents
+from ..files import write_table_and_plot
+from ..plots import plot_currents
 from .common import deliver, finite
 from .fit import add_data_arguments, load_inputs
 
@@ -47,12 +47,6 @@ def run(args: argparse.Namespace) -> dict:
     return out
 
 
-def write_outputs(res: CurrentsResult, out: Path) -> list[Path]:
+def write_outputs(res, out: Path) -> list[Path]:
     """``currents.csv`` and ``currents.png`` into ``out`` (created)."""
-    out = prepare_out(out)
-    files = [out / "currents.csv", out / "currents.png"]
-    write_csv(files[0], res.columns())
-    fig, ax = new_axes(size=(8, 4))
-    plot_currents(ax, res)
-    save_figure(fig, files[1], dpi=100)
-    return files
+    return write_table_and_plot(out, "currents", res, plot_currents, size=(8, 4))

@@ -9,9 +9,9 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from ...endurance import EnduranceResult, endurance
-from ..files import prepare_out, save_figure, write_csv
-from ..plots import new_axes, plot_endurance
+from ...endurance import endurance
+from ..files import write_table_and_plot
+from ..plots import plot_endurance
 from .common import deliver, finite, model_of
 
 NAME = "endurance"
@@ -39,11 +39,6 @@ def run(args: argparse.Namespace) -> dict:
     return deliver(res, args, write_outputs)
 
 
-def write_outputs(res: EnduranceResult, out: Path) -> list[Path]:
-    out = prepare_out(out)
-    files = [out / "endurance.csv", out / "endurance.png"]
-    write_csv(files[0], res.columns())
-    fig, ax = new_axes(size=(8, 4.5))
-    plot_endurance(ax, res)
-    save_figure(fig, files[1], dpi=100)
-    return files
+def write_outputs(res, out: Path) -> list[Path]:
+    """``endurance.csv`` and ``endurance.png`` into ``out`` (created)."""
+    return write_table_and_plot(out, "endurance", res, plot_endurance, size=(8, 4.5))
