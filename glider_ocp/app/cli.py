@@ -248,12 +248,8 @@ def _main(argv: Sequence[str] | None) -> int:
         if want_json:
             _stdout(dumps({"status": "failed", "message": f"{type(exc).__name__}: {msg}"}))
         return 1
-    try:
-        human = getattr(args, "human", None) or _human
-        print(dumps(out) if want_json else human(out))
-        sys.stdout.flush()
-    except BrokenPipeError:  # e.g. piped into head: not an error of ours
-        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+    human = getattr(args, "human", None) or _human
+    _stdout(dumps(out) if want_json else human(out))
     return 0
 
 

@@ -45,7 +45,7 @@ import numpy as np
 from .. import seawater
 from ..errors import InputError
 from ..seawater import DensityProfile
-from ..units import file_unit_factor
+from ..units import FILE_UNITS, file_unit_factor
 from .records import FlightRecord, assemble_record, load_flight_record
 
 #: Largest netCDF or dbd file read [bytes].
@@ -204,20 +204,14 @@ def convert(values, dimension: str, units: str | None, name: str, src: str,
 
 
 def _factors(dimension):
-    from ..units import FILE_UNITS
-
     return set(FILE_UNITS[dimension].values())
 
 
 def _names(dimension):
-    from ..units import FILE_UNITS
-
     return list(FILE_UNITS[dimension])[:6]
 
 
 def _unit_name(dimension, factor):
-    from ..units import FILE_UNITS
-
     return next(k for k, f in FILE_UNITS[dimension].items() if f == factor)
 
 
