@@ -94,6 +94,8 @@ class EnduranceResult:
         return {k: np.asarray(v, float) for k, v in cols.items()}
 
 
+#: Shallowest yo [m]: the glide needs the hull submerged by a few diameters.
+MIN_DEPTH = 5.0
 #: Most yos between two surfacings.
 MAX_YOS_PER_SURFACING = 1000
 
@@ -121,9 +123,10 @@ def endurance(model: GliderModel, depth: float = 200.0, hotel_w: float | None = 
     v = model.values
     pv = model.p0 if p is None else np.asarray(p, float)
     pn = model.numeric(pv)
-    if not (math.isfinite(depth) and 0 < depth <= v["depth_rating"]):
-        raise InputError.of("depth", f"{depth:g}", f"must be in (0, {v['depth_rating']:g}] m "
-                            "(the depth rating)")
+    if not (math.isfinite(depth) and MIN_DEPTH <= depth <= v["depth_rating"]):
+        raise InputError.of("depth", f"{depth:g}", f"must be in [{MIN_DEPTH:g}, "
+                            f"{v['depth_rating']:g}] m (a yo deep enough to glide, within the "
+                            "depth rating)")
     hotel = float(v["hotel_power"] if hotel_w is None else hotel_w)
     batt = float(v["battery_energy"] / 3600.0 if battery_wh is None else battery_wh)
     if not (math.isfinite(hotel) and 0 <= hotel <= 1000):
