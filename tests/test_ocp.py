@@ -158,14 +158,17 @@ def test_failed_check_is_solved_again_at_a_higher_degree(legacy_regularisation):
     # a degree the user chose is kept, and its failure reported
     res1, opt1 = solve_cycle(sg542, "speed", {"depth": 1000.0}, intervals=100, degree=1)
     assert res1.status == "verification_failed" and opt1.method.degree == 1
-    # the cycles continued from the speed optimum too: the energy cycle at 0.6 kn (at 0.8 kn
-    # degree 1 passes since the depth band's check is relative to the band's span)
-    q = {"depth": 1000.0, "target_speed": kn_to_mps(0.6)}
+    # the cycles continued from the speed optimum too: the energy cycle at 0.55 kn fails at
+    # degree 1 (a path constraint re-simulated 29 % beyond its limit) and passes at degree 3
+    # (0.4 m of 10 m; at 0.8 kn degree 1 passes since the depth band's check is relative to
+    # the band's span; at 0.6 kn degree 3 passes too, after 321 iterations against 66: the
+    # claim is the fallback's, not the speed's)
+    q = {"depth": 1000.0, "target_speed": kn_to_mps(0.55)}
     e1, _ = solve_cycle(sg542, "energy", q, intervals=100, degree=1)
     assert e1.status == "verification_failed"
     e, eopt = solve_cycle(sg542, "energy", q, intervals=100, policy=first_degree_1)
     assert e.ok and eopt.method.degree == ocp.FALLBACK_DEGREE, e.message
-    assert mps_to_kn(e.mean_horizontal_speed) == pytest.approx(0.6, abs=1e-4)
+    assert mps_to_kn(e.mean_horizontal_speed) == pytest.approx(0.55, abs=1e-4)
 
 
 def test_failed_check_is_solved_again_on_a_finer_grid(kiost, legacy_regularisation):
