@@ -12,9 +12,14 @@ from glider_ocp.sensitivity import KKTSensitivity, KKTSettings, SensitivityRefus
 from glider_ocp.solvers import QUIET
 
 N = 700  # n + m above KKTSettings.dense_max (600): the sparse path
+#: The chain on which the sparse path (forced by a lower dense_max) is compared with the
+#: dense one: the dense least squares costs O((n + m)^3), 13 s of SVDs at N; the two paths'
+#: agreement does not depend on the chain's length, only the default switch to sparse does
+#: (checked at N)
+N_DENSE = 150
 
 
-def _chain(duplicate: bool = True):
+def _chain(duplicate: bool = True, N: int = N):
     """min sum (x_i - 2 p0 sin(i/20))^2 + sum (x_{i+1} - x_i)^2  s.t. x_i + x_{i+1}/2 <= p1,
     x_0 = 0.3 (an equality beside the bound x_0 >= 0.3), one inequality stated twice
     (numerically dependent) and x_top <= 0.6 p1 stated twice (structurally dependent)."""
@@ -40,9 +45,9 @@ def _solve(kkt, p, lbg, ubg, lbx, ubx, x0=None):
     return {k: np.array(sol[k]).ravel() for k in ("x", "lam_g", "lam_x")}
 
 
-def _kkt(nlp, lbg, ubg):
+def _kkt(nlp, lbg, ubg, settings: KKTSettings | None = None):
     tight = ca.nlpsol("chain", "ipopt", nlp, replace(QUIET, tol=1e-12).options())
-    return KKTSensitivity(nlp, lbg, ubg, solver=tight)
+    return KKTSensitivity(nlp, lbg, ubg, solver=tight, settings=settings)
 
 
 def test_sparse_path_with_dependent_constraints_matches_fd_and_dense():
@@ -67,7 +72,15 @@ def test_sparse_path_with_dependent_constraints_matches_fd_and_dense():
         xm = _solve(kkt, p0 - h * D[:, j], lbg, ubg, lbx, ubx, sol["x"])["x"]
         fd = (xp - xm) / (2 * h)
         assert np.abs(fd - dx[:, j]).max() <= 1e-5 * np.abs(fd).max()
-    # the dense path (least squares, no rows dropped) gives the same derivatives
+    # the dense path (least squares, no rows dropped) gives the same derivatives as the
+    # sparse one (forced below its default size, see N_DENSE) on the same dependent set
+    nlp, lbg, ubg, lbx, ubx = _chain(N=N_DENSE)
+    kkt = _kkt(nlp, lbg, ubg, KKTSettings(dense_max=N_DENSE // 2))
+    sol = _solve(kkt, p0, lbg, ubg, lbx, ubx)
+    pt = kkt.analyse(sol["x"], p0, sol["lam_g"], sol["lam_x"], lbx, ubx)
+    assert "sparse" in pt.assumptions["linear_solver"]
+    assert len(pt.assumptions["licq_check"]["implied_by_dependent"]["g"]) == 1
+    dx = kkt.sensitivities(pt, D, names=["p0", "p1"])["dx"]
     kkt_d = KKTSensitivity(nlp, lbg, ubg, solver=kkt.solver,
                            settings=KKTSettings(dense_max=10**6))
     pt_d = kkt_d.analyse(sol["x"], p0, sol["lam_g"], sol["lam_x"], lbx, ubx)
