@@ -114,15 +114,23 @@ def test_the_install_hint_fits_a_source_tree():
 SG1 = ROOT / "tests" / "data" / "real" / "seaglider_sg005" / "p0050001_20080606.nc"
 
 
-def test_speed_og1_without_out_is_refused_not_silent():
+# refusals of files the readers read whole: in-process (the process-level cases, a crash or
+# a block inside a native reader, run the command as a process, above)
+def test_speed_og1_without_out_is_refused_not_silent(capfd):
     pytest.importorskip("xarray")
-    r = _cli("speed", "--data", str(SG1), "--format", "og1")
-    assert r.returncode == 2 and "--format og1" in r.stderr and "--out" in r.stderr
+    from glider_ocp.app.cli import main
+
+    code = main(["speed", "--data", str(SG1), "--format", "og1"])
+    err = capfd.readouterr().err
+    assert code == 2 and "--format og1" in err and "--out" in err
 
 
-def test_vehicle_from_a_slocum_record_advises_what_works():
+def test_vehicle_from_a_slocum_record_advises_what_works(capfd):
     pytest.importorskip("dbdreader")
-    r = _cli("vehicle", "--from-data", str(DBD))
-    assert r.returncode == 2 and r.stderr.startswith("glider-ocp: --from-data"), r.stderr
+    from glider_ocp.app.cli import main
+
+    code = main(["vehicle", "--from-data", str(DBD)])
+    err = capfd.readouterr().err
+    assert code == 2 and err.startswith("glider-ocp: --from-data"), err
     # the advice is a command that works on this record, not "give --vehicle"
-    assert "give --vehicle" not in r.stderr and "--vehicle slocum_g2 --write-vehicle" in r.stderr
+    assert "give --vehicle" not in err and "--vehicle slocum_g2 --write-vehicle" in err
