@@ -21,6 +21,7 @@ __all__ = [
     "FIT",
     "OCP_BASE",
     "QUIET",
+    "SHOOTING_COLD",
     "STEADY",
     "TIGHT",
     "WARM",
@@ -121,6 +122,13 @@ COLD = replace(OCP_BASE, mu_strategy="adaptive", adaptive_mu_globalization="neve
 #: iterations, 11 s); on the 24 3-DOF cycles of the built-in vehicles both give the same
 #: answers. The wall-time cap stops a fall-back that goes nowhere.
 FALLBACK = replace(OCP_BASE, mu_strategy="monotone", mumps_scaling=1, max_wall_time=120.0)
+#: A cold solve of the cycle by implicit multiple shooting (its fall-back: :data:`COLD`): the
+#: monotone update from mu 0.01. The adaptive update wanders there (Seaglider's cycle to
+#: 250 m at 100 intervals: no convergence in 80 iterations, intervals stretched to 200 s,
+#: the condensed Hessian regularised by up to 1e6), the monotone one converges in 29-41
+#: iterations on the KIOST and Seaglider cycles at 100 and 200 intervals
+#: (scripts/bench_shooting.py).
+SHOOTING_COLD = replace(FALLBACK, mu_init=1e-2)
 #: A warm re-solve from the last optimum (sensitivity checks, Monte Carlo): a small initial
 #: barrier, MUMPS's diagonal scaling (with 77 a 6-DOF warm re-solve at 200 intervals took
 #: 755 s for one iteration), a 30 s cap.
@@ -131,11 +139,12 @@ TIGHT = replace(OCP_BASE, tol=1e-12, acceptable_tol=1e-10, max_iter=500, warm_st
                 mu_init=1e-8)
 
 _PRESETS = {"quiet": QUIET, "fit": FIT, "steady": STEADY, "cold": COLD, "fallback": FALLBACK,
-            "warm": WARM, "tight": TIGHT}
+            "warm": WARM, "tight": TIGHT, "shooting_cold": SHOOTING_COLD}
 
 
 def preset(name: str) -> IpoptSettings:
-    """The preset called ``name`` (quiet, fit, steady, cold, fallback, warm, tight)."""
+    """The preset called ``name`` (quiet, fit, steady, cold, fallback, warm, tight,
+    shooting_cold)."""
     try:
         return _PRESETS[name]
     except KeyError:

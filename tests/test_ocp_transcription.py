@@ -61,11 +61,16 @@ def test_eliminated_states_match_full_collocation(kiost):
 
 @pytest.mark.parametrize("objective, method", [("speed", "collocation"),
                                                ("sizing", "collocation"),
-                                               ("speed", "shooting")])
+                                               ("speed", "shooting"),
+                                               ("sizing", "shooting"),
+                                               ("speed", "shooting_rk4")])
 def test_stage_derivatives_equal_whole_nlp_ad(kiost, objective, method):
     """Gradient, Jacobian and Hessian assembled stage by stage equal CasADi's AD of the whole
-    NLP (SX for collocation, MX for shooting) at a random point, random multipliers."""
-    meth = Collocation(20) if method == "collocation" else MultipleShooting(20, 8)
+    NLP (SX for collocation, MX for shooting: for the implicit step CasADi's own derivatives
+    of its root-finder) at a random point, random multipliers; so does the constraint value
+    returned beside the Jacobian."""
+    meth = (Collocation(20) if method == "collocation" else MultipleShooting(20, 8, "rk4")
+            if method == "shooting_rk4" else MultipleShooting(20))
     opt = CycleOptimizer(CycleProblem(kiost, objective), meth)
     nd = opt.nlp_dict
     ref = ca.nlpsol("ref", "ipopt", nd, {"print_time": False, "ipopt.print_level": 0})
@@ -83,6 +88,9 @@ def test_stage_derivatives_equal_whole_nlp_ad(kiost, objective, method):
             mine, theirs = np.triu(mine), np.triu(theirs)
         assert np.all(np.isfinite(theirs)) and np.abs(theirs).max() > 0
         np.testing.assert_allclose(mine, theirs, rtol=0, atol=1e-10 * np.abs(theirs).max())
+    g_jac = np.array(opt.derivatives["jac_g"](x, p)[0]).ravel()
+    np.testing.assert_allclose(g_jac, np.array(opt.nlp_function(x, p)[1]).ravel(), rtol=0,
+                               atol=1e-12)
 
 
 def test_grid_resample_and_layout_round_trip(kiost):

@@ -7,9 +7,11 @@ Three separate parts, as in rockit:
   (moving-mass velocity, pump flow, valve flow) so that their limits are bounds of the node
   variables or smooth path constraints, the objective, the path and boundary constraints,
   and the problem parameters (:data:`PROBLEM_PARAMS`);
-* the **transcription** (:class:`MultipleShooting` with RK4, :class:`Collocation` with
-  Legendre points, :mod:`.transcription`) on a :class:`CycleGrid` (:mod:`.grid`), which
-  turns the problem into an NLP with a ``map`` over the stages;
+* the **transcription** (:class:`MultipleShooting` with one implicit collocation step an
+  interval, its stage equations solved by Newton's method inside the step, or RK4;
+  :class:`Collocation` with Legendre points; :mod:`.transcription`) on a
+  :class:`CycleGrid` (:mod:`.grid`), which turns the problem into an NLP with a ``map``
+  over the stages;
 * the **solver** (:class:`CycleOptimizer`, :mod:`.optimizer`): IPOPT on that NLP, built
   once, its options from the presets of :mod:`glider_ocp.solvers`; vehicle and problem
   parameters are passed at solve time, and a solve can warm-start from the last.
@@ -73,6 +75,7 @@ from .transcription import (
     COLLOCATION_DEGREE,
     MAX_DEGREE,
     RK4_MAX_STEP,
+    SHOOTING_SCHEMES,
     Collocation,
     MultipleShooting,
     NlpLayout,
@@ -112,6 +115,7 @@ __all__ = [
     "PROBLEM_PARAMS",
     "RANGE_TIME_BUDGET",
     "RK4_MAX_STEP",
+    "SHOOTING_SCHEMES",
     "SIZING_TIME_FACTOR",
     "SPEED_HOLDS",
     "Collocation",

@@ -19,7 +19,15 @@ import numpy as np
 from .. import energy
 from ..actuators import ballast_range
 from ..errors import InputError
-from ..solvers import COLD, FALLBACK, OCP_BASE, WARM, IpoptSettings, solve_with_fallback
+from ..solvers import (
+    COLD,
+    FALLBACK,
+    OCP_BASE,
+    SHOOTING_COLD,
+    WARM,
+    IpoptSettings,
+    solve_with_fallback,
+)
 from ..variables import VarSet
 from .grid import CycleGrid
 from .guesses import GUESSES, simulation_guess, steady_guess
@@ -59,10 +67,14 @@ class CycleOptimizer:
             self._warm_options = WARM.options()
         else:
             raw = dict(ipopt_options or {})
-            self._cold_options = COLD.options(**raw)
+            # implicit shooting starts monotone and falls back to the adaptive update
+            # (solvers.SHOOTING_COLD); collocation and RK4 the other way round
+            implicit = getattr(method, "rk", None) is not None
+            cold, fallback = (SHOOTING_COLD, COLD) if implicit else (COLD, FALLBACK)
+            self._cold_options = cold.options(**raw)
             # the fall-back changes nothing when the user fixed the barrier update
             self._fallback_options = (None if "ipopt.mu_strategy" in raw
-                                      else FALLBACK.options(**raw))
+                                      else fallback.options(**raw))
             self._warm_options = WARM.options(**raw)
         self.last_solution: dict | None = None
         t0 = time.perf_counter()
@@ -163,8 +175,9 @@ class CycleOptimizer:
         # nlpsol (an expanded SX copy of the whole NLP costs about 1 s per solver built)
         self.nlp_function = ca.Function("cycle_nlp", [w, pq], [J, g], ["x", "p"], ["f", "g"])
         # the derivatives are assembled from the stages' (stage_derivatives): for
-        # collocation and for the RK4 substeps of shooting, whose MX Hessian over the whole
-        # NLP costs about 2 s per evaluation at 40 intervals
+        # collocation, for the RK4 substeps of shooting, whose MX Hessian over the whole
+        # NLP costs about 2 s per evaluation at 40 intervals, and for the implicit shooting
+        # step (the implicit function theorem at its Newton root)
         n_mapped = n_eq - n_bnd + n_path
         rest = ca.Function("cycle_rest", [w, pq], [J, g[n_mapped:]]).expand()
         self._derivatives = stage_derivatives(pr, meth, self.layout, self.nlp_function, hnode,
@@ -175,7 +188,9 @@ class CycleOptimizer:
     @property
     def derivatives(self) -> dict[str, ca.Function]:
         """IPOPT's derivative functions of the NLP (``grad_f``, ``jac_g``, ``hess_lag``),
-        assembled stage by stage and shared by every solver of this optimizer."""
+        assembled stage by stage and shared by every solver of this optimizer; for implicit
+        shooting also ``nlp``, the solvers' f and g (the values of :attr:`nlp_function`,
+        each Newton solve done once per point)."""
         return dict(self._derivatives)
 
     @cached_property
@@ -208,8 +223,12 @@ class CycleOptimizer:
             opts = OCP_BASE.options(**(options or {}))
         else:
             opts = dict(options or {})
-        opts.update(self._derivatives)
-        solver = ca.nlpsol(name, plugin, self.nlp_function, opts)
+        derivatives = dict(self._derivatives)
+        # f and g: implicit shooting's through its memo of the Newton solves (the same
+        # values as nlp_function's), else nlp_function
+        nlp = derivatives.pop("nlp", self.nlp_function)
+        opts.update(derivatives)
+        solver = ca.nlpsol(name, plugin, nlp, opts)
         if not self._derivatives:
             self._derivatives = {key: solver.get_function(fname) for key, fname in
                                  (("grad_f", "nlp_grad_f"), ("jac_g", "nlp_jac_g"),

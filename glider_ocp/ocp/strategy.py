@@ -149,9 +149,12 @@ def make_optimizer(model: GliderModel, objective: str, dof: str = "3dof",
                    phase_hint: float | None = None) -> CycleOptimizer:
     """A built optimizer for one problem, transcription and solver.
 
-    ``depth_hint`` [m] only sizes the RK4 substeps of the shooting method; ``degree`` is the
-    collocation's (None: :data:`COLLOCATION_DEGREE`; checked whatever the method, although
-    shooting has no use for it); ``speed_hold`` sizing's (:class:`CycleProblem`);
+    ``method`` "collocation", "shooting" (multiple shooting with one implicit Gauss-Legendre
+    step an interval, :class:`MultipleShooting`) or "shooting_rk4" (multiple shooting with
+    RK4, its substeps sized by :func:`shooting_substeps` for ``depth_hint`` [m]); ``degree``
+    the collocation's, or the points of the shooting step (None: :data:`COLLOCATION_DEGREE`;
+    checked whatever the method, although RK4 has no use for it); ``speed_hold`` sizing's
+    (:class:`CycleProblem`);
     ``phase_hint`` [s] the expected duration of a phase, which clusters the grid's
     intervals at the turns more when the phases are long (:func:`~.grid.turn_ratio`).
     """
@@ -159,7 +162,9 @@ def make_optimizer(model: GliderModel, objective: str, dof: str = "3dof",
     grid = CycleGrid(intervals, None if phase_hint is None
                      else turn_ratio(intervals // 2, phase_hint))
     if method == "shooting":
-        meth = MultipleShooting(grid, shooting_substeps(model, intervals, depth_hint))
+        meth = MultipleShooting(grid, 1, "legendre", degree)
+    elif method == "shooting_rk4":
+        meth = MultipleShooting(grid, shooting_substeps(model, intervals, depth_hint), "rk4")
     else:
         meth = Collocation(grid, degree)
     return CycleOptimizer(CycleProblem(model, objective, dof, speed_hold=speed_hold), meth,
