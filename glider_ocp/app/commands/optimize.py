@@ -102,7 +102,10 @@ def add_optimize_arguments(parser: argparse.ArgumentParser,
                         help="dynamics of the cycle: 3dof (vertical plane, default) or 6dof")
     parser.add_argument("--method", choices=("shooting", "collocation"), default="collocation",
                         help="transcription: collocation (Gauss-Legendre, default) or multiple "
-                             "shooting with RK4")
+                             "shooting (one implicit Gauss-Legendre step of --degree points an "
+                             "interval, its stage equations solved by Newton's method inside "
+                             "the step: collocation's discretisation with the stage unknowns "
+                             "eliminated, the same optimum)")
     parser.add_argument("--intervals", type=int, default=None,
                         help=f"intervals, even, >= 10 (default {DEFAULT_INTERVALS}; "
                              f"solved again on {GRID_REFINEMENT} x as many when the cycle "
@@ -111,7 +114,8 @@ def add_optimize_arguments(parser: argparse.ArgumentParser,
                         help="collocation points per interval (Gauss-Legendre, order 2 x "
                              f"degree), 1 to {MAX_DEGREE} (default {COLLOCATION_DEGREE}; "
                              f"solved again at {FALLBACK_DEGREE} when that cycle fails the "
-                             "re-simulation check; ignored by shooting)")
+                             "re-simulation check; for shooting the points of its step, not "
+                             "raised)")
     parser.add_argument("--guess", choices=GUESSES, default="steady",
                         help="initial guess: straight steady glides, or a simulated cycle of "
                              "the sea-trial controller (default steady)")
@@ -168,7 +172,7 @@ def run(args: argparse.Namespace, policy: RefinementPolicy | None = None) -> dic
                            speed_hold=hold)
     out = res.to_dict()
     out.update({"method": args.method, "intervals": opt.method.intervals})
-    if args.method == "collocation":
+    if args.method in ("collocation", "shooting"):  # shooting: its step's points
         out["collocation_degree"] = opt.method.degree
     if "request" in out:  # every setting the cycle was solved with, defaults included
         out["request"].update({
