@@ -12,8 +12,10 @@ itself has no RK4 method). The table: iterations, ``other_s`` (the rest of the c
 building the NLP, the CVODES check), the solve time (the median over the rounds), its ratio
 to collocation's, the mean speed, the optimum's relative difference from collocation's and
 the CVODES final position error; the row ``colloc@shoot`` is collocation started from the
-shooting optimum (the cycle NLP has several local optima: at the same one both
-discretisations agree, their errors too).
+shooting optimum. The speed optimum is flat: at IPOPT's tol 1e-7 the two solves stop 2e-6 to
+3e-5 apart in the objective (far below the discretisation's own error, the change from 100
+to 200 intervals), each point with its own CVODES error; at tol 1e-10 they meet
+(tests/test_shooting.py).
 
 The methods: ``collocation`` (Gauss-Legendre, degree 2, the default), ``shooting`` (one
 implicit Gauss-Legendre step of the same degree an interval, its stage equations solved by
@@ -94,8 +96,8 @@ def main() -> None:
                       f"{r.build_s:7.2f} {ts:8.2f} {ts / base:6.2f} {kn:9.5f} "
                       f"{diff:9.1e} {r.resim_final_error:11.2e}", flush=True)
                 if m == "shooting":
-                    # the NLP has several local optima; at the same one (collocation
-                    # started from shooting's) the two discretisations are the same
+                    # the optimum is flat: collocation started from shooting's, to compare
+                    # the errors near one point
                     t = time.perf_counter()
                     c = make_optimizer(model, "speed", intervals=n)
                     same = c.solve(model.p0, q, start=r)
