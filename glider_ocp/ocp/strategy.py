@@ -56,6 +56,10 @@ SIZING_TIME_FACTOR = 1.5
 #: it once more at this degree, from the failed cycle (Seaglider's sizing for 0.88 kn at
 #: 500 m and 100 intervals misses by 4.6 m at degree 2, passes at degree 3).
 FALLBACK_DEGREE = 3
+#: The methods whose accuracy a degree sets, raised to FALLBACK_DEGREE on a failed check:
+#: collocation and implicit shooting (one Gauss-Legendre step an interval, the collocation
+#: stage of that degree, order 2d); RK4 shooting has none.
+DEGREE_METHODS = ("collocation", "shooting")
 #: Intervals of the quick solve that estimates the least pump energy of a cycle within its
 #: time budget (:func:`least_cycle_energy`): about a second; within 4 % of 100 intervals' on
 #: the KIOST glider's cycles to 100 and 250 m in 2000 and 3600 s.
@@ -92,10 +96,12 @@ class RefinementPolicy:
     def steps(self, method: str, intervals: int,
               degree: int | None) -> list[tuple[int, int | None]]:
         """The finer transcriptions, (intervals, degree), to try in turn: the fall-back
-        degree when the collocation degree is free (``degree`` None), then
+        degree when the degree is free (``degree`` None) and the method has one
+        (:data:`DEGREE_METHODS`: collocation, and implicit shooting, whose step is the
+        collocation stage of that degree), then
         ``grid_refinement`` x the intervals when the grid is free. What the caller fixed is
         kept (a degree None in a step: the caller's, None)."""
-        auto = degree is None and method == "collocation"
+        auto = degree is None and method in DEGREE_METHODS
         steps = [(intervals, self.fallback_degree)] if auto else []
         if self.refine_grid:
             steps.append((self.grid_refinement * intervals,
@@ -116,8 +122,8 @@ class RefinementPolicy:
 def refinement_steps(method: str, intervals: int, degree: int | None,
                      refine_grid: bool) -> list[tuple[int, int | None]]:
     """The finer transcriptions, (intervals, degree), to try in turn on a cycle that fails
-    the re-simulation check: :data:`FALLBACK_DEGREE` when the collocation degree is the
-    default (``degree`` None), then :data:`GRID_REFINEMENT` x the intervals when the grid is
+    the re-simulation check: :data:`FALLBACK_DEGREE` when the degree (of collocation or of
+    implicit shooting, :data:`DEGREE_METHODS`) is the default (``degree`` None), then :data:`GRID_REFINEMENT` x the intervals when the grid is
     free (``refine_grid``). What the caller fixed is kept. (The default
     :class:`RefinementPolicy`'s :meth:`~RefinementPolicy.steps`.)"""
     return RefinementPolicy(refine_grid=refine_grid).steps(method, intervals, degree)
@@ -326,7 +332,7 @@ def solve_cycle(model: GliderModel, objective: str, q_values: dict, dof: str = "
     def refine(res: CycleResult, opt: CycleOptimizer, q: np.ndarray):
         def grid(o: CycleOptimizer) -> str:
             return f"{o.method.intervals} intervals" + (
-                f" at degree {o.method.degree}" if method == "collocation" else "")
+                f" at degree {o.method.degree}" if method in DEGREE_METHODS else "")
 
         tried = [grid(opt)]
 

@@ -23,12 +23,18 @@ from ..errors import InputError
 from ..model import GliderModel
 from ..solvers import TIGHT
 from ..units import KNOT
-from .kkt import KKTSensitivity
+from .kkt import KKTSensitivity, KKTSettings
 
 if TYPE_CHECKING:
     from .analysis import Parameter
 
-__all__ = ["CycleProblem", "GlideProblem"]
+__all__ = ["CYCLE_KKT", "CycleProblem", "GlideProblem"]
+
+#: The KKT settings of a cycle: always the sparse factorisation. Its KKT matrix is banded;
+#: the dense path (numpy pinv, an SVD, below DENSE_MAX rows) took 1-2 s a solve at the 480
+#: rows of 20 shooting intervals on a loaded machine (about 25 s for the sensitivities,
+#: against 0.3 s sparse), and small collocation grids took it too.
+CYCLE_KKT = KKTSettings(dense_max=0)
 
 
 class GlideProblem:
@@ -210,13 +216,16 @@ class CycleProblem:
         self._bounds_jac = ca.Function("bounds_jac", [Pb],
                                        [ca.jacobian(lo, Pb), ca.jacobian(hi, Pb)])
         t0 = time.perf_counter()
-        self.kkt = KKTSensitivity(self.opt.nlp_dict, self.lbg, self.ubg, solver=self.opt.nlp)
+        # the KKT matrix of a cycle is sparse and banded whatever its size: always the sparse
+        # LDL' (CYCLE_KKT)
+        self.kkt = KKTSensitivity(self.opt.nlp_dict, self.lbg, self.ubg, solver=self.opt.nlp,
+                                  settings=CYCLE_KKT)
         self.kkt.prepare()  # the mixed derivatives, once per problem
         L = self.opt.layout
         N, nx, nu, nz = L["N"], L["nx"], L["nu"], L["nz"]
         st = self.opt.problem.states
         self.iT = nx * (N + 1) + nu * N + nz * N
-        n = self.opt.nlp_dict["x"].numel()
+        n = self.opt.layout.size
         w = ca.SX.sym("w", n)
         P = ca.SX.sym("P", len(model.params) + len(PROBLEM_PARAMS))
         sx = st.scale

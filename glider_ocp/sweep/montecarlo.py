@@ -68,7 +68,8 @@ class Recipe:
 def recipe_of(problem, warm_from: dict | None, params) -> Recipe | None:
     """The :class:`Recipe` of a :class:`~glider_ocp.sensitivity.GlideProblem` or
     :class:`~glider_ocp.sensitivity.CycleProblem` (None when it cannot travel: a vehicle
-    without its file text, an ocean that does not pickle)."""
+    without its file text, an ocean that does not pickle, RK4 shooting). A cycle's method
+    and degree are its optimizer's: collocation or implicit shooting, each with its degree."""
     from ..ocp import Collocation
 
     model = problem.model
@@ -90,11 +91,17 @@ def recipe_of(problem, warm_from: dict | None, params) -> Recipe | None:
                     ("ballast_kg", ballast), ("direction", float(problem.direction)))
     else:
         opt = problem.opt
-        colloc = isinstance(opt.method, Collocation)
+        if isinstance(opt.method, Collocation):
+            method = "collocation"
+        elif getattr(opt.method, "rk", None) is not None and opt.method.substeps == 1:
+            method = "shooting"  # implicit shooting: its step has a degree, as collocation
+        else:
+            # RK4 shooting: make_optimizer sizes its substeps from a depth hint the recipe
+            # does not know; the samples are solved here, on the problem built
+            return None
         settings = (("objective", opt.problem.objective), ("dof", opt.problem.dof),
-                    ("method", "collocation" if colloc else "shooting"),
-                    ("intervals", int(opt.method.intervals)),
-                    ("degree", int(opt.method.degree) if colloc else None),
+                    ("method", method), ("intervals", int(opt.method.intervals)),
+                    ("degree", int(opt.method.degree)),
                     ("speed_hold", opt.problem.speed_hold),
                     ("q", tuple(float(v) for v in problem.q)))
     return Recipe(problem.name, veh.text, veh.source or veh.name, settings, model.density, warm,
