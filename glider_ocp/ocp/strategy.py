@@ -123,9 +123,10 @@ def refinement_steps(method: str, intervals: int, degree: int | None,
                      refine_grid: bool) -> list[tuple[int, int | None]]:
     """The finer transcriptions, (intervals, degree), to try in turn on a cycle that fails
     the re-simulation check: :data:`FALLBACK_DEGREE` when the degree (of collocation or of
-    implicit shooting, :data:`DEGREE_METHODS`) is the default (``degree`` None), then :data:`GRID_REFINEMENT` x the intervals when the grid is
-    free (``refine_grid``). What the caller fixed is kept. (The default
-    :class:`RefinementPolicy`'s :meth:`~RefinementPolicy.steps`.)"""
+    implicit shooting, :data:`DEGREE_METHODS`) is the default (``degree`` None), then
+    :data:`GRID_REFINEMENT` x the intervals when the grid is free (``refine_grid``). What
+    the caller fixed is kept. (The default :class:`RefinementPolicy`'s
+    :meth:`~RefinementPolicy.steps`.)"""
     return RefinementPolicy(refine_grid=refine_grid).steps(method, intervals, degree)
 
 
