@@ -25,11 +25,13 @@ import time
 
 
 def run(tree: str, method: str, intervals: int) -> dict:
-    env = {**os.environ, "PYTHONPATH": os.path.abspath(tree)}
+    tree = os.path.abspath(tree)
+    env = {**os.environ, "PYTHONPATH": tree}
     cmd = [sys.executable, "-m", "glider_ocp", "sensitivity", "--problem", "cycle",
            "--method", method, "--intervals", str(intervals), "--json"]
     t0 = time.perf_counter()
-    out = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=900)
+    # run in the tree: ``python3 -m`` puts the working directory first on sys.path
+    out = subprocess.run(cmd, env=env, cwd=tree, capture_output=True, text=True, timeout=900)
     wall = time.perf_counter() - t0
     if out.returncode != 0:
         return {"error": out.stderr.strip().splitlines()[-1:], "wall_s": wall}

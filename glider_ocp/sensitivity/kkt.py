@@ -440,6 +440,7 @@ class KKTSensitivity:
         self._hess = solver.get_function("nlp_hess_l")
         self._jac = solver.get_function("nlp_jac_g")
         self.nlp_grad = solver.get_function("nlp_grad")
+        self._grad_f = solver.get_function("nlp_grad_f")
 
     # -- evaluation helpers ------------------------------------------------------------------
     def _H(self, x, p, lam_g) -> ca.DM:
@@ -804,9 +805,14 @@ class KKTSensitivity:
         return _minus(act_g, imp_g, self.ng), _minus(act_x, imp_x, self.nx)
 
     def _eval_light(self, x, p, lam_g):
-        """f, g, grad_x (f + lam_g' g)."""
-        fv, gv, gx, _ = self.nlp_grad(x, p, 1.0, lam_g)
-        return float(fv), np.array(gv).ravel(), np.array(gx).ravel()
+        """f, g, grad_x (f + lam_g' g) = grad_f + (dg/dx)' lam_g from the solver's own
+        gradient and constraint Jacobian (those IPOPT uses: for implicit shooting assembled
+        stage by stage, where ``nlp_grad``'s reverse sweep through the steps' root-finders
+        costs several times as much)."""
+        fv, gf = self._grad_f(x, p)
+        gv, A = self._jac(x, p)
+        gx = np.array(gf).ravel() + np.array(ca.mtimes(A.T, ca.DM(lam_g))).ravel()
+        return float(fv), np.array(gv).ravel(), gx
 
     def _ready(self, state, act_g, act_x, x, p, lam_g, A, H=None) -> list:
         """The factorisation for this set (a fresh one unless the last one's rows are all
