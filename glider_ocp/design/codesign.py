@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import casadi as ca
 import numpy as np
@@ -69,12 +69,74 @@ DIRECT_MAX_ITER = 150
 #: steps together): a point beyond it fails, marked, instead of taking minutes (one took
 #: 1758 iterations before it failed).
 PARETO_POINT_BUDGET = 400
-#: Wall-time cap [s] of those capped solves.
-CAPPED_WALL_TIME = 10.0
+#: Wall-time cap [s] of those capped solves: a safety net only (the iteration cap bounds
+#: them; at 10 s, under load, points failed that solve in 30 iterations).
+CAPPED_WALL_TIME = 60.0
 HOMOTOPY_STEP = 0.0514
 HOMOTOPY_MIN_STEP = 0.005
 #: Most points of a Pareto front.
 MAX_PARETO = 40
+
+
+@dataclass(frozen=True)
+class ReachSettings:
+    """How the fastest design within the bounds is found (:meth:`CoDesign.reach`).
+
+    ``intervals``: the coarse grid of its speed co-design (a few seconds to build and solve);
+    ``max_iter``: that solve's iteration cap; ``min_margin``: the least relative margin above
+    the figure before a target is refused; ``grid_factor``: the margin is at least this
+    times the relative difference between the coarse optimum and the same design's fastest
+    cycle on the request's grid (the coarse grid's error); ``front_fraction``: a Pareto
+    front ends at most at this fraction of the figure (a range co-design right at the
+    fastest design has a feasible set of one point: IPOPT takes hundreds of iterations)."""
+
+    intervals: int = 16
+    max_iter: int = 150
+    min_margin: float = 0.01
+    grid_factor: float = 2.0
+    front_fraction: float = 0.98
+
+
+@dataclass
+class Reach:
+    """The fastest design found within the bounds: a speed co-design (mean horizontal speed
+    of the cycle over the decisions and the schedule) on a coarse grid, its design's fastest
+    cycle re-solved on the request's grid and re-simulated. It is the best found (a local
+    optimum), not a bound: the bound is :meth:`CoDesign.speed_bound`'s steady glide.
+
+    ``speed`` / ``coarse_speed`` [m/s]: the fine and coarse figures; ``margin``: the
+    relative margin a target must exceed ``speed`` by to be refused; ``d``: the decisions
+    (scaled); ``cycle``: the fine cycle (its ``w_opt`` starts co-designs near it)."""
+
+    status: str
+    message: str = ""
+    speed: float = math.nan
+    coarse_speed: float = math.nan
+    margin: float = math.nan
+    steady_bound: float = math.nan
+    intervals: int = 0
+    d: np.ndarray | None = None
+    design: dict = field(default_factory=dict)
+    cycle: CycleResult | None = None
+    time: float = 0.0
+
+    @property
+    def ok(self) -> bool:
+        return self.status == "ok"
+
+    @property
+    def limit(self) -> float:
+        """The speed [m/s] above which a target is refused (inf when no figure)."""
+        return self.speed * (1 + self.margin) if self.ok else math.inf
+
+    def to_dict(self) -> dict:
+        return {"status": self.status, "message": self.message, "kind": "best_found",
+                "mean_speed_kn": _num(mps_to_kn(self.speed)),
+                "coarse_mean_speed_kn": _num(mps_to_kn(self.coarse_speed)),
+                "coarse_intervals": self.intervals, "margin": _num(self.margin),
+                "refused_above_kn": _num(mps_to_kn(self.limit)),
+                "steady_bound_kn": _num(mps_to_kn(self.steady_bound)),
+                "design": self.design, "time_s": self.time}
 
 
 def objective_value(objective: str, res: CycleResult, battery_energy: float,
@@ -118,6 +180,7 @@ class DesignResult:
     solve_time: float = 0.0
     build_time: float = 0.0
     sol: dict | None = None
+    reach: Reach | None = None
 
     @property
     def ok(self) -> bool:
@@ -127,6 +190,8 @@ class DesignResult:
         out = {"status": self.status, "objective": self.objective, "message": self.message,
                "objective_unit": OBJECTIVE_UNITS[self.objective],
                "baseline_objective_value": _num(self.baseline_objective_value)}
+        if self.reach is not None:
+            out["reach"] = self.reach.to_dict()
         if self.d is None:
             return out
         out.update({
@@ -162,17 +227,28 @@ class CoDesign:
         Decisions, their bounds, the mass model and the limits.
     intervals, degree : int
         The cycle's collocation grid (``optimize``'s defaults).
+    reach : ReachSettings, optional
+        How the fastest design is found (:meth:`reach`).
+    design_map : DesignMap, optional
+        The map of ``model`` and ``space`` when already built (another co-design's: it
+        takes a second to compose); ``space`` is then its.
+    ipopt : IpoptSettings
+        The cold solve's settings (:data:`DESIGN_COLD`).
     """
 
     def __init__(self, model: GliderModel, objective: str = "range",
                  space: DesignSpace | None = None, intervals: int = DEFAULT_INTERVALS,
-                 degree: int = COLLOCATION_DEGREE):
+                 degree: int = COLLOCATION_DEGREE, reach: ReachSettings | None = None,
+                 design_map: DesignMap | None = None, ipopt: IpoptSettings = DESIGN_COLD):
         if objective not in OBJECTIVES:
             raise InputError.of("objective", objective, f"one of {', '.join(OBJECTIVES)}")
         t0 = time.perf_counter()
         self.model, self.objective = model, objective
-        self.map = DesignMap(model, space)
+        if design_map is not None and design_map.model is not model:
+            raise ValueError("design_map is of another vehicle model")
+        self.map = DesignMap(model, space) if design_map is None else design_map
         self.intervals, self.degree = intervals, degree
+        self.ipopt = ipopt
         self.opt = make_optimizer(model, CYCLE_OBJECTIVE[objective], "3dof", "collocation",
                                   intervals, degree=degree)
         self.build_time = time.perf_counter() - t0
@@ -181,10 +257,13 @@ class CoDesign:
         self.last: dict | None = None
         self._fastest: dict[tuple, CycleResult] = {}
         self._speed_bound: tuple[float, dict] | None = None
+        self.reach_settings = ReachSettings() if reach is None else reach
+        self._reach: dict[tuple, Reach] = {}
+        self._speed_opt = None  # the fastest cycle's optimizer on this grid (built once)
 
     #: The attributes :meth:`_build` makes (the co-design NLP and its solvers).
     _BUILT = ("nlp", "solver", "lbg", "ubg", "idx_lo", "idx_hi", "nd", "nw", "n_cycle_g",
-              "f_function", "_warm", "_tight", "_caps")
+              "f_function", "_warm", "_tight", "_caps", "_nlp_function", "_derivatives")
 
     def __getattr__(self, name: str):
         if name in CoDesign._BUILT and not self.__dict__.get("_built", True):
@@ -222,27 +301,44 @@ class CoDesign:
         nr = len(self.idx_lo) + len(self.idx_hi) + h.numel()
         self.lbg = np.concatenate([opt.lbg, np.zeros(nr)])
         self.ubg = np.concatenate([opt.ubg, np.full(nr, np.inf)])
-        self.solver = ca.nlpsol("codesign", "ipopt", self.nlp, DESIGN_COLD.options())
+        self._nlp_function = ca.Function("codesign_nlp", [x, self.nlp["p"]],
+                                         [f, self.nlp["g"]], ["x", "p"], ["f", "g"])
+        self._derivatives: dict[str, ca.Function] = {}
+        self.solver = self.nlpsol("codesign", self.ipopt)
         self._warm = None
         self._tight = None
         self._caps: dict[int, ca.Function] = {}
         self.f_function = ca.Function("codesign_f", [x, self.nlp["p"]], [f])
+
+    def nlpsol(self, name: str, settings: IpoptSettings | dict) -> ca.Function:
+        """An IPOPT solver of the co-design NLP with ``settings``. The derivatives (gradient,
+        constraint Jacobian, Lagrangian Hessian) are generated once, by the first solver,
+        and shared by every later one (a capped, warm or tight solver): 10 s at 100
+        intervals each otherwise, under a second so."""
+        opts = settings.options() if isinstance(settings, IpoptSettings) else dict(settings)
+        opts.update(self._derivatives)
+        solver = ca.nlpsol(name, "ipopt", self._nlp_function, opts)
+        if not self._derivatives:
+            self._derivatives = {key: solver.get_function(fname) for key, fname in
+                                 (("grad_f", "nlp_grad_f"), ("jac_g", "nlp_jac_g"),
+                                  ("hess_lag", "nlp_hess_l"))}
+        return solver
 
     @property
     def warm_solver(self) -> ca.Function:
         if self._warm is None:
             opts = WARM.options()
             opts["ipopt.max_iter"] = 300
-            self._warm = ca.nlpsol("codesign_warm", "ipopt", self.nlp, opts)
+            self._warm = self.nlpsol("codesign_warm", opts)
         return self._warm
 
     def _capped(self, max_iter: int) -> ca.Function:
         """The cold solver with at most ``max_iter`` iterations (built once per cap)."""
         if max_iter not in self._caps:
-            opts = DESIGN_COLD.options()
+            opts = self.ipopt.options()
             opts["ipopt.max_iter"] = int(max_iter)
             opts["ipopt.max_wall_time"] = CAPPED_WALL_TIME
-            self._caps[max_iter] = ca.nlpsol(f"codesign_{max_iter}", "ipopt", self.nlp, opts)
+            self._caps[max_iter] = self.nlpsol(f"codesign_{max_iter}", opts)
         return self._caps[max_iter]
 
     def bounds(self, q: np.ndarray, fixed: np.ndarray | None = None):
@@ -310,13 +406,87 @@ class CoDesign:
         self._speed_bound = (best, arg)
         return self._speed_bound
 
+    def reach(self, q: np.ndarray, theta: np.ndarray | None = None) -> Reach:
+        """The fastest design found within the bounds for the depth band of ``q``
+        (:class:`Reach`), solved once per band and assumptions: the speed co-design on
+        :attr:`ReachSettings.intervals` intervals from the starting vehicle and its fastest
+        cycle there (capped at ``max_iter``), then that design's fastest cycle on this
+        grid (from the coarse cycle, re-simulated with CVODES). The margin is the coarse
+        grid's error measured so (at least ``min_margin``)."""
+        rs = self.reach_settings
+        th = self.map.theta0 if theta is None else np.asarray(theta, float)
+        qv = PROBLEM_PARAMS.unpack(q)
+        key = (qv["depth"], qv["top_depth"], tuple(th))
+        if key in self._reach:
+            return self._reach[key]
+        t0 = time.perf_counter()
+        out = Reach("failed", intervals=rs.intervals, steady_bound=self.speed_bound(theta)[0])
+        self._reach[key] = out
+        cs = CoDesign(self.model, "speed", intervals=rs.intervals, degree=self.degree,
+                      reach=rs, design_map=self.map,
+                      ipopt=replace(self.ipopt, max_iter=rs.max_iter))
+        base = cs.opt.solve(self.model.p0, q, verify=False)  # its own speed optimizer
+        if base.status not in ("ok", "verification_failed"):
+            out.message = f"the starting vehicle's fastest coarse cycle: {base.status}"
+            out.time = time.perf_counter() - t0
+            return out
+        sol = cs.solve_nlp(q, np.concatenate([cs.map.d0, base.w_opt]), th)
+        if not sol["ok"]:
+            out.message = f"the speed co-design: {sol['return_status']}"
+            out.time = time.perf_counter() - t0
+            return out
+        coarse = cs.cycle_of(sol, q, verify=False)
+        d = sol["x"][:cs.nd]
+        p = self.map.p(d, th)
+        opt = self.speed_optimizer()
+        fine = opt.solve(p, q, start=coarse) if coarse.status == "ok" else None
+        if fine is None or not fine.ok:
+            fine = opt.solve(p, q)
+        out.time = time.perf_counter() - t0
+        if not fine.ok:
+            out.message = f"the fastest design's cycle on {self.intervals} intervals: " \
+                          f"{fine.status} {fine.message}"
+            return out
+        v, vc = fine.mean_horizontal_speed, cs.objective_from_f(sol["f"]) * KNOT
+        if coarse.status == "ok":
+            vc = coarse.mean_horizontal_speed
+        out.status, out.speed, out.coarse_speed, out.d, out.cycle = "ok", v, vc, d, fine
+        out.margin = max(rs.min_margin, rs.grid_factor * abs(vc / v - 1))
+        out.design = self.map.file_values(d)
+        return out
+
+    def speed_optimizer(self):
+        """The fastest cycle's optimizer on this grid (built once, parameters at solve
+        time)."""
+        if self._speed_opt is None:
+            self._speed_opt = make_optimizer(self.model, "speed", "3dof", "collocation",
+                                             self.intervals, degree=self.degree)
+        return self._speed_opt
+
     def _beyond_bounds(self, q: np.ndarray, theta, fast) -> str:
         """The refusal of a target beyond :meth:`speed_bound` ("" when within it), with
-        what would work (and the starting vehicle's fastest cycle, when solved)."""
+        what would work (and the starting vehicle's fastest cycle, when solved); when the
+        starting vehicle's fastest cycle ``fast`` is below the target, also of a target
+        beyond :meth:`reach`'s fastest design found (by more than its margin)."""
         v = float(q[PROBLEM_PARAMS.index("target_speed")])
         bound, at = self.speed_bound(theta)
         if not v > bound:
-            return ""
+            if fast is None or not getattr(fast, "ok", False) \
+                    or not v > fast.mean_horizontal_speed:
+                return ""
+            r = self.reach(q, theta)
+            if not v > r.limit:
+                return ""
+            return (f"no design found within the bounds flies a mean of {mps_to_kn(v):.2f} kn "
+                    f"to {PROBLEM_PARAMS.unpack(q)['depth']:g} m: the fastest design found "
+                    f"(the best found, not a bound: a speed co-design on {r.intervals} "
+                    f"intervals, its cycle re-solved on {self.intervals}) averages "
+                    f"{mps_to_kn(r.speed):.2f} kn ("
+                    + ", ".join(f"{k} {x:.4g}" for k, x in r.design.items())
+                    + f"); the bound, the fastest steady glide of any design, is "
+                    f"{mps_to_kn(bound):.2f} kn; the starting vehicle's fastest cycle "
+                    f"averages {mps_to_kn(fast.mean_horizontal_speed):.2f} kn: try a target "
+                    f"below {mps_to_kn(r.speed):.2f} kn or wider --bounds")
         msg = (f"no design within the bounds flies a mean of {mps_to_kn(v):.2f} kn: the "
                f"fastest steady glide of any of them is {mps_to_kn(bound):.2f} kn (a cycle's "
                "mean is below its fastest glide; that design: "
@@ -326,6 +496,22 @@ class CoDesign:
                     f"{mps_to_kn(fast.mean_horizontal_speed):.2f} kn")
         return msg + f": try a target below {mps_to_kn(bound):.2f} kn or wider --bounds"
 
+    def fastest(self, q: np.ndarray) -> CycleResult:
+        """The starting vehicle's fastest cycle for the depth band of ``q`` (solved once)."""
+        qv = PROBLEM_PARAMS.unpack(q)
+        band = (qv["depth"], qv["top_depth"])
+        fast = self._fastest.get(band)
+        if fast is None:
+            fast, opt = solve_cycle(self.model, "speed",
+                                    {"depth": qv["depth"], "top_depth": qv["top_depth"],
+                                     "target_speed": qv["target_speed"]},
+                                    intervals=self.intervals, degree=self.degree)
+            if self._speed_opt is None and opt.method.intervals == self.intervals \
+                    and getattr(opt.method, "degree", None) == self.degree:
+                self._speed_opt = opt  # reused by reach()
+            self._fastest[band] = fast
+        return fast
+
     def start_cycle(self, q: np.ndarray) -> tuple[CycleResult, CycleResult | None]:
         """The starting vehicle's own optimum (the baseline) and, when that fails, its
         fastest cycle to start the co-design from (None when the baseline solved). The
@@ -334,12 +520,7 @@ class CoDesign:
         qv = PROBLEM_PARAMS.unpack(q)
         qd = {"depth": qv["depth"], "top_depth": qv["top_depth"],
               "target_speed": qv["target_speed"]}
-        band = (qv["depth"], qv["top_depth"])
-        fast = self._fastest.get(band)
-        if fast is None:
-            fast, _ = solve_cycle(self.model, "speed", qd, intervals=self.intervals,
-                                  degree=self.degree)
-            self._fastest[band] = fast
+        fast = self.fastest(q)
         if self.objective == "speed":
             return fast, None
         if fast.ok and qv["target_speed"] > fast.mean_horizontal_speed:
@@ -442,6 +623,24 @@ class CoDesign:
         sol["iterations"], sol["time"] = iters, wall
         return sol
 
+    def _from_reach(self, q: np.ndarray, theta, reach: Reach, max_iter: int) -> dict:
+        """The co-design at ``q`` from the fastest design's cycle (it holds the target: a
+        feasible schedule), with the starting vehicle's decisions, half-way to the fastest
+        design's, then the fastest design's (each capped at ``max_iter``; which one
+        converges depends on the target: on the KIOST glider at 2 kn the first in 33
+        iterations where the starting vehicle's own fastest cycle failed in 150), the first
+        that solves; iterations and time add up."""
+        d0 = self.map.d0
+        iters, wall, sol = 0, 0.0, None
+        for d in (d0, 0.5 * (d0 + reach.d), reach.d):
+            sol = self.solve_nlp(q, np.concatenate([d, reach.cycle.w_opt]), theta,
+                                 fallback=False, max_iter=max_iter)
+            iters, wall = iters + sol["iterations"], wall + sol["time"]
+            if sol["ok"]:
+                break
+        sol["iterations"], sol["time"] = iters, wall
+        return sol
+
     def _diagnose(self, sol: dict, q: np.ndarray, fastest) -> str:
         """A user-facing reason for a failed co-design: IPOPT's verdict, the design limits
         its last point breaks, and what the starting vehicle reaches."""
@@ -517,24 +716,30 @@ class CoDesign:
         if self.objective != "speed" and fast is not None and getattr(fast, "ok", False) \
                 and fast.mean_horizontal_speed < q[it]:
             refusal = self._beyond_bounds(q, theta, fast)
+            res.reach = self.reach(q, theta) if beyond or refusal else None
             if refusal:  # no design flies it: refused at once, with what would work
                 res.status, res.message = "infeasible", refusal
                 res.solve_time = time.perf_counter() - t0
                 return res
         cap = DIRECT_MAX_ITER if beyond or not fallback else None
         v_from = start["p"][len(ASSUMPTIONS) + it] if start is not None else q[it]
-        if abs(q[it] - v_from) > HOMOTOPY_STEP and self.objective != "speed":
+        reach = res.reach if beyond and res.reach is not None and res.reach.ok else None
+        if reach is not None:
+            # the fastest design found holds the target: co-designs started from its cycle
+            sol = self._from_reach(q, theta, reach, cap)
+        elif abs(q[it] - v_from) > HOMOTOPY_STEP and self.objective != "speed":
             # from a neighbour's optimum farther than a step: continued in steps
             sol = self._continuation(q, x0, theta, v_from, max_iter=cap, from_optimum=True,
                                      budget=PARETO_POINT_BUDGET if start is not None else None)
         else:
             sol = self.solve_nlp(q, x0, theta, lam, fallback=fallback, max_iter=cap)
-        if beyond and not sol["ok"]:
-            # the start cannot hold the target and the direct solve failed: continue the
+        if beyond and not sol["ok"] and fallback and (reach is None or q[it] <= reach.speed):
+            # the start cannot hold the target and the direct solves failed: continue the
             # co-design from a target it holds (just below its fastest cycle's mean)
             first = sol
             sol = self._continuation(q, x0, theta, HOMOTOPY_START * fast.mean_horizontal_speed)
             sol["iterations"] += first["iterations"]
+            sol["time"] += first["time"]
         res.iterations, res.solve_time = sol["iterations"], time.perf_counter() - t0
         res.build_time = self.build_time  # the NLP built on first use
         res.sol = sol
@@ -596,7 +801,7 @@ class CoDesign:
         if self._tight is None:
             opts = TIGHT.options()
             opts["ipopt.tol"] = 1e-10
-            self._tight = ca.nlpsol("codesign_tight", "ipopt", self.nlp, opts)
+            self._tight = self.nlpsol("codesign_tight", opts)
         lbx, ubx = self.bounds(q, d)
         x0 = np.clip(np.concatenate([d, start["x"][self.nd:]]), lbx, ubx)
         sol = self._tight(x0=x0, lam_x0=start["lam_x"], lam_g0=start["lam_g"],

@@ -22,7 +22,7 @@ from ..ocp import PROBLEM_PARAMS
 from ..sensitivity import KKTSensitivity, SensitivityRefused
 from ..solvers import TIGHT
 from ..units import mps_to_kn
-from .codesign import MAX_PARETO, CoDesign, DesignResult
+from .codesign import MAX_PARETO, CoDesign, DesignResult, Reach
 from .physics import ASSUMPTION_UNITS, ASSUMPTIONS
 
 #: The Pareto front's target speeds span these factors of the requested target.
@@ -49,11 +49,38 @@ class ParetoPoint:
                 "iterations": self.iterations, "solve_time_s": self.solve_time}
 
 
-def pareto_speeds(target_kn: float, n: int) -> np.ndarray:
-    """``n`` target speeds [kn] over :data:`PARETO_SPAN` of the target."""
+def pareto_speeds(target_kn: float, n: int, top_kn: float | None = None) -> np.ndarray:
+    """``n`` target speeds [kn], evenly over :data:`PARETO_SPAN` of the target, the top at
+    most ``top_kn`` (the reachable end, :func:`front_speeds`); the point nearest the target
+    is the target itself (the front passes through the requested design, already solved)."""
     if isinstance(n, bool) or not isinstance(n, int) or not 2 <= n <= MAX_PARETO:
         raise InputError.of("pareto", repr(n), f"an integer from 2 to {MAX_PARETO}")
-    return np.linspace(PARETO_SPAN[0] * target_kn, PARETO_SPAN[1] * target_kn, n)
+    lo, hi = PARETO_SPAN[0] * target_kn, PARETO_SPAN[1] * target_kn
+    if top_kn is not None and top_kn < hi:
+        hi = max(top_kn, lo)
+    speeds = np.linspace(lo, hi, n)
+    if lo <= target_kn <= hi:
+        speeds[int(np.argmin(np.abs(speeds - target_kn)))] = target_kn
+    return speeds
+
+
+def front_speeds(cd: CoDesign, q: np.ndarray, n: int) -> tuple[np.ndarray, Reach | None]:
+    """The target speeds [kn] of an ``n``-point front about the target of ``q``
+    (:func:`pareto_speeds`), the top within the reach: when the starting vehicle's fastest
+    cycle is slower than the span's top, the top is at most
+    :attr:`~.codesign.ReachSettings.front_fraction` of the fastest design found
+    (:meth:`CoDesign.reach`; a point beyond it would take hundreds of iterations to fail).
+    Returns the speeds and that reach (None when not needed or not found)."""
+    target_kn = mps_to_kn(PROBLEM_PARAMS.unpack(q)["target_speed"])
+    pareto_speeds(target_kn, n)  # checks n
+    fast = cd.fastest(q)
+    if fast.ok and mps_to_kn(fast.mean_horizontal_speed) >= PARETO_SPAN[1] * target_kn:
+        return pareto_speeds(target_kn, n), None
+    r = cd.reach(q)
+    if not r.ok:
+        return pareto_speeds(target_kn, n), None
+    return pareto_speeds(target_kn, n, cd.reach_settings.front_fraction
+                         * mps_to_kn(r.speed)), r
 
 
 def pareto_front(cd: CoDesign, q: np.ndarray, speeds_kn, start: DesignResult | None = None,
@@ -61,12 +88,14 @@ def pareto_front(cd: CoDesign, q: np.ndarray, speeds_kn, start: DesignResult | N
                  progress: Callable[[int, int, ParetoPoint], None] | None = None
                  ) -> list[ParetoPoint]:
     """Range-optimal co-designs at each target speed (``cd`` of objective ``range``), from
-    the point nearest ``start`` (a solved co-design, whose optimum starts it) outward, each
-    started from the starting vehicle's own cycle at that speed where it flies it (a design
-    of its own, capped), else (or when that fails) warm-started from its neighbour (the
-    nearest that solved) within a budget of iterations (``PARETO_POINT_BUDGET``); every
-    point is tried (``incomplete`` only without any start). ``baseline``: also the
-    starting vehicle's own range at each speed (its cycle alone)."""
+    the point nearest ``start`` (a solved co-design, whose optimum starts it, or is it when
+    the speeds are the same) outward, each started from the starting vehicle's own cycle at
+    that speed where it flies it (a design of its own, capped), from the fastest design's
+    cycle where it does not (:meth:`CoDesign.reach`, capped), else (or when that fails)
+    warm-started from its neighbour (the nearest that solved) within a budget of iterations
+    (``PARETO_POINT_BUDGET``); every point is tried (``incomplete`` only without any
+    start). ``baseline``: also the starting vehicle's own range at each speed (its cycle
+    alone)."""
     if cd.objective != "range":
         raise InputError.of("objective", cd.objective, "the Pareto front is of range")
     speeds = [float(s) for s in speeds_kn]
@@ -82,10 +111,24 @@ def pareto_front(cd: CoDesign, q: np.ndarray, speeds_kn, start: DesignResult | N
         qi[it] = speeds[i] * (q_start / mps_to_kn(q_start))
         t0 = time.perf_counter()
         base = None
-        if baseline or warm is None:
+        reuse = (start is not None and start.ok and start.cycle is not None
+                 and abs(qi[it] - q_start) <= 1e-9 * q_start)
+        if (baseline or warm is None) and not reuse:
             base = cd.start_cycle(qi)
-        if warm is None:
+        if reuse:  # the start is this point's optimum: not solved again
+            res = start
+        elif warm is None:
             res = cd.solve(qi, check=False, baseline=base)
+        elif not base[0].ok and base[1] is not None and base[1].ok \
+                and base[1].mean_horizontal_speed < qi[it]:
+            # beyond the starting vehicle: from the fastest design's cycle (a feasible
+            # schedule; capped), and the neighbour's optimum (within its budget) only when
+            # that fails
+            res = cd.solve(qi, check=False, baseline=base, fallback=False)
+            if not res.ok:
+                again = cd.solve(qi, check=False, start=warm, fallback=False, baseline=base)
+                again.iterations += res.iterations
+                res = again
         elif base is not None and base[0].ok:
             # the starting vehicle flies this speed: its own cycle starts a design of its own
             # (capped: 60-250 iterations, where the continuation from a neighbour 0.4 kn away
@@ -106,6 +149,8 @@ def pareto_front(cd: CoDesign, q: np.ndarray, speeds_kn, start: DesignResult | N
             pt.design = {k: v["value"] for k, v in res.design.items()}
         if baseline:
             pt.baseline_range_km = res.baseline_objective_value
+        if reuse:
+            pt.iterations, pt.solve_time = 0, time.perf_counter() - t0
         done += 1
         if progress is not None:
             progress(done, len(speeds), pt)
@@ -170,8 +215,7 @@ def assumption_sensitivity(cd: CoDesign, res: DesignResult) -> AssumptionSensiti
         pt = kkt.analyse(sol["x"], sol["p"], sol["lam_g"], sol["lam_x"], sol["lbx"], sol["ubx"])
     except SensitivityRefused as exc:
         why = str(exc)
-        import casadi as ca
-        tight = ca.nlpsol("codesign_tight", "ipopt", cd.nlp, TIGHT.options())
+        tight = cd.nlpsol("codesign_tight", TIGHT)
         out = tight(x0=sol["x"], lam_x0=sol["lam_x"], lam_g0=sol["lam_g"], p=sol["p"],
                     lbx=sol["lbx"], ubx=sol["ubx"], lbg=cd.lbg, ubg=cd.ubg)
         if tight.stats()["success"]:
@@ -218,4 +262,4 @@ def assumption_sensitivity(cd: CoDesign, res: DesignResult) -> AssumptionSensiti
 
 
 __all__ = ["PARETO_SPAN", "AssumptionSensitivity", "ParetoPoint", "assumption_sensitivity",
-           "pareto_front", "pareto_speeds"]
+           "front_speeds", "pareto_front", "pareto_speeds"]

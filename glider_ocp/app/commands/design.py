@@ -25,7 +25,12 @@ from ...design import (
     DesignSpace,
     vehicle_text,
 )
-from ...design.study import assumption_sensitivity, pareto_front, pareto_speeds
+from ...design.study import (
+    assumption_sensitivity,
+    front_speeds,
+    pareto_front,
+    pareto_speeds,
+)
 from ...errors import InfeasibleError, InputError
 from ...ocp import PROBLEM_PARAMS
 from ...units import kn_to_mps, mps_to_kn
@@ -156,9 +161,12 @@ def run(args: argparse.Namespace) -> dict:
             out["start_gradient_message"] = f"not available: {exc}"
     pts = None
     if args.pareto is not None:
-        front = cd if args.objective == "range" else CoDesign(model, "range", space,
-                                                             intervals=args.intervals)
-        speeds = pareto_speeds(mps_to_kn(target), args.pareto)
+        front = cd if args.objective == "range" else CoDesign(model, "range",
+                                                             intervals=args.intervals,
+                                                             design_map=cd.map)
+        speeds, reach = front_speeds(front, q, args.pareto)
+        if reach is not None:
+            out["reach"] = reach.to_dict()
         with Progress(args, "pareto", unit="design", total=len(speeds)) as bar:
             pts = pareto_front(front, q, speeds, start=res if front is cd else None,
                                progress=bar)
