@@ -298,3 +298,101 @@ def test_the_front_plot_marks_every_failed_point():
     assert xs == [1.6, 2.4]
     assert "failed point (target speed)" in [t.get_text() for t in ax.get_legend().get_texts()]
     assert {"solver_failed", "incomplete"} <= {t.get_text() for t in ax.texts}
+
+
+@pytest.fixture(scope="module")
+def reach():
+    """The fastest design found (issue 28 target 3) of a three-decision range co-design of
+    the KIOST glider at 250 m on 20 intervals, and the co-design itself."""
+    m = GliderModel(load_vehicle("kiost_ug400"))
+    cd = CoDesign(m, "range", DesignSpace(vary=VARY), intervals=20)
+    q = cd.problem_values(250.0, 3.0, kn_to_mps(1.5))
+    r = cd.reach(q)
+    assert r.ok, r.message
+    return m, cd, q, r
+
+
+def test_the_reach_is_a_design_and_the_refusal_above_what_the_optimiser_finds(reach):
+    """The reach's figure is a design's own fastest cycle on the request's grid (the speed
+    co-design solved there directly, an independent solve, is not slower), its refusal
+    threshold is at or above that optimum, below the steady-glide bound, and above what the
+    starting vehicle (within the bounds) flies."""
+    m, cd, q, r = reach
+    direct = CoDesign(m, "speed", intervals=cd.intervals, design_map=cd.map).solve(
+        q, check=False)
+    assert direct.ok, direct.message
+    v = direct.cycle.mean_horizontal_speed
+    assert r.speed <= v * (1 + 1e-4)
+    assert r.limit >= v
+    assert r.limit < r.steady_bound
+    assert r.speed > cd.fastest(q).mean_horizontal_speed
+    assert r.margin >= cd.reach_settings.min_margin
+    assert set(r.design) == set(VARY)
+
+
+def test_beyond_the_reach_is_refused_at_once_and_just_under_it_is_solved(reach):
+    """A target above the reach's threshold is refused before the co-design NLP is built,
+    naming the figure (and that it is the best found, not a bound); a target 2 % under the
+    fastest design found is solved, and its cycle holds the target."""
+    from glider_ocp.ocp import PROBLEM_PARAMS
+    from glider_ocp.units import mps_to_kn
+
+    m, _, q, r = reach
+    cd = CoDesign(m, "range", DesignSpace(vary=VARY), intervals=20)
+    it = PROBLEM_PARAMS.index("target_speed")
+    beyond = q.copy()
+    beyond[it] = r.limit * 1.01
+    res = cd.solve(beyond)
+    assert res.status == "infeasible"
+    assert "best found, not a bound" in res.message
+    assert f"try a target below {mps_to_kn(r.speed):.2f} kn" in res.message
+    assert not cd.__dict__.get("_built"), "the co-design NLP was built"
+    assert res.to_dict()["reach"]["mean_speed_kn"] == pytest.approx(mps_to_kn(r.speed))
+    under = q.copy()
+    under[it] = 0.98 * r.speed
+    res = cd.solve(under, check=False)
+    assert res.ok, res.message
+    assert res.cycle.mean_horizontal_speed >= under[it] * (1 - 1e-6)
+
+
+def test_the_front_ends_within_the_reach_monotone_and_no_worse_than_the_start(reach):
+    """Issue 28 target 5: a front about a target the starting vehicle cannot hold ends
+    within the fastest design found, passes through the requested design (reused, not
+    solved again), every point solved and re-simulated, speed up and range down along it,
+    and each point at least the starting vehicle's own range at its speed (the start is a
+    feasible design: an optimum cannot be worse)."""
+    from glider_ocp.design.study import front_speeds, pareto_front
+    from glider_ocp.ocp import PROBLEM_PARAMS
+    from glider_ocp.units import mps_to_kn
+
+    _, cd, q, r = reach
+    it = PROBLEM_PARAMS.index("target_speed")
+    q0 = q.copy()
+    q0[it] = 0.9 * r.speed
+    res = cd.solve(q0, check=False)
+    assert res.ok, res.message
+    speeds, rr = front_speeds(cd, q0, 3)
+    assert rr is r
+    assert speeds[-1] == pytest.approx(cd.reach_settings.front_fraction * mps_to_kn(r.speed))
+    assert mps_to_kn(q0[it]) in list(speeds)
+    pts = pareto_front(cd, q0, speeds, start=res)
+    assert [p.status for p in pts] == ["ok"] * 3
+    assert [p.iterations for p in pts if p.target_speed_kn == mps_to_kn(q0[it])] == [0]
+    sp = [p.speed_kn for p in pts]
+    rg = [p.range_km for p in pts]
+    assert sp == sorted(sp) and rg == sorted(rg, reverse=True)
+    for p in pts:
+        assert p.speed_kn >= p.target_speed_kn * (1 - 1e-6)
+        if math.isfinite(p.baseline_range_km):
+            assert p.range_km >= p.baseline_range_km * (1 - 1e-6)
+
+
+def test_pareto_speeds_keep_their_ends_and_pass_through_the_target():
+    from glider_ocp.design.study import pareto_speeds
+
+    assert list(pareto_speeds(2.0, 4)) == pytest.approx([1.2, 1.6, 2.0, 2.4], rel=1e-12)
+    s = pareto_speeds(2.0, 3)
+    assert list(s) == [pytest.approx(1.2), 2.0, pytest.approx(2.4)]
+    s = pareto_speeds(2.0, 4, top_kn=2.3)
+    assert s[0] == pytest.approx(1.2) and s[-1] == pytest.approx(2.3) and 2.0 in list(s)
+    assert list(s) == sorted(s)

@@ -51,16 +51,19 @@ class ParetoPoint:
 
 def pareto_speeds(target_kn: float, n: int, top_kn: float | None = None) -> np.ndarray:
     """``n`` target speeds [kn], evenly over :data:`PARETO_SPAN` of the target, the top at
-    most ``top_kn`` (the reachable end, :func:`front_speeds`); the point nearest the target
-    is the target itself (the front passes through the requested design, already solved)."""
+    most ``top_kn`` (the reachable end, :func:`front_speeds`); the inner point nearest the
+    target is the target itself (the front passes through the requested design, already
+    solved), the ends kept."""
     if isinstance(n, bool) or not isinstance(n, int) or not 2 <= n <= MAX_PARETO:
         raise InputError.of("pareto", repr(n), f"an integer from 2 to {MAX_PARETO}")
     lo, hi = PARETO_SPAN[0] * target_kn, PARETO_SPAN[1] * target_kn
     if top_kn is not None and top_kn < hi:
         hi = max(top_kn, lo)
     speeds = np.linspace(lo, hi, n)
-    if lo <= target_kn <= hi:
-        speeds[int(np.argmin(np.abs(speeds - target_kn)))] = target_kn
+    if n > 2:
+        k = 1 + int(np.argmin(np.abs(speeds[1:-1] - target_kn)))
+        if speeds[k - 1] < target_kn < speeds[k + 1]:
+            speeds[k] = target_kn
     return speeds
 
 
