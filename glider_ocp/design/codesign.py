@@ -415,8 +415,7 @@ class CoDesign:
         grid's error measured so (at least ``min_margin``)."""
         rs = self.reach_settings
         th = self.map.theta0 if theta is None else np.asarray(theta, float)
-        qv = PROBLEM_PARAMS.unpack(q)
-        key = (qv["depth"], qv["top_depth"], tuple(th))
+        key = self._reach_key(q, theta)
         if key in self._reach:
             return self._reach[key]
         t0 = time.perf_counter()
@@ -454,6 +453,11 @@ class CoDesign:
         out.margin = max(rs.min_margin, rs.grid_factor * abs(vc / v - 1))
         out.design = self.map.file_values(d)
         return out
+
+    def _reach_key(self, q: np.ndarray, theta) -> tuple:
+        th = self.map.theta0 if theta is None else np.asarray(theta, float)
+        qv = PROBLEM_PARAMS.unpack(q)
+        return (qv["depth"], qv["top_depth"], tuple(th))
 
     def speed_optimizer(self):
         """The fastest cycle's optimizer on this grid (built once, parameters at solve
@@ -716,7 +720,8 @@ class CoDesign:
         if self.objective != "speed" and fast is not None and getattr(fast, "ok", False) \
                 and fast.mean_horizontal_speed < q[it]:
             refusal = self._beyond_bounds(q, theta, fast)
-            res.reach = self.reach(q, theta) if beyond or refusal else None
+            res.reach = (self.reach(q, theta) if beyond and not refusal
+                         else self._reach.get(self._reach_key(q, theta)))
             if refusal:  # no design flies it: refused at once, with what would work
                 res.status, res.message = "infeasible", refusal
                 res.solve_time = time.perf_counter() - t0
