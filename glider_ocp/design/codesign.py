@@ -633,10 +633,12 @@ class CoDesign:
         design's, then the fastest design's (each capped at ``max_iter``; which one
         converges depends on the target: on the KIOST glider at 2 kn the first in 33
         iterations where the starting vehicle's own fastest cycle failed in 150), the first
-        that solves; iterations and time add up."""
+        that solves; iterations and time add up. A target above the figure (within its
+        margin) is tried from the fastest design alone."""
         d0 = self.map.d0
         iters, wall, sol = 0, 0.0, None
-        for d in (d0, 0.5 * (d0 + reach.d), reach.d):
+        above = q[PROBLEM_PARAMS.index("target_speed")] > reach.speed
+        for d in (reach.d,) if above else (d0, 0.5 * (d0 + reach.d), reach.d):
             sol = self.solve_nlp(q, np.concatenate([d, reach.cycle.w_opt]), theta,
                                  fallback=False, max_iter=max_iter)
             iters, wall = iters + sol["iterations"], wall + sol["time"]
