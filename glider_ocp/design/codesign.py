@@ -88,13 +88,17 @@ class ReachSettings:
     times the relative difference between the coarse optimum and the same design's fastest
     cycle on the request's grid (the coarse grid's error); ``front_fraction``: a Pareto
     front ends at most at this fraction of the figure (a range co-design right at the
-    fastest design has a feasible set of one point: IPOPT takes hundreds of iterations)."""
+    fastest design has a feasible set of one point: IPOPT takes hundreds of iterations);
+    ``above_max_iter``: the iteration cap of a co-design at a target above the figure but
+    within its margin (likely infeasible: such iterations cost several times a feasible
+    one's)."""
 
     intervals: int = 16
     max_iter: int = 150
     min_margin: float = 0.01
     grid_factor: float = 2.0
     front_fraction: float = 0.98
+    above_max_iter: int = 60
 
 
 @dataclass
@@ -634,10 +638,13 @@ class CoDesign:
         converges depends on the target: on the KIOST glider at 2 kn the first in 33
         iterations where the starting vehicle's own fastest cycle failed in 150), the first
         that solves; iterations and time add up. A target above the figure (within its
-        margin) is tried from the fastest design alone."""
+        margin) is tried from the fastest design alone, within
+        :attr:`ReachSettings.above_max_iter`."""
         d0 = self.map.d0
         iters, wall, sol = 0, 0.0, None
         above = q[PROBLEM_PARAMS.index("target_speed")] > reach.speed
+        if above:
+            max_iter = min(max_iter, self.reach_settings.above_max_iter)
         for d in (reach.d,) if above else (d0, 0.5 * (d0 + reach.d), reach.d):
             sol = self.solve_nlp(q, np.concatenate([d, reach.cycle.w_opt]), theta,
                                  fallback=False, max_iter=max_iter)

@@ -43,10 +43,8 @@ from .transcription import (
 #: The state a refinement loop carries (a cycle and its optimizer, or a sensitivity problem).
 T = TypeVar("T")
 
-#: An energy cycle is attempted up to this factor of the fastest cycle's mean speed (that
-#: cycle's tolerance and another grid's error, ~0.1 %; at 1.02 a target 1.5 % beyond it
-#: took 39 s, 173 iterations from the fastest cycle, to be found infeasible).
-FASTEST_MARGIN = 1.005
+#: An energy cycle is attempted up to this factor of the fastest cycle's mean speed.
+FASTEST_MARGIN = 1.02
 #: The energy budget per cycle of a range request when none is given [J].
 ENERGY_BUDGET = 2e4
 #: An energy cycle asked without a target speed holds this fraction of the fastest cycle's
