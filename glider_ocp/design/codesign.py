@@ -98,7 +98,7 @@ class ReachSettings:
     min_margin: float = 0.01
     grid_factor: float = 2.0
     front_fraction: float = 0.98
-    above_max_iter: int = 60
+    above_max_iter: int = 20
 
 
 @dataclass
@@ -471,6 +471,22 @@ class CoDesign:
                                              self.intervals, degree=self.degree)
         return self._speed_opt
 
+    def _reach_message(self, q: np.ndarray, r: Reach, fast: CycleResult,
+                       tried: str = "") -> str:
+        """The refusal of a target beyond the fastest design found ``r``, with the figure,
+        its design, the steady bound and what would work."""
+        v = float(q[PROBLEM_PARAMS.index("target_speed")])
+        return (f"no design found within the bounds flies a mean of {mps_to_kn(v):.2f} kn "
+                f"to {PROBLEM_PARAMS.unpack(q)['depth']:g} m{tried}: the fastest design found "
+                f"(the best found, not a bound: a speed co-design on {r.intervals} "
+                f"intervals, its cycle re-solved on {self.intervals}) averages "
+                f"{mps_to_kn(r.speed):.3f} kn ("
+                + ", ".join(f"{k} {x:.4g}" for k, x in r.design.items())
+                + f"); the bound, the fastest steady glide of any design, is "
+                f"{mps_to_kn(r.steady_bound):.2f} kn; the starting vehicle's fastest cycle "
+                f"averages {mps_to_kn(fast.mean_horizontal_speed):.3f} kn: try a target "
+                f"below {mps_to_kn(r.speed):.2f} kn or wider --bounds")
+
     def _beyond_bounds(self, q: np.ndarray, theta, fast) -> str:
         """The refusal of a target beyond :meth:`speed_bound` ("" when within it), with
         what would work (and the starting vehicle's fastest cycle, when solved); when the
@@ -485,16 +501,7 @@ class CoDesign:
             r = self.reach(q, theta)
             if not v > r.limit:
                 return ""
-            return (f"no design found within the bounds flies a mean of {mps_to_kn(v):.2f} kn "
-                    f"to {PROBLEM_PARAMS.unpack(q)['depth']:g} m: the fastest design found "
-                    f"(the best found, not a bound: a speed co-design on {r.intervals} "
-                    f"intervals, its cycle re-solved on {self.intervals}) averages "
-                    f"{mps_to_kn(r.speed):.2f} kn ("
-                    + ", ".join(f"{k} {x:.4g}" for k, x in r.design.items())
-                    + f"); the bound, the fastest steady glide of any design, is "
-                    f"{mps_to_kn(bound):.2f} kn; the starting vehicle's fastest cycle "
-                    f"averages {mps_to_kn(fast.mean_horizontal_speed):.2f} kn: try a target "
-                    f"below {mps_to_kn(r.speed):.2f} kn or wider --bounds")
+            return self._reach_message(q, r, fast)
         msg = (f"no design within the bounds flies a mean of {mps_to_kn(v):.2f} kn: the "
                f"fastest steady glide of any of them is {mps_to_kn(bound):.2f} kn (a cycle's "
                "mean is below its fastest glide; that design: "
@@ -762,6 +769,11 @@ class CoDesign:
             qv = PROBLEM_PARAMS.unpack(q)
             res.message = self._diagnose(sol, q, self._fastest.get((qv["depth"],
                                                                     qv["top_depth"])))
+            if reach is not None and q[it] > reach.speed:  # within its margin, not reached
+                res.status = "infeasible"
+                res.message = self._reach_message(
+                    q, reach, fast, f" (beyond the fastest design found, within its margin: "
+                    f"the co-design from it did not reach it, {sol['return_status']})")
             return res
         d = sol["x"][:self.nd]
         th = sol["p"][:len(ASSUMPTIONS)]
