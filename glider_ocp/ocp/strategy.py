@@ -43,8 +43,12 @@ from .transcription import (
 #: The state a refinement loop carries (a cycle and its optimizer, or a sensitivity problem).
 T = TypeVar("T")
 
-#: An energy cycle is attempted up to this factor of the fastest cycle's mean speed.
-FASTEST_MARGIN = 1.02
+#: An energy cycle is attempted up to this factor of the fastest cycle's mean speed (solved
+#: on the same grid, from which the energy solve starts: beyond a local maximum of the mean
+#: the energy problem is infeasible around that start, and IPOPT says so only after a long
+#: search, e.g. 173 iterations, 39 s, at 1.75 kn against the KIOST glider's 1.72 kn at 250
+#: m, inside the former 2 % margin; 0.5 % covers the speed solve's tolerance).
+FASTEST_MARGIN = 1.005
 #: The energy budget per cycle of a range request when none is given [J].
 ENERGY_BUDGET = 2e4
 #: An energy cycle asked without a target speed holds this fraction of the fastest cycle's
