@@ -25,7 +25,9 @@ and CPU seconds (the child's user + system), with its exit code and status:
   found, 2.37 kn: must be solved, not refused);
 * ``pareto4``: ``design --pareto 4`` (target <= 60 s, every point ok);
 * ``optimize_2.0kn`` / ``optimize_1.75kn``: ``optimize --problem cycle --objective energy``
-  beyond the fastest cycle (1.72 kn), outside and inside its 2 % margin.
+  beyond the fastest cycle (1.72 kn), outside and inside the former 2 % margin;
+* ``sweep_beyond``: ``sweep --problem cycle --objective energy`` over 1.75-2.5 kn (3
+  points, all beyond the fastest cycle).
 
 A case of the old code that runs past ``--timeout`` is stopped and reported as such.
 
@@ -39,8 +41,10 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import shutil
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -56,12 +60,17 @@ CASES = {
                        "--target-speed-kn", "2.0", "--json"],
     "optimize_1.75kn": ["optimize", "--problem", "cycle", "--objective", "energy",
                         "--target-speed-kn", "1.75", "--json"],
+    "sweep_beyond": ["sweep", "--vehicle", "kiost_ug400", "--problem", "cycle", "--objective",
+                     "energy", "--param", "target_speed_kn=1.75:2.5:3", "--depth-m", "250",
+                     "--intervals", "100", "--workers", "1", "--out", "{tmp}", "--json"],
 }
 
 
 def run_case(tree: Path, argv: list[str], timeout: float) -> dict:
     """One CLI run with PYTHONPATH at ``tree``: wall and CPU seconds, exit code, status."""
     env = {**os.environ, "PYTHONPATH": str(tree)}
+    tmp = tempfile.mkdtemp(prefix="bench_design_")
+    argv = [str(Path(tmp) / "out") if a == "{tmp}" else a for a in argv]
     before = os.times()
     t0 = time.perf_counter()
     try:
@@ -69,6 +78,8 @@ def run_case(tree: Path, argv: list[str], timeout: float) -> dict:
                            capture_output=True, text=True, timeout=timeout)
     except subprocess.TimeoutExpired:
         return {"wall_s": time.perf_counter() - t0, "timed_out": True, "rc": None}
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
     wall = time.perf_counter() - t0
     after = os.times()
     out = {"wall_s": wall, "cpu_s": (after.children_user - before.children_user)

@@ -352,8 +352,8 @@ class CycleSolver(_Solver):
         return opt.solve(p, q, verify=False, start=start, guess=guess)
 
     def solve(self, values, state=None):
-        from ..ocp import NO_TIME_BUDGET, PROBLEM_PARAMS, SIZING_TIME_FACTOR
-        from ..ocp.strategy import ENERGY_SPEED_FRACTION
+        from ..ocp import NO_TIME_BUDGET, PROBLEM_PARAMS, SIZING_TIME_FACTOR, CycleResult
+        from ..ocp.strategy import ENERGY_SPEED_FRACTION, FASTEST_MARGIN, diagnose_cycle
 
         model, o = self.point(values)
         p = model.p0
@@ -376,6 +376,13 @@ class CycleSolver(_Solver):
                                                            * first.mean_horizontal_speed)
             if self.objective == "sizing" and o.get("time_budget_s") is None:
                 q[PROBLEM_PARAMS.index("time_budget")] = SIZING_TIME_FACTOR * first.cycle_time
+            if self.objective == "energy" and q[PROBLEM_PARAMS.index("target_speed")] > \
+                    FASTEST_MARGIN * first.mean_horizontal_speed:
+                # beyond the fastest cycle's mean: refused at once, as solve_cycle does
+                # (IPOPT takes tens of seconds to find it infeasible)
+                res = CycleResult("infeasible", self.objective)
+                res.message = diagnose_cycle(self.opt.problem, res, p, q, best=first)
+                return _flat(res.to_dict()), new
             res = self._run(self.opt, p, q, state.get("obj"), start=first)
             opt = self.opt
             new["obj"] = self.opt.last_solution
