@@ -16,6 +16,8 @@ Energy of a run or a cycle by consumer [J] (:func:`energy_parts`)::
     surface   = n_surf (P_hotel + P_surface) t_s    each surfacing (GPS, telemetry)
 
 ``energy_j`` everywhere is their sum, the whole vehicle's; ``pump_energy_j`` the pump's part.
+A steady yo (:func:`steady_yo`, the endurance study's) integrates the same powers over the
+actuators' runs at their rated rates: the pump's swing at the bottom, the moving mass's travel.
 """
 
 from __future__ import annotations
@@ -44,7 +46,50 @@ def motor_power(p: SimpleNamespace, rate):
     [m/s] (its rated power for the share of time it would run at its rated speed; |v|
     smoothed by :data:`EPS_RATE` so that the OCP has derivatives at rest)."""
     speed = ca.sqrt(rate ** 2 + EPS_RATE ** 2) - EPS_RATE
-    return p.moving_mass_power * speed / p.moving_mass_speed
+    return _motor_energy_per_metre(p) * speed
+
+
+def _motor_energy_per_metre(p: SimpleNamespace):
+    """The moving-mass motor's energy per metre of travel [J/m]: P_mm / v_mm."""
+    return p.moving_mass_power / p.moving_mass_speed
+
+
+def pump_energy(p: SimpleNamespace, depth, volume):
+    """The pump's electrical energy [J] to move ``volume`` [m^3] into the bladder at depth
+    z [m]: :func:`pump_power` at the rated flow Q for the time V / Q it runs (the power is
+    linear in the flow, so any flow gives rho g z V / eta)."""
+    return pump_power(p, depth, p.pump_flow) * (volume / p.pump_flow)
+
+
+def motor_energy(p: SimpleNamespace, travel):
+    """The moving-mass motor's electrical energy [J] for ``travel`` [m] of the mass in all:
+    the integral of :func:`motor_power` at its rated speed, P_mm |travel| / v_mm (exact: the
+    smoothing of :data:`EPS_RATE` is the OCP's, for its derivatives at rest)."""
+    return _motor_energy_per_metre(p) * abs(travel)
+
+
+def steady_yo(p: SimpleNamespace, depth: float, swing: float, travel: float,
+              duration: float, surfacings: float) -> dict[str, float]:
+    """A steady yo's energy by consumer [J], as :func:`breakdown` names them.
+
+    The yo glides down at one ballast and up at the opposite one: the pump moves the
+    ``swing`` [m^3] into the bladder at the bottom, ``depth`` [m] (:func:`pump_energy`; the
+    valve lets it back at the surface for free), the moving mass travels ``travel`` [m] in
+    all (:func:`motor_energy`), the valve operates :data:`VALVE_OPERATIONS_PER_CYCLE` times,
+    the hotel load runs for the yo's ``duration`` [s] below the surface and ``surfacings``
+    (1/n for n yos per surfacing) of a surfacing follow (:func:`energy_parts`)::
+
+        pump    = rho g D dV / eta                 motors  = P_mm travel / v_mm + 2 E_valve
+        hotel   = P_hotel T                        surface = s (P_hotel + P_surface) t_s
+
+    Returns ``pump``, ``motors`` (the moving-mass motor and the valve), ``hotel``,
+    ``surface`` and their sum ``energy_j`` (:func:`total` of the parts).
+    """
+    pump = float(pump_energy(p, depth, swing))
+    motor = float(motor_energy(p, travel))
+    parts = energy_parts(p, pump + motor, duration, VALVE_OPERATIONS_PER_CYCLE, surfacings)
+    return {"pump": pump, "motors": motor + parts["valve"], "hotel": parts["hotel"],
+            "surface": parts["surface"], "energy_j": float(total(parts))}
 
 
 def energy_parts(p: SimpleNamespace, actuators, duration, valve_operations,

@@ -28,16 +28,51 @@ def test_the_speed_of_greatest_range_rises_with_the_hotel_load(sg):
 
 def test_the_energy_per_km_adds_up(sg):
     """range = battery x 3600 x usable / energy per km; the consumers sum to it; the hotel's
-    share is P_hotel / u (the yo's mean speed including the surface time: analytic)."""
+    share is P_hotel / u (the yo's own mean speed below the surface: analytic; the hotel
+    load at the surface is the surfacing's, as in the optimal cycles' breakdown)."""
     d = sg.to_dict()
     assert d["range_km"] * 1000 == pytest.approx(
         d["battery_wh"] * 3600 * d["usable_fraction"] / d["energy_per_km_j"] * 1000)
     assert sum(d["breakdown"].values()) == pytest.approx(d["energy_per_km_j"])
     c = sg.curves[sg.hotel_w]
-    assert np.allclose(c["hotel_j_per_km"], sg.hotel_w / (c["speed_kn"] * KNOT) * 1000.0)
+    assert np.allclose(c["hotel_j_per_km"], sg.hotel_w / (c["yo_speed_kn"] * KNOT) * 1000.0)
     # endurance = range / mean speed
     assert np.allclose(c["endurance_days"] * 86400, c["range_km"] * 1000 / (c["speed_kn"]
                                                                           * KNOT))
+
+
+def test_a_steady_yos_energy_is_its_glides_powers_times_their_times(sg):
+    """Model once: the study's yo energy comes from glider_ocp.energy; here it is computed by
+    hand from the yo's two steady glides (solved again one at a time, SteadyGlide.state, at
+    the best-range yo's ballast and glide angle): the pump at its rated flow and its power
+    rho g D Q / eta for the time it takes to swing 2 m0 / rho at the bottom, the moving mass's
+    rated power for the time it takes to travel between the two trims and back, two valve
+    operations, the hotel load for the whole period and the surface power for the surfacing
+    (Seaglider, 900 m)."""
+    from glider_ocp.steady import SteadyGlide
+
+    m = GliderModel(load_vehicle("seaglider_sg542"))
+    pn = m.numeric(m.p0)
+    b = sg.best()
+    m0, xi, D = b["ballast_kg"], np.radians(b["glide_angle_deg"]), sg.depth_m
+    steady = SteadyGlide(m)
+    down, up = steady.state(m0, glide_angle=-xi), steady.state(-m0, glide_angle=xi)
+    assert down.ok and up.ok
+    t_pump = 2 * m0 / pn.rho / pn.pump_flow  # [s] at the rated flow
+    e_pump = pn.rho * pn.g * D * pn.pump_flow / pn.pump_efficiency * t_pump
+    t_mass = 2 * abs(down.x["rp1"] - up.x["rp1"]) / pn.moving_mass_speed
+    e_motors = pn.moving_mass_power * t_mass + 2 * pn.valve_energy
+    t_yo = D / abs(down.vertical_speed) + D / abs(up.vertical_speed)
+    ts = pn.surface_time
+    e = e_pump + e_motors + sg.hotel_w * (t_yo + ts) + pn.surface_power * ts
+    km = 2 * D / np.tan(xi) / 1000.0
+    assert b["energy_per_km_j"] == pytest.approx(e / km, rel=1e-7)
+    assert b["pump_j_per_km"] == pytest.approx(e_pump / km, rel=1e-9)
+    assert b["motors_j_per_km"] == pytest.approx(e_motors / km, rel=1e-6)
+    assert b["hotel_j_per_km"] == pytest.approx(sg.hotel_w * t_yo / km, rel=1e-7)
+    assert b["surface_j_per_km"] == pytest.approx((sg.hotel_w + pn.surface_power) * ts / km,
+                                                  rel=1e-12)
+    assert b["speed_kn"] == pytest.approx(km * 1000 / (t_yo + ts) / KNOT, rel=1e-7)
 
 
 def test_endurance_command(tmp_path, capsys):
@@ -84,8 +119,8 @@ def test_the_slocum_curve_is_one_smooth_branch():
     assert c["refined_optimum"][k] == 1.0 and res.best()["refined_optimum"] == 1.0
     d = res.to_dict()
     assert d["best_range_mission_speed_kn"] == d["best_range_speed_kn"]
-    ts, ps = m.values["surface_time"], m.values["surface_power"]
-    # one yo: X = P_surface t_s / (surface J per m); X / u_mission - X / u_yo = t_s
+    ts, ps = m.values["surface_time"], m.values["surface_power"] + res.hotel_w
+    # one yo: X = (P_hotel + P_surface) t_s / (surface J per m); X / u_mission - X / u_yo = t_s
     X = ps * ts / (c["surface_j_per_km"] / 1000.0)
     np.testing.assert_allclose(X / (c["mission_speed_kn"] * KNOT)
                                - X / (c["yo_speed_kn"] * KNOT), ts, rtol=1e-9)

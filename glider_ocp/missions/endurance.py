@@ -7,14 +7,15 @@ default) flies each ballast at the glide angle of greatest range at the hotel lo
 (those the vehicle's limits admit: a flatter glide needs a larger angle of attack and more
 pitch authority); ``glide="fastest"`` at its fastest glide only. Per yo (SI)::
 
-    T      = D / w_dive + D / w_climb + t_s / n                    [s]
+    T      = D / w_dive + D / w_climb                               [s], below the surface
     X      = D / tan|xi_dive| + D / tan|xi_climb|                   [m], horizontal
-    E      = P_hotel T                                              hotel
-           + P_surface t_s / n                                      surface (GPS, telemetry)
-           + rho g D (2 m0 / rho) / eta                             pump: the swing at depth
-           + P_mm 2 |rp1_dive - rp1_climb| / v_mm + 2 E_valve       motors and valve
+    E      = glider_ocp.energy.steady_yo: the one energy model's    [J]
+             pump    rho g D (2 m0 / rho) / eta                     the swing at depth
+             motors  P_mm 2 |rp1_dive - rp1_climb| / v_mm + 2 E_valve
+             hotel   P_hotel T                                      below the surface
+             surface (P_hotel + P_surface) t_s / n                  (GPS, telemetry)
     energy per km = E / (X / 1000);  range = E_battery f_usable / (E / X)
-    endurance = range / (X / T)
+    endurance = range / (X / (T + t_s / n))
 
 The pump's hydraulic work rho g D dV is done at the bottom of the yo (the valve lets the
 oil back at the surface for free), at the engine's efficiency; n yos share one surfacing.
@@ -28,9 +29,11 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from types import SimpleNamespace
 
 import numpy as np
 
+from .. import energy
 from ..errors import InputError
 from ..model import GliderModel
 from ..results import jsonable
@@ -48,7 +51,10 @@ class EnduranceResult:
 
     ``curves``: hotel load [W] -> dict of arrays ``ballast_kg``, ``speed_kn`` (horizontal),
     ``range_km``, ``endurance_days``, ``energy_per_km_j`` and the breakdown per consumer
-    ``hotel_j_per_km``, ``pump_j_per_km``, ``surface_j_per_km``, ``motors_j_per_km``.
+    ``hotel_j_per_km`` (below the surface), ``pump_j_per_km``, ``surface_j_per_km`` (the
+    surfacing's share: its hotel load, GPS and telemetry), ``motors_j_per_km`` (the moving
+    mass and the valve): :func:`glider_ocp.energy.steady_yo`, the meanings of
+    :func:`glider_ocp.energy.breakdown` (the optimal cycles', the simulator's).
     """
 
     status: str
@@ -271,6 +277,7 @@ class _YoStudy:
         #: the least |pitch| a yo may fly [rad] (the vehicle's ``min_pitch_deg``, as the
         #: cycle OCP holds on its legs)
         self.min_pitch = float(pn.min_pitch)
+        self._at: dict[float, SimpleNamespace] = {}  # the parameters at each hotel load
 
     def yos(self, m0, xi) -> list[dict | None]:
         """The yos of the pairs (m0 [kg] > 0, xi [rad] > 0): a dict of the yo's figures per
@@ -278,22 +285,35 @@ class _YoStudy:
         m0, xi = np.broadcast_arrays(np.asarray(m0, float), np.asarray(xi, float))
         M = m0.size
         g = self.sg.glides(np.concatenate([m0, -m0]), np.concatenate([-xi, xi]), self.pv)
-        pn, D = self.pn, self.depth
         out = []
         for i in range(M):
             if not (g["ok"][i] and g["ok"][M + i]) or min(
                     abs(g["theta"][i]), abs(g["theta"][M + i])) < self.min_pitch - 1e-9:
                 out.append(None)  # no steady glide, or flatter than the least pitch
                 continue
-            wd, wc = abs(g["w_v"][i]), abs(g["w_v"][M + i])
-            out.append({
-                "m0": float(m0[i]), "xi": float(xi[i]),
-                "T_glide": D / wd + D / wc, "X": 2 * D / math.tan(xi[i]),
-                "pump": pn.rho * pn.g * D * (2 * m0[i] / pn.rho) / pn.pump_efficiency,
-                "motors": (pn.moving_mass_power * 2 * abs(g["rp1"][i] - g["rp1"][M + i])
-                           / pn.moving_mass_speed + 2 * pn.valve_energy),
-                "surface": pn.surface_power * pn.surface_time / self.n})
+            out.append(self._yo(float(m0[i]), float(xi[i]), float(xi[i]), abs(g["w_v"][i]),
+                                abs(g["w_v"][M + i]), g["rp1"][i] - g["rp1"][M + i]))
         return out
+
+    def _yo(self, m0: float, xi_dive: float, xi_climb: float, w_dive: float, w_climb: float,
+            drp1: float) -> dict:
+        """The figures of the yo at ballast m0 [kg] gliding down at |xi_dive| and up at
+        |xi_climb| [rad] at the vertical speeds w [m/s], its moving mass ``drp1`` [m] apart
+        between the two glides: the times and the distance, and what the energy model
+        (:func:`glider_ocp.energy.steady_yo`) takes of it."""
+        D = self.depth
+        return {"m0": m0, "xi": (xi_dive + xi_climb) / 2, "T_glide": D / w_dive + D / w_climb,
+                "X": D / math.tan(xi_dive) + D / math.tan(xi_climb),
+                "swing": 2 * m0 / self.pn.rho, "travel": 2 * abs(float(drp1))}
+
+    def parts(self, yo, hotel: float) -> dict[str, float]:
+        """The yo's energy by consumer at a hotel load [W] (:func:`glider_ocp.energy.steady_yo`:
+        ``pump``, ``motors``, ``hotel``, ``surface``, ``energy_j``) [J]."""
+        ph = self._at.get(hotel)
+        if ph is None:
+            ph = self._at[hotel] = SimpleNamespace(**{**vars(self.pn), "hotel_power": hotel})
+        return energy.steady_yo(ph, self.depth, yo["swing"], yo["travel"], yo["T_glide"],
+                                1.0 / self.n)
 
     def grid(self, m0s) -> dict:
         """Every ballast level at each of :data:`ANGLES` glide angles from
@@ -309,8 +329,7 @@ class _YoStudy:
 
     def per_km(self, yo, hotel: float) -> float:
         """Whole-vehicle energy per km [J] of a yo at a hotel load [W]."""
-        e = hotel * self.period(yo) + yo["pump"] + yo["motors"] + yo["surface"]
-        return e / (yo["X"] / 1000.0)
+        return self.parts(yo, hotel)["energy_j"] / (yo["X"] / 1000.0)
 
     def best_angles(self, grid: dict, m0s, hotels) -> dict[float, list[dict | None]]:
         """Each level's yo at its glide angle of greatest range, for each hotel load: the
@@ -354,15 +373,8 @@ class _YoStudy:
         if not (d.ok and c.ok) or min(abs(d.x["theta"]), abs(c.x["theta"])) < (
                 self.min_pitch - 1e-9):
             return None
-        pn, D = self.pn, self.depth
-        xd, xc = abs(d.x["xi"]), abs(c.x["xi"])
-        return {"m0": m0, "xi": (xd + xc) / 2,
-                "T_glide": D / abs(d.vertical_speed) + D / abs(c.vertical_speed),
-                "X": D / math.tan(xd) + D / math.tan(xc),
-                "pump": pn.rho * pn.g * D * (2 * m0 / pn.rho) / pn.pump_efficiency,
-                "motors": (pn.moving_mass_power * 2 * abs(d.x["rp1"] - c.x["rp1"])
-                           / pn.moving_mass_speed + 2 * pn.valve_energy),
-                "surface": pn.surface_power * pn.surface_time / self.n}
+        return self._yo(m0, abs(d.x["xi"]), abs(c.x["xi"]), abs(d.vertical_speed),
+                        abs(c.vertical_speed), d.x["rp1"] - c.x["rp1"])
 
     def curve(self, yos: list[dict], hotel: float, batt: float, usable: float) -> dict:
         """The curve's columns (sorted by speed) of the yos at a hotel load."""
@@ -370,9 +382,8 @@ class _YoStudy:
         for yo in yos:
             T, X = self.period(yo), yo["X"]
             km = X / 1000.0
-            parts = {"hotel": hotel * T, "pump": yo["pump"], "surface": yo["surface"],
-                     "motors": yo["motors"]}
-            e_km = sum(parts.values()) / km
+            parts = self.parts(yo, hotel)
+            e_km = parts.pop("energy_j") / km
             rng = batt * 3600.0 * usable / e_km
             c["ballast_kg"].append(yo["m0"])
             c["speed_kn"].append(X / T / KNOT)
