@@ -169,3 +169,30 @@ def test_the_best_cycle_is_flown_by_the_optimize_command_it_prints(capsys):
     assert o["mean_horizontal_speed_kn"] == pytest.approx(d["best_range_yo_speed_kn"],
                                                           rel=0.01)
     assert d["best_range_yo_speed_kn"] > d["best_range_mission_speed_kn"]
+
+
+def test_the_best_range_cycle_from_the_steady_yo_is_the_one_from_the_fastest_cycle(
+        monkeypatch):
+    """Issue 28 target 4: the best-range optimal cycle solved cold from the steady best-range
+    yo alone (no fastest cycle first) is the cycle the continuation from the fastest cycle
+    finds: the same energy per km and yo speed (Slocum G2, 100 m, 40 intervals)."""
+    import math
+
+    from glider_ocp.missions import plans
+    from glider_ocp.missions.plans import cycle_endurance
+
+    m = GliderModel(load_vehicle("slocum_g2"))
+    b = endurance(m, depth=100.0, hotel_loads=[]).best()
+    kw = {"levels": 1, "intervals": 40, "best_speed": b["yo_speed_kn"] * KNOT}
+    via_fastest = cycle_endurance(m, 100.0, **kw)
+
+    def no_fastest(*a, **k):
+        raise AssertionError("the fastest cycle was solved")
+
+    monkeypatch.setattr(plans, "solve_cycle", no_fastest)
+    from_yo = cycle_endurance(m, 100.0, **kw,
+                              best_yo=(b["ballast_kg"], math.radians(b["glide_angle_deg"])))
+    assert via_fastest.ok and from_yo.ok, (via_fastest.message, from_yo.message)
+    a, c = via_fastest.best(), from_yo.best()
+    assert c["energy_per_km_j"] == pytest.approx(a["energy_per_km_j"], rel=1e-3)
+    assert c["yo_speed_kn"] == pytest.approx(a["yo_speed_kn"], rel=1e-3)

@@ -8,11 +8,6 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
-import matplotlib
-
-matplotlib.use("Agg")
-
-import matplotlib.pyplot as plt
 import numpy as np
 
 from ..geometry import MyringHull
@@ -25,6 +20,12 @@ if TYPE_CHECKING:
 
 def new_axes(nrows: int = 1, ncols: int = 1, size=(6.4, 4.0)):
     """A figure and its axes (Agg backend)."""
+    # matplotlib loads here, at the first plot: it is a second of every command's start
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
     fig, axes = plt.subplots(nrows, ncols, figsize=(size[0] * ncols, size[1] * nrows),
                              squeeze=False)
     return fig, axes.ravel() if axes.size > 1 else axes[0, 0]

@@ -28,7 +28,7 @@ simplification: no turn, no inflection transients (the cycle OCP has them).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from types import SimpleNamespace
 
 import numpy as np
@@ -37,6 +37,7 @@ from .. import energy
 from ..errors import InputError
 from ..model import GliderModel
 from ..results import jsonable
+from ..solvers import COLD
 from ..steady import SteadyGlide
 from ..units import KNOT
 
@@ -398,3 +399,49 @@ class _YoStudy:
             c["refined_optimum"].append(yo.get("refined", 0.0))
         order = np.argsort(c["speed_kn"], kind="stable")  # a curve against speed
         return {k: np.asarray(val, float)[order] for k, val in c.items()}
+
+#: The IPOPT settings of :func:`best_range_cycle`: the cold solve's with the monotone barrier
+#: update and 150 iterations. From the steady best-range yo it converged in 24-92
+#: iterations on the built-ins' best-range cycles (100 m to their default depths) and found
+#: the lower of their optima; the adaptive update took 113 (Seaglider, 900 m) and 141 with
+#: its fall-back (KIOST, 100 m), and found a cycle 6.6 % dearer per km on the Seaglider at
+#: 500 m.
+BEST_RANGE_SOLVE = replace(COLD, mu_strategy="monotone", max_iter=150)
+#: From the cycle itself on a finer transcription the barrier starts small (17 iterations
+#: against 41 for the Seaglider's 100 m cycle at degree 3).
+REFINE_SOLVE = replace(BEST_RANGE_SOLVE, mu_init=1e-4)
+
+
+def best_range_cycle(model: GliderModel, depth: float, top_depth: float, share: float,
+                     intervals: int, target: float, yo: tuple[float, float],
+                     phase: float | None = None):
+    """The energy-optimal cycle (objective ``energy``, mean speed >= ``target`` [m/s]) solved
+    cold from the steady yo ``yo`` = (ballast [kg], glide angle [rad]) laid on the grid
+    (:func:`glider_ocp.ocp.guesses.yo_guess`; ``phase`` [s] clusters the grid at the turns),
+    with :data:`BEST_RANGE_SOLVE`; a cycle that fails the re-simulation check is solved
+    again from itself on the finer transcriptions of :class:`~glider_ocp.ocp.RefinementPolicy`
+    (the grid free). None when the yo has no steady glide."""
+    from ..ocp import RefinementPolicy, make_optimizer
+    from ..ocp.guesses import yo_guess
+
+    def build(n, degree=None, settings=BEST_RANGE_SOLVE):
+        return make_optimizer(model, "energy", intervals=n, phase_hint=phase, degree=degree,
+                              ipopt_options=settings)
+
+    opt = build(intervals)
+    q = opt.problem_values(depth=depth, top_depth=top_depth, target_speed=target,
+                           surface_share=share)
+    guess = yo_guess(opt.problem, opt.grid, model.p0, q, *yo)
+    if guess is None:
+        return None
+    res = opt.solve(None, q, start=guess)
+
+    def attempt(n, d, res):
+        again = build(n, d, REFINE_SOLVE).solve(None, q, start=res)
+        again.solve_time += res.solve_time
+        again.iterations += res.iterations
+        return again if again.status in ("ok", "verification_failed") else res
+
+    return RefinementPolicy(refine_grid=True).refine(
+        "collocation", intervals, None, res, attempt,
+        lambda r: r.status == "verification_failed")

@@ -54,7 +54,7 @@ from ..ocp import (
 )
 from ..results import jsonable
 from ..units import KNOT
-from .endurance import best_range_keys
+from .endurance import best_range_cycle, best_range_keys
 from .hindcast import ErrorModel, ellipse, prediction_covariance
 
 #: Earth's mean radius [m] (IUGG).
@@ -626,7 +626,8 @@ def cycle_endurance(model: GliderModel, depth: float, battery_wh: float | None =
                     levels: int = 5, yos_per_surfacing: int = 1, intervals: int = 40,
                     top_depth: float = 3.0, progress=None,
                     speeds=None, best_speed: float | None = None,
-                    best_phase: float | None = None) -> CycleEndurance:
+                    best_phase: float | None = None,
+                    best_yo: tuple[float, float] | None = None) -> CycleEndurance:
     """Range and endurance of the energy-optimal cycles (:class:`CycleProblem` objective
     ``energy``: the least whole-vehicle energy per km at a mean speed), warm-started one from
     the last, or at the given target ``speeds`` [m/s] (each solved, none skipped). The
@@ -640,7 +641,10 @@ def cycle_endurance(model: GliderModel, depth: float, battery_wh: float | None =
     95 % of the fastest cycle's mean (slower cycles than the best-range one fly less far and
     last no longer per km: they are not asked for). ``best_phase`` [s]: the expected
     duration of its dive (the steady yo's), which clusters the grid at the turns
-    (``make_optimizer``'s ``phase_hint``)."""
+    (``make_optimizer``'s ``phase_hint``). ``best_yo``: the steady best-range yo's (ballast
+    [kg], glide angle [rad]); with it and ``best_speed`` a single level (``levels`` 1) is
+    solved from that yo alone (:func:`best_range_cycle`), the fastest cycle only when that
+    fails."""
     from ..ocp import make_optimizer
 
     if speeds is not None:
@@ -656,18 +660,32 @@ def cycle_endurance(model: GliderModel, depth: float, battery_wh: float | None =
     batt = float(v["battery_energy"] / 3600.0 if battery_wh is None else battery_wh)
     share = 1.0 / yos_per_surfacing
     base = {"depth": depth, "top_depth": top_depth, "surface_share": share}
-    fastest, _ = solve_cycle(model, "speed", base, intervals=intervals)
     hotel = float(v["hotel_power"])
-    if not fastest.ok:
-        return CycleEndurance(fastest.status, f"no cycle to {depth:g} m flies: "
-                              f"{fastest.message}", depth, hotel)
-    opt = make_optimizer(model, "energy", intervals=intervals, phase_hint=best_phase)
     usable = float(v["battery_usable_fraction"])
     out = CycleEndurance("ok", "", depth, hotel, yos_per_surfacing=yos_per_surfacing,
                          intervals=intervals, top_depth=top_depth)
-    vmax = fastest.mean_horizontal_speed
+    first = None
+    if speeds is None and levels == 1 and best_speed and best_yo is not None:
+        # the best-range cycle alone, from the steady best-range yo, without the fastest
+        # cycle first; the path below when it fails or its target binds
+        first = best_range_cycle(model, depth, top_depth, share, intervals, 0.8 * best_speed,
+                                 best_yo, best_phase)
+        if first is not None and (not first.ok or first.mean_horizontal_speed
+                                  <= 1.001 * 0.8 * best_speed):
+            first = None
+    fastest = None
+    if first is None:
+        fastest, _ = solve_cycle(model, "speed", base, intervals=intervals)
+        if not fastest.ok:
+            return CycleEndurance(fastest.status, f"no cycle to {depth:g} m flies: "
+                                  f"{fastest.message}", depth, hotel)
+    vmax = fastest.mean_horizontal_speed if fastest is not None else math.inf
+    opt = None
 
     def solve(target, start):
+        nonlocal opt
+        if opt is None:
+            opt = make_optimizer(model, "energy", intervals=intervals, phase_hint=best_phase)
         q = opt.problem_values(depth=depth, top_depth=top_depth, target_speed=float(target),
                                surface_share=share)
         res = opt.solve(None, q, start=start)
@@ -699,7 +717,7 @@ def cycle_endurance(model: GliderModel, depth: float, battery_wh: float | None =
         target = 0.8 * best_speed if best_speed else 0.6 * vmax
         last = fastest
         for _ in range(4):  # the target must not bind: then the cycle is the best one
-            res = solve(min(target, 0.95 * vmax), last)
+            res = first if first is not None else solve(min(target, 0.95 * vmax), last)
             if not res.ok or res.mean_horizontal_speed > 1.001 * target:
                 break
             last, target = res, 0.7 * target
@@ -735,3 +753,4 @@ def cycle_endurance(model: GliderModel, depth: float, battery_wh: float | None =
         out.message = (f"{out.failed} of the speed levels failed, so the best range may lie "
                        f"among them: {'; '.join(out.messages)}")
     return out
+

@@ -27,10 +27,8 @@ def steady_guess(problem: CycleProblem, grid: CycleGrid, p: np.ndarray, q: np.nd
     (zero) in SI, the phase durations [s] and, in sizing, the capacity variables.
     """
     pr = problem
-    model = pr.model
-    sg = SteadyGlide(model)
+    sg = SteadyGlide(pr.model)
     qv = PROBLEM_PARAMS.unpack(q)
-    N, n1 = grid.intervals, grid.n1
     if pr.objective in ("energy", "sizing"):
         dive = sg.min_ballast(qv["target_speed"], 1.0, p, diagnose=False)
         if not dive.ok:
@@ -43,7 +41,32 @@ def steady_guess(problem: CycleProblem, grid: CycleGrid, p: np.ndarray, q: np.nd
     climb = sg.state(-dive.x["m0"], glide_angle=-dive.x["xi"], p=p)
     if not climb.ok:
         climb = sg.max_speed(-1.0, p)
-    rho = model.numeric(p).rho
+    return glides_guess(problem, grid, p, q, dive, climb)
+
+
+def yo_guess(problem: CycleProblem, grid: CycleGrid, p: np.ndarray, q: np.ndarray,
+             ballast: float, glide_angle: float):
+    """Initial guess: the steady yo at ``ballast`` [kg] > 0 (heavy down, as light up) and
+    glide angle ``glide_angle`` [rad] > 0 both ways, e.g. the endurance study's best-range
+    yo (None when either glide is not admissible). Returns (X, U, T, K) as
+    :func:`steady_guess`."""
+    sg = SteadyGlide(problem.model)
+    dive = sg.state(ballast, glide_angle=-glide_angle, p=p)
+    climb = sg.state(-ballast, glide_angle=glide_angle, p=p)
+    if not (dive.ok and climb.ok):
+        return None
+    return glides_guess(problem, grid, p, q, dive, climb)
+
+
+def glides_guess(problem: CycleProblem, grid: CycleGrid, p: np.ndarray, q: np.ndarray,
+                 dive, climb):
+    """(X, U, T, K) of :func:`steady_guess` from a steady dive and climb
+    (:class:`~glider_ocp.steady.GlideResult`): the phases last as long as those glides take
+    through the depth band."""
+    pr = problem
+    qv = PROBLEM_PARAMS.unpack(q)
+    N, n1 = grid.intervals, grid.n1
+    rho = pr.model.numeric(p).rho
     span = qv["depth"] - qv["top_depth"]
     T1, T2 = span / dive.vertical_speed, span / -climb.vertical_speed
     X = np.zeros((len(pr.states), N + 1))

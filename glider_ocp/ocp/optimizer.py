@@ -328,11 +328,12 @@ class CycleOptimizer:
     # -- solve -------------------------------------------------------------------------------
     def solve(self, p: np.ndarray | None = None, q: np.ndarray | None = None,
               warm: bool = False, verify: bool = True,
-              start: CycleResult | None = None, guess: str = "steady") -> CycleResult:
+              start: CycleResult | tuple | None = None, guess: str = "steady") -> CycleResult:
         """Solve for vehicle parameters ``p`` and problem parameters ``q`` (SI).
 
         The initial guess is the last solution (``warm``), a given cycle (``start``, e.g.
-        the speed-optimal one on the same grid), or ``guess``: ``"steady"`` (straight steady
+        the speed-optimal one on the same grid; or a guess on this grid, (X, U, T, K) as
+        :func:`.guesses.steady_guess` returns), or ``guess``: ``"steady"`` (straight steady
         glides, :meth:`steady_guess`) or ``"simulation"`` (a simulated cycle of the sea-trial
         controller, :meth:`simulation_guess`). A cold solve that does not succeed is repeated
         from the same start with :data:`~glider_ocp.solvers.FALLBACK`
@@ -352,7 +353,9 @@ class CycleOptimizer:
                         lam_g0=self.last_solution["lam_g"])
             solver = self._warm_solver
         else:
-            if start is not None and start.status in ("ok", "verification_failed"):
+            if isinstance(start, tuple):  # a guess on this grid, (X, U, T, K) in SI
+                args["x0"] = self.pack(*start)
+            elif start is not None and start.status in ("ok", "verification_failed"):
                 args["x0"] = self.pack(*self.resample(start))
             else:
                 make = self.simulation_guess if guess == "simulation" else self.steady_guess

@@ -89,7 +89,9 @@ def run(args: argparse.Namespace) -> dict:
                                          best_speed=kn_to_mps(best["yo_speed_kn"]),
                                          best_phase=depth / math.tan(math.radians(
                                              best["glide_angle_deg"])) / kn_to_mps(
-                                             best["yo_speed_kn"]), progress=bar)
+                                             best["yo_speed_kn"]), progress=bar,
+                                         best_yo=(best["ballast_kg"],
+                                                  math.radians(best["glide_angle_deg"])))
         res.cycles.vehicle_arg = args.vehicle or DEFAULT_VEHICLE
         if not res.cycles.ok:  # asked for, not all there: the study is not one to rely on
             res.status = "incomplete"
