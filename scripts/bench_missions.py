@@ -5,6 +5,7 @@ speed objective on the planner's grid (40 intervals): the figures say how many s
 each study costs.
 
 Run: python scripts/bench_missions.py [--vehicle kiost_ug400] [--depth 200]
+(``scripts/bench_endurance.py``: the command end to end against an older commit.)
 """
 
 from __future__ import annotations
@@ -43,9 +44,10 @@ def main() -> None:
           f"({t_st / t_base:.1f} x baseline) {steady.status}")
     b = steady.best()
     phase = a.depth / math.tan(math.radians(b["glide_angle_deg"])) / (b["yo_speed_kn"] * KNOT)
+    yo = (b["ballast_kg"], math.radians(b["glide_angle_deg"]))
     cyc, t_cy = timed(lambda: cycle_endurance(model, a.depth, levels=1, intervals=60,
                                               best_speed=b["yo_speed_kn"] * KNOT,
-                                              best_phase=phase))
+                                              best_phase=phase, best_yo=yo))
     print(f"endurance, the best-range optimal cycle (as the command): {t_cy:.2f} s "
           f"({t_cy / t_base:.1f} x baseline) {cyc.status}")
     print(f"  `glider-ocp endurance` total: {t_st + t_cy:.2f} s (target < 10 s; Seaglider "

@@ -283,7 +283,11 @@ class _YoStudy:
     def yos(self, m0, xi) -> list[dict | None]:
         """The yos of the pairs (m0 [kg] > 0, xi [rad] > 0): a dict of the yo's figures per
         pair (None where the dive or the climb has no admissible steady glide)."""
-        m0, xi = np.broadcast_arrays(np.asarray(m0, float), np.asarray(xi, float))
+        m0, xi = np.broadcast_arrays(np.asarray(m0, float).ravel(),
+                                     np.asarray(xi, float).ravel())
+        # each pair solved once (the hotel loads' brackets share many)
+        pairs, back = np.unique(np.stack([m0, xi], axis=1), axis=0, return_inverse=True)
+        m0, xi = pairs[:, 0], pairs[:, 1]
         M = m0.size
         g = self.sg.glides(np.concatenate([m0, -m0]), np.concatenate([-xi, xi]), self.pv)
         out = []
@@ -294,7 +298,7 @@ class _YoStudy:
                 continue
             out.append(self._yo(float(m0[i]), float(xi[i]), float(xi[i]), abs(g["w_v"][i]),
                                 abs(g["w_v"][M + i]), g["rp1"][i] - g["rp1"][M + i]))
-        return out
+        return [out[k] for k in np.ravel(back)]
 
     def _yo(self, m0: float, xi_dive: float, xi_climb: float, w_dive: float, w_climb: float,
             drp1: float) -> dict:
