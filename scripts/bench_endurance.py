@@ -136,6 +136,8 @@ def main() -> None:
                 print(f"{case:<22} {name:>8} {r['wall_s']:7.2f} {ratio:6.2f} "
                       f"{r['status']!s:>10} {r['range_km'] or 0:10.2f} "
                       f"{r['cycle_range_km'] or 0:10.3f} {r['load']:5.2f}")
+            if best["this"]["status"] not in ("ok", "incomplete"):
+                continue  # refused (the depth beyond the rating): no stages to time
             env = dict(os.environ, PYTHONPATH=str(ROOT))
             out = subprocess.run([sys.executable, "-c", STAGES, vehicle, depth], cwd=ROOT,
                                  env=env, capture_output=True, text=True, timeout=900)
