@@ -439,13 +439,18 @@ def best_range_cycle(model: GliderModel, depth: float, top_depth: float, share: 
     if guess is None:
         return None
     res = opt.solve(None, q, start=guess)
+    policy = RefinementPolicy(refine_grid=True)
+    tried = [f"{intervals} intervals at degree {policy.default_degree}"]
 
     def attempt(n, d, res):
         again = build(n, d, REFINE_SOLVE).solve(None, q, start=res)
         again.solve_time += res.solve_time
         again.iterations += res.iterations
+        tried.append(f"{n} intervals at degree {d}")
         return again if again.status in ("ok", "verification_failed") else res
 
-    return RefinementPolicy(refine_grid=True).refine(
-        "collocation", intervals, None, res, attempt,
-        lambda r: r.status == "verification_failed")
+    res = policy.refine("collocation", intervals, None, res, attempt,
+                        lambda r: r.status == "verification_failed")
+    if res.status == "verification_failed" and len(tried) > 1:
+        res.message += f" (tried {', '.join(tried)})"
+    return res

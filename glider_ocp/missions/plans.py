@@ -667,11 +667,13 @@ def cycle_endurance(model: GliderModel, depth: float, battery_wh: float | None =
     first = None
     if speeds is None and levels == 1 and best_speed and best_yo is not None:
         # the best-range cycle alone, from the steady best-range yo, without the fastest
-        # cycle first; the path below when it fails or its target binds
+        # cycle first (the loop below lowers its target from it while the target binds); the
+        # fastest cycle first when it does not converge (a cycle that converged but misses
+        # the re-simulation check on the finest transcription is the answer: another start
+        # misses it alike)
         first = best_range_cycle(model, depth, top_depth, share, intervals, 0.8 * best_speed,
                                  best_yo, best_phase)
-        if first is not None and (not first.ok or first.mean_horizontal_speed
-                                  <= 1.001 * 0.8 * best_speed):
+        if first is not None and first.status not in ("ok", "verification_failed"):
             first = None
     fastest = None
     if first is None:
@@ -718,6 +720,7 @@ def cycle_endurance(model: GliderModel, depth: float, battery_wh: float | None =
         last = fastest
         for _ in range(4):  # the target must not bind: then the cycle is the best one
             res = first if first is not None else solve(min(target, 0.95 * vmax), last)
+            first = None
             if not res.ok or res.mean_horizontal_speed > 1.001 * target:
                 break
             last, target = res, 0.7 * target
