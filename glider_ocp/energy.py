@@ -46,12 +46,14 @@ def motor_power(p: SimpleNamespace, rate):
     [m/s] (its rated power for the share of time it would run at its rated speed; |v|
     smoothed by :data:`EPS_RATE` so that the OCP has derivatives at rest)."""
     speed = ca.sqrt(rate ** 2 + EPS_RATE ** 2) - EPS_RATE
-    return _motor_energy_per_metre(p) * speed
+    return _motor_term(p, speed)
 
 
-def _motor_energy_per_metre(p: SimpleNamespace):
-    """The moving-mass motor's energy per metre of travel [J/m]: P_mm / v_mm."""
-    return p.moving_mass_power / p.moving_mass_speed
+def _motor_term(p: SimpleNamespace, x):
+    """P_mm x / v_mm: the moving-mass motor's power for a speed x [m/s], or its energy for a
+    travel x [m]. (Evaluated in this order: the KIOST 2 kn co-design took 223 IPOPT
+    iterations, not 81, with the same value computed as (P_mm / v_mm) x.)"""
+    return p.moving_mass_power * x / p.moving_mass_speed
 
 
 def pump_energy(p: SimpleNamespace, depth, volume):
@@ -65,7 +67,7 @@ def motor_energy(p: SimpleNamespace, travel):
     """The moving-mass motor's electrical energy [J] for ``travel`` [m] of the mass in all:
     the integral of :func:`motor_power` at its rated speed, P_mm |travel| / v_mm (exact: the
     smoothing of :data:`EPS_RATE` is the OCP's, for its derivatives at rest)."""
-    return _motor_energy_per_metre(p) * abs(travel)
+    return _motor_term(p, abs(travel))
 
 
 def steady_yo(p: SimpleNamespace, depth: float, swing: float, travel: float,
