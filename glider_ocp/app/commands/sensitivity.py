@@ -223,7 +223,8 @@ def verify_cycle(problem: GlideProblem | CycleProblem, sol: dict) -> dict | None
     problem.opt.verify(res, pfull[:npar], pfull[npar:])
     return {"status": res.status, "resim_final_error": res.resim_final_error,
             "max_constraint_violation": res.max_constraint_violation,
-            "collocation_degree": getattr(problem.opt.method, "degree", None),
+            "collocation_degree": (None if getattr(problem.opt.method, "scheme", "") == "rk4"
+                                   else getattr(problem.opt.method, "degree", None)),
             "intervals": problem.opt.method.intervals}
 
 
