@@ -43,8 +43,12 @@ from .transcription import (
 #: The state a refinement loop carries (a cycle and its optimizer, or a sensitivity problem).
 T = TypeVar("T")
 
-#: An energy cycle is attempted up to this factor of the fastest cycle's mean speed.
-FASTEST_MARGIN = 1.02
+#: An energy cycle is attempted up to this factor of the fastest cycle's mean speed (solved
+#: on the same grid, from which the energy solve starts: beyond a local maximum of the mean
+#: the energy problem is infeasible around that start, and IPOPT says so only after a long
+#: search, e.g. 173 iterations, 39 s, at 1.75 kn against the KIOST glider's 1.72 kn at 250
+#: m, inside the former 2 % margin; 0.5 % covers the speed solve's tolerance).
+FASTEST_MARGIN = 1.005
 #: The energy budget per cycle of a range request when none is given [J].
 ENERGY_BUDGET = 2e4
 #: An energy cycle asked without a target speed holds this fraction of the fastest cycle's
@@ -56,6 +60,10 @@ SIZING_TIME_FACTOR = 1.5
 #: it once more at this degree, from the failed cycle (Seaglider's sizing for 0.88 kn at
 #: 500 m and 100 intervals misses by 4.6 m at degree 2, passes at degree 3).
 FALLBACK_DEGREE = 3
+#: The methods whose accuracy a degree sets, raised to FALLBACK_DEGREE on a failed check:
+#: collocation and implicit shooting (one Gauss-Legendre step an interval, the collocation
+#: stage of that degree, order 2d); RK4 shooting has none.
+DEGREE_METHODS = ("collocation", "shooting")
 #: Intervals of the quick solve that estimates the least pump energy of a cycle within its
 #: time budget (:func:`least_cycle_energy`): about a second; within 4 % of 100 intervals' on
 #: the KIOST glider's cycles to 100 and 250 m in 2000 and 3600 s.
@@ -92,10 +100,12 @@ class RefinementPolicy:
     def steps(self, method: str, intervals: int,
               degree: int | None) -> list[tuple[int, int | None]]:
         """The finer transcriptions, (intervals, degree), to try in turn: the fall-back
-        degree when the collocation degree is free (``degree`` None), then
+        degree when the degree is free (``degree`` None) and the method has one
+        (:data:`DEGREE_METHODS`: collocation, and implicit shooting, whose step is the
+        collocation stage of that degree), then
         ``grid_refinement`` x the intervals when the grid is free. What the caller fixed is
         kept (a degree None in a step: the caller's, None)."""
-        auto = degree is None and method == "collocation"
+        auto = degree is None and method in DEGREE_METHODS
         steps = [(intervals, self.fallback_degree)] if auto else []
         if self.refine_grid:
             steps.append((self.grid_refinement * intervals,
@@ -116,10 +126,11 @@ class RefinementPolicy:
 def refinement_steps(method: str, intervals: int, degree: int | None,
                      refine_grid: bool) -> list[tuple[int, int | None]]:
     """The finer transcriptions, (intervals, degree), to try in turn on a cycle that fails
-    the re-simulation check: :data:`FALLBACK_DEGREE` when the collocation degree is the
-    default (``degree`` None), then :data:`GRID_REFINEMENT` x the intervals when the grid is
-    free (``refine_grid``). What the caller fixed is kept. (The default
-    :class:`RefinementPolicy`'s :meth:`~RefinementPolicy.steps`.)"""
+    the re-simulation check: :data:`FALLBACK_DEGREE` when the degree (of collocation or of
+    implicit shooting, :data:`DEGREE_METHODS`) is the default (``degree`` None), then
+    :data:`GRID_REFINEMENT` x the intervals when the grid is free (``refine_grid``). What
+    the caller fixed is kept. (The default :class:`RefinementPolicy`'s
+    :meth:`~RefinementPolicy.steps`.)"""
     return RefinementPolicy(refine_grid=refine_grid).steps(method, intervals, degree)
 
 
@@ -149,9 +160,12 @@ def make_optimizer(model: GliderModel, objective: str, dof: str = "3dof",
                    phase_hint: float | None = None) -> CycleOptimizer:
     """A built optimizer for one problem, transcription and solver.
 
-    ``depth_hint`` [m] only sizes the RK4 substeps of the shooting method; ``degree`` is the
-    collocation's (None: :data:`COLLOCATION_DEGREE`; checked whatever the method, although
-    shooting has no use for it); ``speed_hold`` sizing's (:class:`CycleProblem`);
+    ``method`` "collocation", "shooting" (multiple shooting with one implicit Gauss-Legendre
+    step an interval, :class:`MultipleShooting`) or "shooting_rk4" (multiple shooting with
+    RK4, its substeps sized by :func:`shooting_substeps` for ``depth_hint`` [m]); ``degree``
+    the collocation's, or the points of the shooting step (None: :data:`COLLOCATION_DEGREE`;
+    checked whatever the method, although RK4 has no use for it); ``speed_hold`` sizing's
+    (:class:`CycleProblem`);
     ``phase_hint`` [s] the expected duration of a phase, which clusters the grid's
     intervals at the turns more when the phases are long (:func:`~.grid.turn_ratio`).
     """
@@ -159,7 +173,9 @@ def make_optimizer(model: GliderModel, objective: str, dof: str = "3dof",
     grid = CycleGrid(intervals, None if phase_hint is None
                      else turn_ratio(intervals // 2, phase_hint))
     if method == "shooting":
-        meth = MultipleShooting(grid, shooting_substeps(model, intervals, depth_hint))
+        meth = MultipleShooting(grid, 1, "legendre", degree)
+    elif method == "shooting_rk4":
+        meth = MultipleShooting(grid, shooting_substeps(model, intervals, depth_hint), "rk4")
     else:
         meth = Collocation(grid, degree)
     return CycleOptimizer(CycleProblem(model, objective, dof, speed_hold=speed_hold), meth,
@@ -321,7 +337,7 @@ def solve_cycle(model: GliderModel, objective: str, q_values: dict, dof: str = "
     def refine(res: CycleResult, opt: CycleOptimizer, q: np.ndarray):
         def grid(o: CycleOptimizer) -> str:
             return f"{o.method.intervals} intervals" + (
-                f" at degree {o.method.degree}" if method == "collocation" else "")
+                f" at degree {o.method.degree}" if method in DEGREE_METHODS else "")
 
         tried = [grid(opt)]
 
