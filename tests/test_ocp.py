@@ -436,8 +436,10 @@ def test_refinement_policy():
     assert refinement_steps("collocation", 100, None, False) == [(100, 3)]
     assert refinement_steps("collocation", 100, None, True) == [(100, 3), (200, 3)]
     assert refinement_steps("collocation", 100, 2, True) == [(200, 2)]
-    assert refinement_steps("shooting", 100, None, True) == [(200, None)]
-    assert refinement_steps("shooting", 100, None, False) == []
+    # implicit shooting's step is the collocation stage of its degree (DEGREE_METHODS)
+    assert refinement_steps("shooting", 100, None, True) == [(100, 3), (200, 3)]
+    assert refinement_steps("shooting", 100, None, False) == [(100, 3)]
+    assert refinement_steps("shooting", 100, 2, True) == [(200, 2)]
     policy = RefinementPolicy(fallback_degree=4, grid_refinement=3, refine_grid=True)
     assert policy.steps("collocation", 20, None) == [(20, 4), (60, 4)]
 
