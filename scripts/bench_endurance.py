@@ -25,12 +25,12 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import shutil
 import subprocess
 import sys
-import tempfile
 import time
 from pathlib import Path
+
+from oldtree import old_tree
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -112,11 +112,7 @@ def main() -> None:
                     help="VEHICLE or VEHICLE:DEPTH (default: each built-in's default depth)")
     ap.add_argument("--keep", action="store_true", help="keep the temporary worktree")
     a = ap.parse_args()
-    tmp = Path(tempfile.mkdtemp(prefix="glider-ocp-endurance-"))
-    old = tmp / "tree"
-    subprocess.run(["git", "-C", str(ROOT), "worktree", "add", "--detach", str(old),
-                    a.against], check=True, capture_output=True)
-    try:
+    with old_tree(a.against, a.keep, "glider-ocp-endurance-") as old:
         compile_tree(old)
         compile_tree(ROOT)
         print(f"baseline {a.against} in {old}; this tree {ROOT}")
@@ -148,11 +144,6 @@ def main() -> None:
             print("  this tree's stages [s]: " + ", ".join(
                 f"{k[:-2]} {v:.2f}" for k, v in st.items() if k.endswith("_s"))
                 + f" ({st['status']})")
-    finally:
-        if not a.keep:
-            subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force",
-                            str(old)], capture_output=True)
-            shutil.rmtree(tmp, ignore_errors=True)
 
 
 if __name__ == "__main__":

@@ -22,12 +22,12 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import shutil
 import statistics
 import subprocess
 import sys
-import tempfile
 from pathlib import Path
+
+from oldtree import old_tree
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -73,11 +73,7 @@ def main() -> None:
     ap.add_argument("--repeat", type=int, default=3, help="cold solves per worker")
     ap.add_argument("--keep", action="store_true", help="keep the temporary worktree")
     a = ap.parse_args()
-    tmp = Path(tempfile.mkdtemp(prefix="glider-ocp-baseline-"))
-    old = tmp / "tree"
-    subprocess.run(["git", "-C", str(ROOT), "worktree", "add", "--detach", str(old),
-                    a.against], check=True, capture_output=True)
-    try:
+    with old_tree(a.against, a.keep, "glider-ocp-baseline-") as old:
         print(f"baseline {a.against} in {old}; this tree {ROOT}")
         print(f"{'N':>4} {'commit':>8} {'iter':>5} {'solve s':>8} {'ratio':>6} "
               f"{'speed m/s':>10} {'rel diff':>9} {'load':>5}")
@@ -95,11 +91,6 @@ def main() -> None:
                       f"{tn / to:6.2f} {rn['speed_mps']:10.6f} {diff:9.1e} {rn['load']:5.2f}")
             print(f"{n:4d} median ratio this/{a.against}: {statistics.median(ratios):.2f} "
                   f"(target <= 1.2), rounds {', '.join(f'{r:.2f}' for r in ratios)}")
-    finally:
-        if not a.keep:
-            subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force",
-                            str(old)], capture_output=True)
-            shutil.rmtree(tmp, ignore_errors=True)
 
 
 if __name__ == "__main__":
