@@ -57,8 +57,40 @@ def test_a_signalled_sweep_keeps_only_its_checkpoints(tmp_path):
             "--workers", "1", "--out", "s"]
     rc, err, lines = _signalled(args, signal.SIGTERM, 1.5, tmp_path)
     assert rc == 143 and len(err) == 1 and len(lines) == 1, err
-    assert _snapshot(tmp_path) == {}
+    left = _snapshot(tmp_path)
+    # 1.5 s is before the first chunk on a loaded machine, after it on a quick one (an
+    # installed package's start): either nothing, or only the hidden checkpoints
+    hidden = "s/.glider-ocp-sweep/"
+    assert all(k in ("s/", hidden) or k.startswith(hidden) for k in left), left
+    chunks = [k for k in left if k.startswith(hidden + "chunk-")]
+    if left:
+        assert chunks and hidden + "study.json" in left, left
+        for k in chunks:
+            json.loads((tmp_path / k).read_text())  # each chunk whole, not half-written
 
+
+def test_a_sweep_signalled_after_its_first_chunk_keeps_that_chunk(tmp_path):
+    """SIGTERM once the first chunk is checkpointed: exit 143, the chunk and the study stay
+    (hidden, for --resume), no results and no staging folder."""
+    args = ["sweep", "--problem", "glide", "--param", "target_speed_kn=0.5:1:200",
+            "--chunk", "20", "--workers", "1", "--out", "s", "--json"]  # 10 chunks
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    p = subprocess.Popen([sys.executable, "-m", "glider_ocp", *args], cwd=tmp_path, env=env,
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    hidden = tmp_path / "s" / ".glider-ocp-sweep"
+    t0 = time.monotonic()
+    while not list(hidden.glob("chunk-*.json")) and p.poll() is None \
+            and time.monotonic() - t0 < 120:
+        time.sleep(0.05)
+    p.send_signal(signal.SIGTERM)
+    out, err = p.communicate(timeout=120)
+    assert p.returncode == 143, (p.returncode, err)
+    assert json.loads(out)["status"] == "interrupted"
+    left = _snapshot(tmp_path)
+    assert "s/.glider-ocp-sweep/study.json" in left, left
+    assert 1 <= len([k for k in left if "/chunk-" in k]) < 10, left
+    assert all(k in ("s/", "s/.glider-ocp-sweep/") or k.startswith("s/.glider-ocp-sweep/")
+               for k in left), left
 
 
 def test_design_with_a_hostile_vehicle_name_writes_inside_out(tmp_path, capfd):
