@@ -28,6 +28,7 @@ __all__ = [
     "IpoptSettings",
     "Solve",
     "preset",
+    "shared_nlpsol",
     "solve_with_fallback",
 ]
 
@@ -140,6 +141,26 @@ TIGHT = replace(OCP_BASE, tol=1e-12, acceptable_tol=1e-10, max_iter=500, warm_st
 
 _PRESETS = {"quiet": QUIET, "fit": FIT, "steady": STEADY, "cold": COLD, "fallback": FALLBACK,
             "warm": WARM, "tight": TIGHT, "shooting_cold": SHOOTING_COLD}
+
+
+#: CasADi's names of an nlpsol's derivative functions, by the option that passes them in.
+DERIVATIVE_FUNCTIONS = (("grad_f", "nlp_grad_f"), ("jac_g", "nlp_jac_g"),
+                        ("hess_lag", "nlp_hess_l"))
+
+
+def shared_nlpsol(name: str, nlp, options: dict, derivatives: dict, plugin: str = "ipopt"):
+    """``casadi.nlpsol(name, plugin, nlp, options)`` with the derivative functions
+    ``derivatives`` (``grad_f``, ``jac_g``, ``hess_lag``); when that dict is empty, this
+    solver's own are generated and put into it, for the next solver of the same NLP (a warm,
+    capped, tight or code-generation one then builds in milliseconds and takes the same
+    numbers)."""
+    import casadi as ca
+
+    solver = ca.nlpsol(name, plugin, nlp, {**options, **derivatives})
+    if not derivatives:
+        derivatives.update({key: solver.get_function(fname)
+                            for key, fname in DERIVATIVE_FUNCTIONS})
+    return solver
 
 
 def preset(name: str) -> IpoptSettings:

@@ -38,7 +38,7 @@ from ..ocp import (
     make_optimizer,
     solve_cycle,
 )
-from ..solvers import STEADY, TIGHT, WARM, IpoptSettings
+from ..solvers import STEADY, TIGHT, WARM, IpoptSettings, shared_nlpsol
 from ..units import KNOT, mps_to_kn
 from .physics import ASSUMPTIONS, DECISIONS, OBJECTIVE_UNITS, DesignMap, DesignSpace
 
@@ -320,13 +320,7 @@ class CoDesign:
         and shared by every later one (a capped, warm or tight solver): 10 s at 100
         intervals each otherwise, under a second so."""
         opts = settings.options() if isinstance(settings, IpoptSettings) else dict(settings)
-        opts.update(self._derivatives)
-        solver = ca.nlpsol(name, "ipopt", self._nlp_function, opts)
-        if not self._derivatives:
-            self._derivatives = {key: solver.get_function(fname) for key, fname in
-                                 (("grad_f", "nlp_grad_f"), ("jac_g", "nlp_jac_g"),
-                                  ("hess_lag", "nlp_hess_l"))}
-        return solver
+        return shared_nlpsol(name, self._nlp_function, opts, self._derivatives)
 
     @property
     def warm_solver(self) -> ca.Function:

@@ -26,6 +26,7 @@ from ..solvers import (
     SHOOTING_COLD,
     WARM,
     IpoptSettings,
+    shared_nlpsol,
     solve_with_fallback,
 )
 from ..variables import VarSet
@@ -223,17 +224,12 @@ class CycleOptimizer:
             opts = OCP_BASE.options(**(options or {}))
         else:
             opts = dict(options or {})
-        derivatives = dict(self._derivatives)
         # f and g: implicit shooting's through its memo of the Newton solves (the same
         # values as nlp_function's), else nlp_function
-        nlp = derivatives.pop("nlp", self.nlp_function)
-        opts.update(derivatives)
-        solver = ca.nlpsol(name, plugin, nlp, opts)
-        if not self._derivatives:
-            self._derivatives = {key: solver.get_function(fname) for key, fname in
-                                 (("grad_f", "nlp_grad_f"), ("jac_g", "nlp_jac_g"),
-                                  ("hess_lag", "nlp_hess_l"))}
-        return solver
+        if "nlp" in self._derivatives:
+            shared = {k: f for k, f in self._derivatives.items() if k != "nlp"}
+            return shared_nlpsol(name, self._derivatives["nlp"], opts, shared, plugin)
+        return shared_nlpsol(name, self.nlp_function, opts, self._derivatives, plugin)
 
     @cached_property
     def _fallback_solver(self) -> ca.Function | None:
